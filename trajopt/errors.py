@@ -1,0 +1,76 @@
+"""Typed errors raised by trajopt.
+
+Every error raised on bad user input names the offending field and, where it applies, the
+accepted range, so that the command line can print it as one line.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "TrajoptError",
+    "ProblemValueError",
+    "ProblemTypeError",
+    "UnknownOptionError",
+    "SolverFailure",
+]
+
+
+class TrajoptError(Exception):
+    """Base class of every error trajopt raises on purpose."""
+
+
+class ProblemValueError(TrajoptError, ValueError):
+    """A field holds a value outside its accepted range.
+
+    Parameters
+    ----------
+    field : str
+        Dotted path of the field, e.g. ``"flow.r_max"``.
+    message : str
+        What is wrong and what is accepted.
+    """
+
+    def __init__(self, field: str, message: str) -> None:
+        self.field = field
+        super().__init__(f"{field}: {message}")
+
+
+class ProblemTypeError(TrajoptError, TypeError):
+    """A field holds a value of the wrong type."""
+
+    def __init__(self, field: str, message: str) -> None:
+        self.field = field
+        super().__init__(f"{field}: {message}")
+
+
+class UnknownOptionError(TrajoptError, TypeError):
+    """A keyword option is not one the function accepts."""
+
+    def __init__(self, where: str, unknown: list[str] | tuple[str, ...], accepted: list[str] | tuple[str, ...]) -> None:
+        self.unknown = tuple(unknown)
+        self.accepted = tuple(accepted)
+        super().__init__(
+            f"{where}: unknown option(s) {', '.join(sorted(self.unknown))}; "
+            f"accepted: {', '.join(sorted(self.accepted)) or '(none)'}"
+        )
+
+
+class SolverFailure(TrajoptError, RuntimeError):
+    """Raised by ``solve(..., raise_on_failure=True)`` when the result is not a success."""
+
+    def __init__(self, status: str, message: str) -> None:
+        self.status = status
+        super().__init__(f"{status}: {message}")
+
+
+def check_options(where: str, given: dict, accepted: tuple[str, ...] | list[str]) -> None:
+    """Reject keyword options that are not in ``accepted``.
+
+    Raises
+    ------
+    UnknownOptionError
+        Listing the unknown and the accepted names.
+    """
+    unknown = [k for k in given if k not in accepted]
+    if unknown:
+        raise UnknownOptionError(where, unknown, accepted)
