@@ -1,0 +1,262 @@
+"""Study: formation-parameter selection by observability (Chapter 5, §5.2; Figs 5.4, 5.6).
+
+Which circular sampling formation ``χ = (|c0|, radius)`` makes the flow parameters ``Ω`` most
+observable? For every candidate the closed loop of (3.12) under the steering law (3.77)
+(or (3.71)) is simulated with each flow parameter perturbed by ± ``perturbation`` of its
+nominal value, and a metric of the empirical observability Gramian (2.15) of the flow measured
+at the vehicles (5.3) scores the candidate; ``χ* = argmin ξ(χ)`` (5.5).
+
+Problem files: ``problems/rankine_circle_center.toml`` (Fig 5.4), ``rankine_circle_map.toml``
+(Fig 5.6).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from problems.spec import GridSpec, decision_values
+from trajopt.errors import ProblemValueError
+from trajopt.flows import RankineVortex, UniformFlow
+from trajopt.flows.base import Flow
+from trajopt.formations import formation_gramians, start_on_circle
+from trajopt.gramian import METRICS, metric, metric_sense
+
+__all__ = ["FlowSpec", "Decision", "Formation", "Vehicles", "Steering", "Observability", "Simulation",
+           "SolverSpec", "FormationSelection", "pattern_subset"]
+
+
+@dataclass(frozen=True)
+class FlowSpec:
+    """Flow model and its parameters (fields not used by the model are ignored)."""
+
+    model: Literal["rankine", "uniform"] = "rankine"
+    r_max: float = 30.0
+    v_max: float = 0.6
+    mu: float = 0.8
+    psi: float = 0.5
+    heading: float = 0.0
+
+    def __post_init__(self) -> None:
+        self.build()
+
+    def build(self) -> Flow:
+        if self.model == "rankine":
+            return RankineVortex(r_max=self.r_max, v_max=self.v_max, mu=self.mu)
+        return UniformFlow(psi=self.psi, heading=self.heading)
+
+
+@dataclass(frozen=True)
+class Decision:
+    """Decision variables: a single value or a grid ``{start, stop, num}`` each."""
+
+    center_distance: float | GridSpec = 28.0
+    radius: float | GridSpec = 10.0
+
+    def __post_init__(self) -> None:
+        cd = decision_values(self.center_distance)
+        rd = decision_values(self.radius)
+        if np.any(cd < 0):
+            raise ProblemValueError("decision.center_distance", "must be >= 0")
+        if np.any(rd <= 0):
+            raise ProblemValueError("decision.radius", "must be > 0")
+
+
+@dataclass(frozen=True)
+class Formation:
+    """Where the circle centres lie and which way the vehicles travel."""
+
+    center_azimuth: float = 90.0  # degrees: centres on the positive imaginary axis
+    direction: Literal["ccw", "cw"] = "ccw"
+
+    @property
+    def sign(self) -> int:
+        return 1 if self.direction == "ccw" else -1
+
+
+@dataclass(frozen=True)
+class Vehicles:
+    """The sampling vehicles (3.12)."""
+
+    n: int = 1
+    u_max: float = math.pi / 2
+    start: Literal["on_circle"] = "on_circle"
+
+    def __post_init__(self) -> None:
+        if self.n < 1:
+            raise ProblemValueError("vehicles.n", f"must be >= 1, got {self.n}")
+        if not self.u_max > 0:
+            raise ProblemValueError("vehicles.u_max", f"must be > 0, got {self.u_max}")
+
+
+@dataclass(frozen=True)
+class Steering:
+    """Steering law: prescribed centre distance (3.77) or prescribed centre (3.71)."""
+
+    law: Literal["distance", "center"] = "distance"
+    gain: float = 0.1
+    nu_max: float = math.pi / 2
+
+    def __post_init__(self) -> None:
+        if not self.gain > 0:
+            raise ProblemValueError("steering.gain", f"must be > 0, got {self.gain}")
+        if not self.nu_max > 0:
+            raise ProblemValueError("steering.nu_max", f"must be > 0, got {self.nu_max}")
+
+
+@dataclass(frozen=True)
+class Observability:
+    """Objective: a Gramian metric over the horizon with relative perturbations."""
+
+    horizon: float = 150.0
+    perturbation: float = 0.2
+    metric: str = "unobservability_index"
+    observed: tuple[str, ...] = ("r_max", "v_max", "mu")
+    rtol: float = 1e-10
+
+    def __post_init__(self) -> None:
+        if not self.horizon > 0:
+            raise ProblemValueError("observability.horizon", f"must be > 0, got {self.horizon}")
+        if not 0 < self.perturbation < 1:
+            raise ProblemValueError("observability.perturbation", f"must be in (0, 1), got {self.perturbation}")
+        metric(np.eye(2), self.metric)  # raises a ProblemValueError naming the field if unknown
+        if not self.observed:
+            raise ProblemValueError("observability.observed", "name at least one flow parameter")
+        if not 0 < self.rtol < 1:
+            raise ProblemValueError("observability.rtol", f"must be in (0, 1), got {self.rtol}")
+
+
+@dataclass(frozen=True)
+class Simulation:
+    """Integration settings (fixed-step RK4)."""
+
+    dt: float = 0.1
+    engine: Literal["fused", "numpy"] = "fused"
+
+    def __post_init__(self) -> None:
+        if not self.dt > 0:
+            raise ProblemValueError("simulation.dt", f"must be > 0, got {self.dt}")
+
+
+@dataclass(frozen=True)
+class SolverSpec:
+    """Default solver and its settings (``trajopt run`` uses these)."""
+
+    method: Literal["grid", "parallel"] = "grid"
+    n_jobs: int = 2
+
+    def __post_init__(self) -> None:
+        if self.n_jobs == 0 or self.n_jobs < -1:
+            raise ProblemValueError("solver.n_jobs", f"must be >= 1 or -1 (all cores), got {self.n_jobs}")
+
+
+@dataclass(frozen=True)
+class FormationSelection:
+    """Formation-parameter selection by observability (§5.2), frozen and self-validating.
+
+    Examples
+    --------
+    >>> from problems.formation_selection import FormationSelection, Decision
+    >>> from problems.spec import GridSpec
+    >>> p = FormationSelection(decision=Decision(center_distance=GridSpec(0, 80, 81), radius=10.0))
+    """
+
+    study: Literal["formation_selection"] = "formation_selection"
+    flow: FlowSpec = field(default_factory=FlowSpec)
+    decision: Decision = field(default_factory=Decision)
+    formation: Formation = field(default_factory=Formation)
+    vehicles: Vehicles = field(default_factory=Vehicles)
+    steering: Steering = field(default_factory=Steering)
+    observability: Observability = field(default_factory=Observability)
+    simulation: Simulation = field(default_factory=Simulation)
+    solver: SolverSpec = field(default_factory=SolverSpec)
+    title: str = ""
+
+    methods = ("grid", "parallel")
+
+    def __post_init__(self) -> None:
+        names = self.flow.build().param_names
+        bad = [p for p in self.observability.observed if p not in names]
+        if bad:
+            raise ProblemValueError("observability.observed", f"unknown parameter(s) {', '.join(bad)}; the {self.flow.model} flow has {', '.join(names)}")
+        n = round(self.observability.horizon / self.simulation.dt)
+        if abs(n * self.simulation.dt - self.observability.horizon) > 1e-9 * self.observability.horizon:
+            raise ProblemValueError("simulation.dt", f"must divide observability.horizon = {self.observability.horizon}")
+
+    # --- the problem protocol used by solvers ------------------------------------------
+    @property
+    def decision_names(self) -> tuple[str, ...]:
+        return ("center_distance", "radius")
+
+    def decision_grid(self) -> dict[str, np.ndarray]:
+        """Grid of every decision variable (a fixed value is a grid of one)."""
+        return {"center_distance": decision_values(self.decision.center_distance),
+                "radius": decision_values(self.decision.radius)}
+
+    @property
+    def objective_metric(self) -> str:
+        return self.observability.metric
+
+    @property
+    def sense(self) -> str:
+        return metric_sense(self.observability.metric)
+
+    @property
+    def metric_names(self) -> tuple[str, ...]:
+        names = tuple(METRICS)
+        return names if self.observability.metric in names else names + (self.observability.metric,)
+
+    def gramians(self, center_distance: np.ndarray, radius: np.ndarray, *, engine: str | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Gramians of the observed parameters and status per candidate (arrays of shape (M,))."""
+        flow = self.flow.build()
+        cd = np.asarray(center_distance, dtype=float).ravel()
+        rad = np.broadcast_to(np.asarray(radius, dtype=float).ravel(), cd.shape)
+        az = np.deg2rad(self.formation.center_azimuth)
+        c0 = cd * np.exp(1j * az)
+        sign = self.formation.sign
+        r0, h0, _ = start_on_circle(flow, c0, rad, self.vehicles.n, sign)
+        theta = flow.params
+        eps = self.observability.perturbation * np.abs(theta)
+        eps = np.where(eps > 0, eps, self.observability.perturbation)
+        kw = dict(direction=sign, gain=self.steering.gain, u_max=self.vehicles.u_max, nu_max=self.steering.nu_max,
+                  horizon=self.observability.horizon, dt=self.simulation.dt, engine=engine or self.simulation.engine)
+        if self.steering.law == "distance":
+            kw["distance"] = cd
+        else:
+            kw["center"] = c0
+        w, status = formation_gramians(flow, theta, eps, r0, h0, rad, **kw)
+        idx = [flow.param_names.index(p) for p in self.observability.observed]
+        return w[:, idx][:, :, idx], status
+
+    def evaluate(self, points: dict[str, np.ndarray]) -> tuple[dict[str, np.ndarray], np.ndarray]:
+        """Every metric at the candidate points, and the status code per candidate."""
+        w, status = self.gramians(points["center_distance"], points["radius"])
+        vals = {m: metric(w, m, self.observability.rtol) for m in self.metric_names}
+        return vals, status
+
+    def describe(self) -> dict:
+        """Fields that a report states next to the results."""
+        return {"flow": self.flow.__dict__, "perturbation": self.observability.perturbation,
+                "horizon": self.observability.horizon, "dt": self.simulation.dt, "n": self.vehicles.n,
+                "steering": self.steering.__dict__}
+
+
+def pattern_subset(center_distance: np.ndarray, radius: np.ndarray, r_max: float) -> np.ndarray:
+    """Pattern subsets of Fig 5.5 by geometry, as strings.
+
+    ``inside`` — circle entirely inside ``r_max`` (``d + a ≤ r_max``); ``crossing`` — the circle
+    crosses ``r_max`` (``|d − a| < r_max < d + a``); ``enclosing`` — it contains the ``r_max``
+    circle (``a − d ≥ r_max``); ``outside`` — entirely outside (``d − a ≥ r_max``).
+    (The reference labels these PS1, PS2, PS4/PS3 inconsistently; the geometry is what counts.)
+    """
+    d = np.asarray(center_distance, dtype=float)
+    a = np.asarray(radius, dtype=float)
+    d, a = np.broadcast_arrays(d, a)
+    out = np.full(d.shape, "crossing", dtype=object)
+    out[d + a <= r_max] = "inside"
+    out[a - d >= r_max] = "enclosing"
+    out[d - a >= r_max] = "outside"
+    return out

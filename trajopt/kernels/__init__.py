@@ -1,0 +1,1 @@
+"""Compiled (numba) kernels for the hot loops: fused simulation + Gramian accumulation."""

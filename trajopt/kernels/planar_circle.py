@@ -1,0 +1,264 @@
+"""Fused kernel: planar particles (3.12) under circle steering, with the Gramian (2.15) accumulated.
+
+One call integrates, for every candidate formation ``b``, the ``2G`` perturbed closed loops
+``Ω_b ± ε_i e_i`` of ``n`` vehicles with fixed-step RK4 and accumulates the empirical
+observability Gramian of the flow parameters from the flow measured at every vehicle (5.3).
+Candidates run in parallel (numba ``prange``); nothing but the ``G × G`` sums is stored.
+
+The kernel is the compiled twin of :class:`trajopt.vehicles.PlanarParticles` with
+:class:`trajopt.control.CircleFormation` (same equations: (3.6), (3.12)–(3.13), (3.49), (3.57),
+(3.62), (3.71), (3.77)); the heading is carried as a unit vector ``h = e^{iθ}`` with
+``ḣ = i u h`` (renormalised after every step), which keeps the inner loop free of
+trigonometric functions. ``tests/test_gramian_fused.py`` checks the two against each other.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+__all__ = ["FLOW_IDS", "circle_gramians", "STATUS_OK", "STATUS_NONFINITE", "STATUS_STALLED"]
+
+#: Flow models the kernel evaluates natively, with their parameter layout.
+FLOW_IDS = {"rankine": 0, "uniform": 1}
+STATUS_OK, STATUS_NONFINITE, STATUS_STALLED = 0, 1, 3
+MODE_FREE, MODE_CENTER, MODE_DISTANCE = 0, 1, 2
+
+
+@nb.njit(cache=True, inline="always")
+def _flow(flow_id, x, y, P, j):
+    """Flow (u, v) and Jacobian (u_x, u_y, v_x, v_y) at (x, y) for parameters ``P[j]``."""
+    if flow_id == 0:  # Rankine (3.34): f = i g r, see RankineVortex
+        r_max, v_max, mu = P[j, 0], P[j, 1], P[j, 2]
+        rho2 = x * x + y * y
+        g = v_max / r_max
+        m = 0.0
+        if rho2 > r_max * r_max:
+            rho = math.sqrt(rho2)
+            g = g * math.exp((-1.0 - mu) * math.log(rho / r_max))
+            m = (1.0 + mu) / rho2
+        gm = g * m
+        return -g * y, g * x, gm * x * y, -g * (1.0 - m * y * y), g * (1.0 - m * x * x), -gm * x * y
+    # uniform (3.33): psi, heading
+    return P[j, 0] * math.cos(P[j, 1]), P[j, 0] * math.sin(P[j, 1]), 0.0, 0.0, 0.0, 0.0
+
+
+@nb.njit(cache=True, inline="always")
+def _derivs(flow_id, P, j, x, y, hx, hy, n, omega0, mode, c0x, c0y, dist, gain, informed,
+            u_max, nu_max, D, stage, fu, fv, cx, cy, ex, ey, sp):
+    """Closed-loop derivatives of trajectory ``j``'s n vehicles into ``D[stage]``; flow into fu, fv.
+
+    Whole arrays and indices are passed (no views) so the loop does no reference counting.
+    """
+    mcx = 0.0
+    mcy = 0.0
+    for k in range(n):
+        u_, v_, ux, uy, vx_, vy_ = _flow(flow_id, x[k], y[k], P, j)
+        fu[k] = u_
+        fv[k] = v_
+        wx = hx[k] + u_
+        wy = hy[k] + v_
+        s = math.sqrt(wx * wx + wy * wy)
+        if s > 0.0:
+            ex[k] = wx / s
+            ey[k] = wy / s
+        else:
+            ex[k] = hx[k]
+            ey[k] = hy[k]
+        sp[k] = s
+        cx[k] = x[k] - ey[k] / omega0
+        cy[k] = y[k] + ex[k] / omega0
+        mcx += cx[k]
+        mcy += cy[k]
+        # stash the flow-rate projection pieces: reuse dx/dy temporarily for fdot
+        fdx = ux * wx + uy * wy
+        fdy = vx_ * wx + vy_ * wy
+        D[stage, 2, k] = fdx
+        D[stage, 3, k] = fdy
+        D[stage, 0, k] = wx
+        D[stage, 1, k] = wy
+    mcx /= n
+    mcy /= n
+    for k in range(n):
+        e1 = ex[k]
+        e2 = ey[k]
+        term = 0.0
+        if n > 1:
+            term = e1 * (cx[k] - mcx) + e2 * (cy[k] - mcy)
+        if mode == 1:
+            term += informed[k] * (e1 * (cx[k] - c0x) + e2 * (cy[k] - c0y))
+        elif mode == 2:
+            absc = math.sqrt(cx[k] * cx[k] + cy[k] * cy[k])
+            if absc > 0.0:
+                term += informed[k] * (x[k] * e1 + y[k] * e2) * (1.0 - dist / absc)
+        nu = omega0 * (sp[k] + gain * term)
+        if nu > nu_max:
+            nu = nu_max
+        elif nu < -nu_max:
+            nu = -nu_max
+        den = sp[k] - (e1 * fu[k] + e2 * fv[k])
+        if abs(den) < 1e-12:
+            den = -1e-12 if den < 0 else 1e-12
+        u = (sp[k] * nu - (-e2 * D[stage, 2, k] + e1 * D[stage, 3, k])) / den
+        if u > u_max:
+            u = u_max
+        elif u < -u_max:
+            u = -u_max
+        D[stage, 2, k] = -u * hy[k]
+        D[stage, 3, k] = u * hx[k]
+
+
+@nb.njit(parallel=True, cache=True)
+def _circle_gramians(flow_id, theta, eps, x0, y0, hx0, hy0, radius, direction, mode, c0x, c0y, dist,
+                     gain, informed, u_max, nu_max, dt, nsteps, stall_speed, stall_steps):
+    B, G = theta.shape
+    n = x0.shape[1]
+    J = 2 * G
+    W = np.zeros((B, G, G))
+    status = np.zeros(B, np.int8)
+    for b in nb.prange(B):
+        omega0 = direction / radius[b]
+        P = np.empty((J, G))
+        for i in range(G):
+            for q in range(G):
+                P[2 * i, q] = theta[b, q]
+                P[2 * i + 1, q] = theta[b, q]
+            P[2 * i, i] += eps[b, i]
+            P[2 * i + 1, i] -= eps[b, i]
+        X = np.empty((J, n)); Y = np.empty((J, n)); HX = np.empty((J, n)); HY = np.empty((J, n))
+        for j in range(J):
+            for k in range(n):
+                X[j, k] = x0[b, k]; Y[j, k] = y0[b, k]; HX[j, k] = hx0[b, k]; HY[j, k] = hy0[b, k]
+        F = np.empty((J, 2 * n))
+        # work arrays (allocated once per candidate; passed whole, never sliced)
+        D = np.empty((4, 4, n))
+        x1 = np.empty(n); y1 = np.empty(n); hx1 = np.empty(n); hy1 = np.empty(n)
+        xs = np.empty(n); ys = np.empty(n); hxs = np.empty(n); hys = np.empty(n)
+        fu = np.empty(n); fv = np.empty(n); cx = np.empty(n); cy = np.empty(n)
+        ex = np.empty(n); ey = np.empty(n); sp = np.empty(n)
+        slow = np.zeros(J, np.int64)
+        failed = False
+        for step in range(nsteps + 1):
+            wq = dt if 0 < step < nsteps else 0.5 * dt
+            for j in range(J):
+                for k in range(n):
+                    x1[k] = X[j, k]; y1[k] = Y[j, k]; hx1[k] = HX[j, k]; hy1[k] = HY[j, k]
+                _derivs(flow_id, P, j, x1, y1, hx1, hy1, n, omega0, mode, c0x[b], c0y[b], dist[b],
+                        gain, informed, u_max, nu_max, D, 0, fu, fv, cx, cy, ex, ey, sp)
+                any_slow = False
+                for k in range(n):
+                    F[j, k] = fu[k]
+                    F[j, n + k] = fv[k]
+                    if sp[k] < stall_speed:
+                        any_slow = True
+                slow[j] = slow[j] + 1 if any_slow else 0
+                if slow[j] >= stall_steps:
+                    status[b] = 3
+                    failed = True
+                if step == nsteps:
+                    continue
+                for st in range(1, 4):
+                    h = 0.5 * dt if st < 3 else dt
+                    for k in range(n):
+                        xs[k] = x1[k] + h * D[st - 1, 0, k]; ys[k] = y1[k] + h * D[st - 1, 1, k]
+                        hxs[k] = hx1[k] + h * D[st - 1, 2, k]; hys[k] = hy1[k] + h * D[st - 1, 3, k]
+                    _derivs(flow_id, P, j, xs, ys, hxs, hys, n, omega0, mode, c0x[b], c0y[b], dist[b],
+                            gain, informed, u_max, nu_max, D, st, fu, fv, cx, cy, ex, ey, sp)
+                c6 = dt / 6.0
+                for k in range(n):
+                    X[j, k] = x1[k] + c6 * (D[0, 0, k] + 2.0 * D[1, 0, k] + 2.0 * D[2, 0, k] + D[3, 0, k])
+                    Y[j, k] = y1[k] + c6 * (D[0, 1, k] + 2.0 * D[1, 1, k] + 2.0 * D[2, 1, k] + D[3, 1, k])
+                    a = hx1[k] + c6 * (D[0, 2, k] + 2.0 * D[1, 2, k] + 2.0 * D[2, 2, k] + D[3, 2, k])
+                    c = hy1[k] + c6 * (D[0, 3, k] + 2.0 * D[1, 3, k] + 2.0 * D[2, 3, k] + D[3, 3, k])
+                    nrm = math.sqrt(a * a + c * c)
+                    HX[j, k] = a / nrm
+                    HY[j, k] = c / nrm
+                    if not (math.isfinite(X[j, k]) and math.isfinite(Y[j, k]) and math.isfinite(nrm)):
+                        status[b] = 1
+                        failed = True
+            # Gramian contribution of this grid point
+            for i in range(G):
+                for q in range(i, G):
+                    acc = 0.0
+                    for m in range(2 * n):
+                        acc += (F[2 * i, m] - F[2 * i + 1, m]) * (F[2 * q, m] - F[2 * q + 1, m])
+                    W[b, i, q] += wq * acc
+            if failed:
+                break
+        for i in range(G):
+            for q in range(i, G):
+                W[b, i, q] /= 4.0 * eps[b, i] * eps[b, q]
+                W[b, q, i] = W[b, i, q]
+    return W, status
+
+
+def circle_gramians(
+    flow_model: str,
+    theta: np.ndarray,
+    eps: np.ndarray,
+    r0: np.ndarray,
+    heading0: np.ndarray,
+    radius: np.ndarray,
+    *,
+    center: np.ndarray | None = None,
+    distance: np.ndarray | None = None,
+    direction: int = 1,
+    gain: float = 0.1,
+    informed: np.ndarray | None = None,
+    u_max: float = np.pi / 2,
+    nu_max: float = np.pi / 2,
+    dt: float = 0.1,
+    nsteps: int = 1500,
+    stall_speed: float = 1e-3,
+    stall_time: float = np.inf,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Empirical Gramians (2.15) of the flow parameters for a batch of circle formations.
+
+    Parameters
+    ----------
+    flow_model : {"rankine", "uniform"}
+        Flow evaluated natively by the kernel.
+    theta, eps : ndarray, shape (B, G)
+        Nominal flow parameters and perturbation sizes per candidate.
+    r0 : complex ndarray, shape (B, n)
+        Initial positions. ``heading0`` (B, n): initial flow-relative headings θ (rad).
+    radius : ndarray, shape (B,)
+        Circle radius per candidate.
+    center : complex ndarray (B,), optional
+        Prescribed centres (3.71); or ``distance`` (B,) for (3.77); neither: consensus only.
+    dt, nsteps : float, int
+        RK4 step and number of steps (horizon ``dt · nsteps``).
+
+    Returns
+    -------
+    (W, status) : Gramians of shape (B, G, G) and status codes (B,) (0 ok, 1 non-finite,
+        3 stalled: a vehicle slower than ``stall_speed`` for ``stall_time``).
+    """
+    theta = np.ascontiguousarray(theta, dtype=float)
+    b, g = theta.shape
+    eps = np.ascontiguousarray(np.broadcast_to(eps, (b, g)), dtype=float)
+    r0 = np.asarray(r0, dtype=complex).reshape(b, -1)
+    n = r0.shape[1]
+    h0 = np.exp(1j * np.asarray(heading0, dtype=float).reshape(b, n))
+    radius = np.ascontiguousarray(np.broadcast_to(radius, (b,)), dtype=float)
+    if center is not None:
+        mode = MODE_CENTER
+        c = np.broadcast_to(np.asarray(center, dtype=complex), (b,))
+        c0x, c0y, dist = np.ascontiguousarray(c.real), np.ascontiguousarray(c.imag), np.zeros(b)
+    elif distance is not None:
+        mode = MODE_DISTANCE
+        c0x, c0y = np.zeros(b), np.zeros(b)
+        dist = np.ascontiguousarray(np.broadcast_to(distance, (b,)), dtype=float)
+    else:
+        mode, c0x, c0y, dist = MODE_FREE, np.zeros(b), np.zeros(b), np.zeros(b)
+    inf = np.ones(n) if informed is None else np.asarray(informed, dtype=float)
+    stall_steps = np.iinfo(np.int64).max if not np.isfinite(stall_time) else max(1, int(round(stall_time / dt)))
+    return _circle_gramians(
+        FLOW_IDS[flow_model], theta, eps,
+        np.ascontiguousarray(r0.real), np.ascontiguousarray(r0.imag),
+        np.ascontiguousarray(h0.real), np.ascontiguousarray(h0.imag),
+        radius, float(direction), mode, c0x, c0y, dist, float(gain), inf,
+        float(u_max), float(nu_max), float(dt), int(nsteps), float(stall_speed), stall_steps,
+    )
