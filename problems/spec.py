@@ -34,11 +34,11 @@ class GridSpec:
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.start) and np.isfinite(self.stop)):
-            raise ProblemValueError("grid", "start and stop must be finite")
+            raise ProblemValueError("start", "start and stop must be finite")
         if self.stop < self.start:
-            raise ProblemValueError("grid", f"stop ({self.stop}) must be >= start ({self.start})")
+            raise ProblemValueError("stop", f"must be >= start ({self.start}), got {self.stop}")
         if not (isinstance(self.num, (int, np.integer)) and self.num >= 1):
-            raise ProblemValueError("grid.num", f"must be an integer >= 1, got {self.num!r}")
+            raise ProblemValueError("num", f"must be an integer >= 1, got {self.num!r}")
 
     def values(self) -> np.ndarray:
         return np.linspace(self.start, self.stop, self.num)

@@ -1,0 +1,62 @@
+"""End to end: the `trajopt` command writes result.json, map.nc, figures and a page."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+import xarray as xr
+
+from trajopt.cli import main
+
+
+def test_run_writes_the_report(tmp_path):
+    out = tmp_path / "fig54"
+    code = main(["run", "problems/rankine_circle_center.toml", "--out", str(out),
+                 "--set", "decision.center_distance={start=20.0, stop=40.0, num=5}"])
+    assert code == 0
+    doc = json.loads((out / "result.json").read_text())
+    assert {"study", "status", "message", "x", "objective", "stats"} <= set(doc)
+    assert doc["study"] == "formation_selection" and doc["status"] == "optimal"
+    assert doc["x"] == {"center_distance": 30.0, "radius": 10.0} or doc["x"]["center_distance"] in (25.0, 30.0)
+    assert doc["validation"]["status"] == "ok"
+    ds = xr.open_dataset(out / "map.nc", engine="h5netcdf")
+    assert "center_distance" in ds.coords and "radius" in ds.coords
+    assert {"unobservability_index", "condition_number", "trace", "log_det"} <= set(ds.data_vars)
+    ds.close()
+    assert (out / "index.html").read_text().count("<img") >= 2
+    assert (out / "unobservability_index.png").stat().st_size > 1000
+
+
+def test_set_overrides_change_the_problem(tmp_path):
+    out = tmp_path / "r40"
+    code = main(["run", "rankine_circle_center", "--out", str(out), "--no-validate",
+                 "--set", "flow.r_max=40", "--set", "decision.center_distance={start=30.0, stop=45.0, num=4}"])
+    assert code == 0
+    doc = json.loads((out / "result.json").read_text())
+    assert doc["x"]["center_distance"] in (35.0, 40.0)
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["run", "problems/rankine_circle_center.toml", "--set", "flow.r_max=-1"], "flow.r_max"),
+    (["run", "problems/rankine_circle_center.toml", "--set", "flow.nope=1"], "flow.nope"),
+    (["run", "no/such/file.toml"], "no such problem file"),
+    (["bench", "no_such_benchmark"], "unknown benchmark"),
+])
+def test_bad_input_exits_nonzero_with_one_line(args, needle):
+    proc = subprocess.run([sys.executable, "-m", "trajopt.cli", *args], capture_output=True, text=True)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0] and "Traceback" not in proc.stderr
+
+
+def test_bad_toml_is_one_line(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("study = \n")
+    proc = subprocess.run([sys.executable, "-m", "trajopt.cli", "run", str(bad)], capture_output=True, text=True)
+    assert proc.returncode == 2 and "not valid TOML" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_list_shows_shipped_files(capsys):
+    assert main(["list"]) == 0
+    assert "rankine_circle_center" in capsys.readouterr().out

@@ -1,0 +1,143 @@
+"""Formation-parameter selection (§5.2): Fig 5.4 and Fig 5.6 reproductions and cross-checks."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from problems import load_problem
+from problems.formation_selection import pattern_subset
+from solvers import solve
+from trajopt.gramian import empirical_observability_gramian, sensitivity_gramian, unobservability_index
+from trajopt.sensitivity import circle_rankine_output, circle_rankine_rhs, forward_sensitivities
+from trajopt.vehicles import heading_for_course
+
+# targets.md, Chapter 5, Fig 5.4: one vehicle, radius 10, Rankine (30, 0.6, 0.8), ±20 %.
+FIG_5_4 = {
+    "unobservable_below": 20.0,   # ξ = ∞ for |c0| < r_max − radius
+    "argmin": 28.0,               # minimum at |c0|* ≈ 28
+    "argmin_tolerance": 1.0,      # one grid spacing of the 0..80 scan
+    "grows_beyond": 40.0,         # ξ increases for |c0| > 40
+}
+LOG10_XI_STEP_TOLERANCE = 0.0043  # 1 % in ξ
+
+
+@pytest.fixture(scope="module")
+def fig54():
+    problem = load_problem("problems/rankine_circle_center.toml")
+    return problem, solve(problem, "grid")
+
+
+def test_fig_5_4_reproduction(fig54):
+    problem, result = fig54
+    assert result.success
+    d = result.map.center_distance.values
+    xi = result.map.unobservability_index.values[:, 0]
+    inside = d < FIG_5_4["unobservable_below"]
+    assert np.all(np.isinf(xi[inside])), "μ must be unobservable for circles inside r_max"
+    assert np.all(np.isfinite(xi[d > FIG_5_4["unobservable_below"]]))
+    assert abs(result.x["center_distance"] - FIG_5_4["argmin"]) <= FIG_5_4["argmin_tolerance"]
+    beyond = d >= FIG_5_4["grows_beyond"]
+    assert np.all(np.diff(xi[beyond]) > 0)
+    assert result.map.status.values.max() == 0
+
+
+def test_parallel_matches_grid_exactly(fig54):
+    problem, result = fig54
+    par = solve(problem, "parallel", n_jobs=2)
+    assert par.x == result.x
+    np.testing.assert_array_equal(par.map.unobservability_index.values, result.map.unobservability_index.values)
+    np.testing.assert_array_equal(par.map.condition_number.values, result.map.condition_number.values)
+
+
+def test_step_refinement_keeps_xi_within_one_percent(fig54):
+    """The problem file's dt = 0.1 against a dt = 0.025 reference on observable candidates."""
+    problem, _ = fig54
+    d = np.array([21.0, 25.0, 28.0, 33.0, 40.0, 46.0, 60.0, 80.0])
+    rad = np.full(d.size, 10.0)
+    coarse, _ = problem.gramians(d, rad)
+    fine_problem = dataclasses.replace(problem, simulation=dataclasses.replace(problem.simulation, dt=0.025))
+    fine, _ = fine_problem.gramians(d, rad)
+    err = np.abs(np.log10(unobservability_index(coarse)) - np.log10(unobservability_index(fine)))
+    assert err.max() <= LOG10_XI_STEP_TOLERANCE
+
+
+def test_fused_kernel_matches_numpy_engine(fig54):
+    problem, _ = fig54
+    d = np.array([5.0, 25.0, 28.0, 45.0, 70.0])
+    rad = np.array([10.0, 4.0, 10.0, 25.0, 10.0])
+    wf, sf = problem.gramians(d, rad, engine="fused")
+    wn, sn = problem.gramians(d, rad, engine="numpy")
+    np.testing.assert_array_equal(sf, sn)
+    np.testing.assert_allclose(wf, wn, rtol=1e-6, atol=1e-9 * np.abs(wn).max())
+
+
+@pytest.mark.parametrize("distance, smooth", [(10.0, True), (50.0, True), (28.0, False)])
+def test_empirical_gramian_tends_to_ad_sensitivity_gramian_on_the_closed_loop(distance, smooth):
+    """ε→0: the empirical Gramian of the simulated closed loop converges to the CasADi
+    forward-sensitivity Gramian (2.17) of the same RK4 discretisation.
+
+    Circles that stay on one side of r_max see a smooth flow: central differences converge at
+    second order. A circle crossing r_max sees the kink of (3.34); the discrete map is then
+    piecewise smooth in Ω and the difference quotient converges once ε is below the spacing
+    of its breakpoints.
+    """
+    from trajopt.flows import RankineVortex
+    from trajopt.formations import formation_gramians
+
+    flow = RankineVortex(30, 0.6, 0.8)
+    a, horizon, dt = 10.0, 30.0, 0.1
+    r0 = np.array([[1j * distance + a]])
+    th0, _, _ = heading_for_course(np.pi / 2, flow.velocity(r0))
+    y, s = forward_sensitivities(circle_rankine_rhs(a, distance), circle_rankine_output,
+                                 [r0.real[0, 0], r0.imag[0, 0], th0[0, 0]], flow.params, horizon, dt)
+    w0 = sensitivity_gramian(s, np.linspace(0, horizon, s.shape[0]))
+    errs = []
+    for frac in (1e-2, 1e-3, 1e-4):
+        w, st = formation_gramians(flow, flow.params, frac * flow.params, r0, th0, a, distance=distance,
+                                   horizon=horizon, dt=dt, engine="numpy")
+        assert st[0] == 0
+        errs.append(np.abs(w[0] - w0).max() / np.abs(w0).max())
+    if smooth:
+        orders = np.log10(np.array(errs[:-1]) / np.array(errs[1:]))
+        assert np.all(np.abs(orders - 2) < 0.1)
+    assert errs[-1] < 1e-6
+
+
+def test_fig_5_6_pattern_subsets_ordered_by_geometry():
+    """Fig 5.6 on a coarse grid: crossing < enclosing < outside < inside (= ∞); optimum is a
+    small circle centred near r_max."""
+    problem = load_problem("problems/rankine_circle_map.toml",
+                           ["decision.center_distance={start=0.0, stop=80.0, num=21}",
+                            "decision.radius={start=2.0, stop=40.0, num=20}"])
+    result = solve(problem, "grid")
+    ds = result.map
+    dd, aa = np.meshgrid(ds.center_distance.values, ds.radius.values, indexing="ij")
+    sub = pattern_subset(dd, aa, 30.0)
+    xi = ds.unobservability_index.values
+    strictly_inside = (dd + aa) < 30.0
+    assert np.all(np.isinf(xi[strictly_inside]))
+    med = {k: np.median(np.log10(xi[(sub == k) & np.isfinite(xi)])) for k in ("crossing", "enclosing", "outside")}
+    assert med["crossing"] < med["enclosing"] < med["outside"]
+    assert abs(result.x["center_distance"] - 30.0) <= 8.0
+    assert result.x["radius"] <= 15.0
+    assert sub[np.unravel_index(np.nanargmin(np.where(np.isfinite(xi), xi, np.nan)), xi.shape)] == "crossing"
+
+
+@pytest.mark.slow
+def test_fig_5_6_full_map():
+    problem = load_problem("problems/rankine_circle_map.toml")
+    result = solve(problem, "grid")
+    assert result.map.unobservability_index.shape == (81, 40)
+    assert result.x["center_distance"] == pytest.approx(28.0, abs=3.0)
+    assert result.x["radius"] <= 12.0
+
+
+def test_validation_resimulates_the_solution(fig54):
+    from problems.validation import validate
+
+    problem, result = fig54
+    v = validate(result).extra["validation"]
+    assert v["status"] == "ok"
+    assert v["objective_relative_difference"] < 1e-6
+    assert v["final_formation_error"] < 0.01 * result.x["radius"]

@@ -1,0 +1,96 @@
+"""Problem files, overrides, typed validation errors, the Result type and solve()."""
+
+import json
+
+import numpy as np
+import pytest
+
+from problems import load_problem, problem_files, problem_from_table
+from problems.formation_selection import Decision, FormationSelection, Observability
+from problems.spec import GridSpec, apply_overrides, parse_override
+from solvers import Result, Status, solve
+from trajopt.errors import ProblemTypeError, ProblemValueError, SolverFailure, UnknownOptionError
+
+
+def test_shipped_files_load():
+    files = problem_files()
+    assert {"rankine_circle_center", "rankine_circle_map"} <= set(files)
+    p = load_problem(files["rankine_circle_center"])
+    assert p.flow.r_max == 30.0 and p.decision.center_distance == GridSpec(0.0, 80.0, 81)
+    assert p.decision_grid()["center_distance"].size == 81
+
+
+def test_python_and_toml_build_the_same_problem():
+    a = load_problem("problems/rankine_circle_center.toml")
+    b = FormationSelection(title=a.title, decision=Decision(center_distance=GridSpec(0.0, 80.0, 81), radius=10.0))
+    assert a == b
+
+
+def test_overrides_apply_to_any_field():
+    p = load_problem("problems/rankine_circle_center.toml", ["flow.r_max=40", "decision.radius=12.5",
+                                                             "observability.metric=\"condition_number\""])
+    assert p.flow.r_max == 40.0 and p.decision.radius == 12.5 and p.observability.metric == "condition_number"
+    assert parse_override("solver.method=parallel") == (["solver", "method"], "parallel")
+    assert apply_overrides({"a": {"b": 1}}, ["a.c=2"]) == {"a": {"b": 1, "c": 2}}
+
+
+@pytest.mark.parametrize("override, field, exc", [
+    ("flow.r_max=-3", "flow.r_max", ProblemValueError),
+    ("flow.v_max=\"fast\"", "flow.v_max", ProblemTypeError),
+    ("flow.colour=3", "flow.colour", ProblemValueError),
+    ("observability.perturbation=1.5", "observability.perturbation", ProblemValueError),
+    ("observability.metric=\"best\"", "observability.metric", ProblemValueError),
+    ("observability.observed=[\"r_max\", \"gamma\"]", "observability.observed", ProblemValueError),
+    ("decision.center_distance={start=10.0, stop=0.0, num=3}", "decision.center_distance.stop", ProblemValueError),
+    ("decision.radius=-1", "decision.radius", ProblemValueError),
+    ("simulation.dt=0.7", "simulation.dt", ProblemValueError),
+    ("solver.method=\"annealing\"", "solver.method", ProblemValueError),
+    ("vehicles.n=0", "vehicles.n", ProblemValueError),
+])
+def test_bad_fields_raise_typed_errors_naming_the_field(override, field, exc):
+    with pytest.raises(exc) as info:
+        load_problem("problems/rankine_circle_center.toml", [override])
+    assert info.value.field.startswith(field)
+    assert field in str(info.value)
+
+
+def test_unknown_study_and_missing_study():
+    with pytest.raises(ProblemValueError, match="study"):
+        problem_from_table({"study": "weather"})
+    with pytest.raises(ProblemValueError, match="study"):
+        problem_from_table({})
+
+
+def test_problem_is_frozen():
+    p = FormationSelection()
+    with pytest.raises(AttributeError):
+        p.flow = None  # type: ignore[misc]
+
+
+def test_solve_rejects_unknown_options_and_methods():
+    p = FormationSelection(decision=Decision(center_distance=28.0, radius=10.0),
+                           observability=Observability(horizon=10.0))
+    with pytest.raises(UnknownOptionError, match="accepted"):
+        solve(p, "grid", tolerance=1e-3)
+    with pytest.raises(ProblemValueError, match="solver.method"):
+        solve(p, "ipopt")
+
+
+def test_infeasible_result_is_a_status_with_a_message():
+    # circles entirely inside r_max: μ unobservable, ξ = ∞ everywhere
+    p = FormationSelection(decision=Decision(center_distance=GridSpec(0.0, 10.0, 3), radius=5.0),
+                           observability=Observability(horizon=20.0))
+    r = solve(p, "grid")
+    assert r.status is Status.INFEASIBLE and not r.success and r.x == {}
+    assert "finite" in r.message
+    with pytest.raises(SolverFailure, match="infeasible"):
+        solve(p, "grid", raise_on_failure=True)
+    doc = r.to_dict()
+    assert doc["status"] == "infeasible" and doc["objective"] is None
+
+
+def test_result_json_round_trip():
+    r = Result(Status.OPTIMAL, "ok", x={"a": np.float64(1.5)}, objective=np.inf, stats={"n": np.int64(3)})
+    doc = json.loads(r.to_json())
+    assert doc == {"study": None, "status": "optimal", "message": "ok", "x": {"a": 1.5}, "objective": "inf",
+                   "stats": {"n": 3}}

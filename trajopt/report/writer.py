@@ -1,0 +1,78 @@
+"""Write a solved study to a directory: result.json, map.nc, figures and index.html."""
+
+from __future__ import annotations
+
+import html
+import json
+from pathlib import Path
+
+import numpy as np
+
+from trajopt.report.figures import plot_map
+
+__all__ = ["write_report"]
+
+
+def _table(d: dict) -> str:
+    rows = "".join(f"<tr><th>{html.escape(str(k))}</th><td>{html.escape(json.dumps(v) if not isinstance(v, str) else v)}</td></tr>"
+                   for k, v in d.items())
+    return f"<table>{rows}</table>"
+
+
+def write_report(result, out: str | Path, *, figures=None) -> dict[str, Path]:
+    """Write ``result`` to ``out``.
+
+    Parameters
+    ----------
+    result : solvers.Result
+    out : path
+        Output directory (created).
+    figures : callable, optional
+        ``(result, out_dir) -> list[(title, path)]`` drawing study-specific figures.
+
+    Returns
+    -------
+    dict
+        Paths written, by kind (``result``, ``map``, ``figures``, ``html``).
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    written: dict[str, object] = {}
+    figs: list[tuple[str, Path]] = []
+    if result.map is not None:
+        ds = result.map.copy()
+        for v in ds.data_vars:  # netCDF has no inf-aware attrs issue, but keep values as they are
+            ds[v].attrs["note"] = "inf marks an unobservable candidate (sigma_min zero to rtol)"
+        ds.to_netcdf(out / "map.nc", engine="h5netcdf")
+        written["map"] = out / "map.nc"
+        objective = result.map.attrs.get("objective")
+        if objective in result.map:
+            figs.append((f"{objective} map", plot_map(result.map, objective, out / f"{objective}.png",
+                                                       best=result.x or None, title=getattr(result.problem, "title", "") or objective)))
+    if figures is not None:
+        figs.extend(figures(result, out))  # may add study summaries to result.extra
+    doc = result.to_dict()
+    (out / "result.json").write_text(json.dumps(doc, indent=2) + "\n")
+    written["result"] = out / "result.json"
+    written["figures"] = [p for _, p in figs]
+    title = html.escape(getattr(result.problem, "title", "") or str(doc.get("study")))
+    imgs = "".join(f"<figure><img src='{html.escape(p.name)}' alt='{html.escape(t)}'><figcaption>{html.escape(t)}</figcaption></figure>"
+                   for t, p in figs)
+    extra = {k: v for k, v in doc.items() if k not in ("study", "status", "message", "x", "objective", "stats")}
+    page = f"""<!doctype html><html><head><meta charset="utf-8"><title>{title}</title>
+<style>body{{font-family:sans-serif;max-width:60em;margin:2em auto;}}table{{border-collapse:collapse;margin:1em 0}}
+th,td{{border:1px solid #ccc;padding:.25em .6em;text-align:left;vertical-align:top}}img{{max-width:100%}}
+.status-optimal{{color:#070}}.status-infeasible,.status-solver_error{{color:#a00}}</style></head><body>
+<h1>{title}</h1>
+<p>Study <code>{html.escape(str(doc.get('study')))}</code> — status
+<b class="status-{html.escape(doc['status'])}">{html.escape(doc['status'])}</b>: {html.escape(doc['message'])}</p>
+<h2>Decision</h2>{_table(doc['x'])}<p>Objective: {html.escape(json.dumps(doc['objective']))}</p>
+{imgs}
+<h2>Validation and details</h2>{_table(extra) if extra else '<p>none</p>'}
+<h2>Solver statistics</h2>{_table(doc['stats'])}
+<p>Files: <a href="result.json">result.json</a>{' · <a href="map.nc">map.nc</a>' if 'map' in written else ''}</p>
+</body></html>
+"""
+    (out / "index.html").write_text(page)
+    written["html"] = out / "index.html"
+    return written

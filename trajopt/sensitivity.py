@@ -1,0 +1,125 @@
+"""Output sensitivities by CasADi automatic differentiation, for the local Gramian (2.17).
+
+:func:`forward_sensitivities` integrates ``ẋ = f(x, θ)`` with the same fixed-step RK4 as
+:mod:`trajopt.simulate` and propagates the exact derivative of the discrete solution,
+``S_{k+1} = ∂Φ/∂x S_k + ∂Φ/∂θ``, with the step map ``Φ`` differentiated by CasADi. The output
+sensitivities ``∂β_k/∂θ`` then give the ε→0 limit of the empirical Gramian (2.15)–(2.17) through
+:func:`trajopt.gramian.sensitivity_gramian`.
+
+:func:`circle_rankine_rhs` is the single-vehicle closed loop of Chapter 5 (planar particle
+(3.12), mapping (3.6), distance law (3.62), Rankine vortex (3.34)) written in CasADi symbols, the
+AD reference for the fused and numpy Gramian engines.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import casadi as ca
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = ["forward_sensitivities", "circle_rankine_rhs", "circle_rankine_output"]
+
+
+def _rk4(f, x, p, dt):
+    k1 = f(x, p)
+    k2 = f(x + dt / 2 * k1, p)
+    k3 = f(x + dt / 2 * k2, p)
+    k4 = f(x + dt * k3, p)
+    return x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
+def forward_sensitivities(
+    rhs: Callable[[ca.SX, ca.SX], ca.SX],
+    output: Callable[[ca.SX, ca.SX], ca.SX],
+    x0: ArrayLike,
+    theta: ArrayLike,
+    t_final: float,
+    dt: float,
+) -> tuple[NDArray, NDArray]:
+    """Outputs and their parameter sensitivities along an RK4 trajectory.
+
+    Parameters
+    ----------
+    rhs : callable ``(x, θ) -> ẋ`` on CasADi SX column vectors.
+    output : callable ``(x, θ) -> β`` on CasADi SX.
+    x0 : array_like, shape (N,)
+    theta : array_like, shape (G,)
+    t_final, dt : float
+
+    Returns
+    -------
+    (y, S) : outputs of shape (K, P) and sensitivities ``∂β/∂θ`` of shape (K, P, G) on the grid
+        ``0, dt, ..., t_final``.
+    """
+    x0 = np.asarray(x0, dtype=float).ravel()
+    theta = np.asarray(theta, dtype=float).ravel()
+    n, g = x0.size, theta.size
+    x = ca.SX.sym("x", n)
+    p = ca.SX.sym("p", g)
+    step = _rk4(rhs, x, p, dt)
+    out = output(x, p)
+    fn = ca.Function("sens", [x, p], [step, ca.jacobian(step, x), ca.jacobian(step, p), out,
+                                      ca.jacobian(out, x), ca.jacobian(out, p)])
+    k = round(t_final / dt) + 1
+    xs = x0.copy()
+    sx = np.zeros((n, g))
+    ys, ss = [], []
+    for i in range(k):
+        nxt, jx, jp, y, ox, op = (np.asarray(v) for v in fn(xs, theta))
+        ys.append(y.ravel())
+        ss.append(ox @ sx + op)
+        if i < k - 1:
+            sx = jx @ sx + jp
+            xs = nxt.ravel()
+    return np.array(ys), np.array(ss)
+
+
+def _inner(ax, ay, bx, by):
+    return ax * bx + ay * by
+
+
+def _rankine(x, y, p):
+    r_max, v_max, mu = p[0], p[1], p[2]
+    rho2 = x * x + y * y
+    rho = ca.sqrt(rho2)
+    outside = rho > r_max
+    g = ca.if_else(outside, (v_max / r_max) * (rho / r_max) ** (-1 - mu), v_max / r_max)
+    m = ca.if_else(outside, (1 + mu) / rho2, 0)
+    return -g * y, g * x, g * m * x * y, -g * (1 - m * y * y), g * (1 - m * x * x), -g * m * x * y
+
+
+def circle_rankine_rhs(radius: float, distance: float, *, direction: int = 1, gain: float = 0.1,
+                       u_max: float = np.pi / 2, nu_max: float = np.pi / 2) -> Callable[[ca.SX, ca.SX], ca.SX]:
+    """Closed-loop right-hand side in state ``(x, y, θ)`` and parameters ``(r_max, v_max, μ)``.
+
+    Same equations as :class:`trajopt.vehicles.PlanarParticles` with
+    :class:`trajopt.control.CircleFormation` (``distance`` law (3.62)) for one vehicle.
+    """
+    w0 = direction / radius
+
+    def rhs(s, p):
+        x, y, th = s[0], s[1], s[2]
+        hx, hy = ca.cos(th), ca.sin(th)
+        u, v, ux, uy, vx, vy = _rankine(x, y, p)
+        wx, wy = hx + u, hy + v
+        sp = ca.sqrt(wx * wx + wy * wy)
+        ex, ey = wx / sp, wy / sp
+        cx, cy = x - ey / w0, y + ex / w0
+        absc = ca.sqrt(cx * cx + cy * cy)
+        term = _inner(x, y, ex, ey) * (1 - distance / absc)
+        nu = ca.fmin(ca.fmax(w0 * (sp + gain * term), -nu_max), nu_max)
+        fdx, fdy = ux * wx + uy * wy, vx * wx + vy * wy
+        den = sp - _inner(ex, ey, u, v)
+        turn = (sp * nu - (-ey * fdx + ex * fdy)) / den
+        turn = ca.fmin(ca.fmax(turn, -u_max), u_max)
+        return ca.vertcat(wx, wy, turn)
+
+    return rhs
+
+
+def circle_rankine_output(s: ca.SX, p: ca.SX) -> ca.SX:
+    """Flow measured at the vehicle (5.3), as (u, v)."""
+    u, v, *_ = _rankine(s[0], s[1], p)
+    return ca.vertcat(u, v)
