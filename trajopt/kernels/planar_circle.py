@@ -27,26 +27,39 @@ STATUS_OK, STATUS_NONFINITE, STATUS_STALLED = 0, 1, 3
 MODE_FREE, MODE_CENTER, MODE_DISTANCE = 0, 1, 2
 
 
-@nb.njit(cache=True, inline="always")
-def _flow(flow_id, x, y, P, j):
-    """Flow (u, v) and Jacobian (u_x, u_y, v_x, v_y) at (x, y) for parameters ``P[j]``."""
+@nb.njit(cache=True, error_model="numpy")
+def _prepare(flow_id, P, Q):
+    """Per-trajectory constants of the flow, so the inner loop does no parameter arithmetic."""
+    for j in range(P.shape[0]):
+        if flow_id == 0:  # Rankine: r_max², v_max/r_max, -(1+mu)/2, 1+mu, 1/r_max²
+            r_max, v_max, mu = P[j, 0], P[j, 1], P[j, 2]
+            Q[j, 0] = r_max * r_max
+            Q[j, 1] = v_max / r_max
+            Q[j, 2] = -0.5 * (1.0 + mu)
+            Q[j, 3] = 1.0 + mu
+            Q[j, 4] = 1.0 / (r_max * r_max)
+        else:  # uniform: (u, v)
+            Q[j, 0] = P[j, 0] * math.cos(P[j, 1])
+            Q[j, 1] = P[j, 0] * math.sin(P[j, 1])
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _flow(flow_id, x, y, Q, j):
+    """Flow (u, v) and Jacobian (u_x, u_y, v_x, v_y) at (x, y) for the constants ``Q[j]``."""
     if flow_id == 0:  # Rankine (3.34): f = i g r, see RankineVortex
-        r_max, v_max, mu = P[j, 0], P[j, 1], P[j, 2]
         rho2 = x * x + y * y
-        g = v_max / r_max
+        g = Q[j, 1]
         m = 0.0
-        if rho2 > r_max * r_max:
-            rho = math.sqrt(rho2)
-            g = g * math.exp((-1.0 - mu) * math.log(rho / r_max))
-            m = (1.0 + mu) / rho2
+        if rho2 > Q[j, 0]:
+            g = g * math.exp(Q[j, 2] * math.log(rho2 * Q[j, 4]))
+            m = Q[j, 3] / rho2
         gm = g * m
         return -g * y, g * x, gm * x * y, -g * (1.0 - m * y * y), g * (1.0 - m * x * x), -gm * x * y
-    # uniform (3.33): psi, heading
-    return P[j, 0] * math.cos(P[j, 1]), P[j, 0] * math.sin(P[j, 1]), 0.0, 0.0, 0.0, 0.0
+    return Q[j, 0], Q[j, 1], 0.0, 0.0, 0.0, 0.0
 
 
-@nb.njit(cache=True, inline="always")
-def _derivs(flow_id, P, j, x, y, hx, hy, n, omega0, mode, c0x, c0y, dist, gain, informed,
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _derivs(flow_id, P, j, x, y, hx, hy, n, inv_omega0, mode, c0x, c0y, dist, gain, informed,
             u_max, nu_max, D, stage, fu, fv, cx, cy, ex, ey, sp):
     """Closed-loop derivatives of trajectory ``j``'s n vehicles into ``D[stage]``; flow into fu, fv.
 
@@ -62,25 +75,26 @@ def _derivs(flow_id, P, j, x, y, hx, hy, n, omega0, mode, c0x, c0y, dist, gain, 
         wy = hy[k] + v_
         s = math.sqrt(wx * wx + wy * wy)
         if s > 0.0:
-            ex[k] = wx / s
-            ey[k] = wy / s
+            inv_s = 1.0 / s
+            ex[k] = wx * inv_s
+            ey[k] = wy * inv_s
         else:
             ex[k] = hx[k]
             ey[k] = hy[k]
         sp[k] = s
-        cx[k] = x[k] - ey[k] / omega0
-        cy[k] = y[k] + ex[k] / omega0
+        cx[k] = x[k] - ey[k] * inv_omega0
+        cy[k] = y[k] + ex[k] * inv_omega0
         mcx += cx[k]
         mcy += cy[k]
-        # stash the flow-rate projection pieces: reuse dx/dy temporarily for fdot
+        # flow rate along the motion, Df·ṙ, parked in the heading slots until u is known
         fdx = ux * wx + uy * wy
         fdy = vx_ * wx + vy_ * wy
         D[stage, 2, k] = fdx
         D[stage, 3, k] = fdy
         D[stage, 0, k] = wx
         D[stage, 1, k] = wy
-    mcx /= n
-    mcy /= n
+    mcx *= 1.0 / n
+    mcy *= 1.0 / n
     for k in range(n):
         e1 = ex[k]
         e2 = ey[k]
@@ -93,7 +107,7 @@ def _derivs(flow_id, P, j, x, y, hx, hy, n, omega0, mode, c0x, c0y, dist, gain, 
             absc = math.sqrt(cx[k] * cx[k] + cy[k] * cy[k])
             if absc > 0.0:
                 term += informed[k] * (x[k] * e1 + y[k] * e2) * (1.0 - dist / absc)
-        nu = omega0 * (sp[k] + gain * term)
+        nu = (sp[k] + gain * term) / inv_omega0
         if nu > nu_max:
             nu = nu_max
         elif nu < -nu_max:
@@ -110,7 +124,7 @@ def _derivs(flow_id, P, j, x, y, hx, hy, n, omega0, mode, c0x, c0y, dist, gain, 
         D[stage, 3, k] = u * hx[k]
 
 
-@nb.njit(parallel=True, cache=True)
+@nb.njit(parallel=True, cache=True, error_model="numpy")
 def _circle_gramians(flow_id, theta, eps, x0, y0, hx0, hy0, radius, direction, mode, c0x, c0y, dist,
                      gain, informed, u_max, nu_max, dt, nsteps, stall_speed, stall_steps):
     B, G = theta.shape
@@ -119,7 +133,7 @@ def _circle_gramians(flow_id, theta, eps, x0, y0, hx0, hy0, radius, direction, m
     W = np.zeros((B, G, G))
     status = np.zeros(B, np.int8)
     for b in nb.prange(B):
-        omega0 = direction / radius[b]
+        inv_omega0 = direction * radius[b]
         P = np.empty((J, G))
         for i in range(G):
             for q in range(G):
@@ -127,6 +141,8 @@ def _circle_gramians(flow_id, theta, eps, x0, y0, hx0, hy0, radius, direction, m
                 P[2 * i + 1, q] = theta[b, q]
             P[2 * i, i] += eps[b, i]
             P[2 * i + 1, i] -= eps[b, i]
+        Q = np.empty((J, 5))
+        _prepare(flow_id, P, Q)
         X = np.empty((J, n)); Y = np.empty((J, n)); HX = np.empty((J, n)); HY = np.empty((J, n))
         for j in range(J):
             for k in range(n):
@@ -145,7 +161,7 @@ def _circle_gramians(flow_id, theta, eps, x0, y0, hx0, hy0, radius, direction, m
             for j in range(J):
                 for k in range(n):
                     x1[k] = X[j, k]; y1[k] = Y[j, k]; hx1[k] = HX[j, k]; hy1[k] = HY[j, k]
-                _derivs(flow_id, P, j, x1, y1, hx1, hy1, n, omega0, mode, c0x[b], c0y[b], dist[b],
+                _derivs(flow_id, Q, j, x1, y1, hx1, hy1, n, inv_omega0, mode, c0x[b], c0y[b], dist[b],
                         gain, informed, u_max, nu_max, D, 0, fu, fv, cx, cy, ex, ey, sp)
                 any_slow = False
                 for k in range(n):
@@ -164,7 +180,7 @@ def _circle_gramians(flow_id, theta, eps, x0, y0, hx0, hy0, radius, direction, m
                     for k in range(n):
                         xs[k] = x1[k] + h * D[st - 1, 0, k]; ys[k] = y1[k] + h * D[st - 1, 1, k]
                         hxs[k] = hx1[k] + h * D[st - 1, 2, k]; hys[k] = hy1[k] + h * D[st - 1, 3, k]
-                    _derivs(flow_id, P, j, xs, ys, hxs, hys, n, omega0, mode, c0x[b], c0y[b], dist[b],
+                    _derivs(flow_id, Q, j, xs, ys, hxs, hys, n, inv_omega0, mode, c0x[b], c0y[b], dist[b],
                             gain, informed, u_max, nu_max, D, st, fu, fv, cx, cy, ex, ey, sp)
                 c6 = dt / 6.0
                 for k in range(n):
