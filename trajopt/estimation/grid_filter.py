@@ -1,0 +1,431 @@
+"""Grid-based recursive Bayesian filter (2.22)–(2.25).
+
+The posterior over a G-dimensional parameter grid is held as log-probability masses and
+renormalised after every update with a log-sum-exp, so that many sharp likelihoods (64
+sensors at sigma = 0.01) fuse without underflow. A measurement update adds the
+log-likelihoods of any number of sensors and modalities (7.26); a motion update shifts the
+density by known motion and blurs it with process noise (2.22), and is skipped for
+time-invariant parameters (Chapters 4-5).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from trajopt.errors import ProblemTypeError, ProblemValueError
+from trajopt.estimation import _kernels
+from trajopt.estimation._checks import choice, fraction, per_axis
+from trajopt.estimation.grid import Grid
+from trajopt.estimation.likelihood import MISSING, Likelihood, Observation, collect_observations
+from trajopt.estimation.motion import BOUNDARIES, propagate_log_density
+
+__all__ = ["GridFilter", "GridHistory"]
+
+
+class GridFilter:
+    """Grid-based recursive Bayesian filter over a parameter grid.
+
+    Parameters
+    ----------
+    grid : Grid
+        Parameter grid.
+    prior : array_like, shape ``grid.shape``, optional
+        Prior probability masses (non-negative, not all zero; normalised here). Default:
+        uniform density within the cells (equal masses on a uniformly spaced grid).
+    log_prior : array_like, shape ``grid.shape``, optional
+        The prior as log-masses instead (``-inf`` allowed); give at most one of the two.
+
+    Notes
+    -----
+    The posterior (2.22) with the Gaussian likelihood (2.24), fused over sensors (2.25),
+    (6.10), (7.26); the estimate is the mode (2.23). State is kept as log-masses ``log P``
+    with ``logsumexp(log P) = 0``.
+
+    Examples
+    --------
+    >>> grid = Grid.from_bounds({"r_max": (10, 60), "v_max": (0.2, 1.5)}, 50)
+    >>> lik = GaussianLikelihood(predict, sigma=0.05)
+    >>> filt = GridFilter(grid)
+    >>> filt.update(lik, beta, positions=z)           # one modality
+    >>> filt.update([lik.observe(beta, positions=z), press.observe(dp)])  # fused (7.26)
+    >>> filt.map_estimate()
+    {'r_max': 30.2, 'v_max': 0.61}
+    """
+
+    def __init__(self, grid: Grid, *, prior: object | None = None, log_prior: object | None = None) -> None:
+        if not isinstance(grid, Grid):
+            raise ProblemTypeError("grid", f"expected a trajopt.estimation.Grid, got {type(grid).__name__}")
+        self.grid = grid
+        self._logp = np.empty(grid.shape)
+        self._scratch = np.empty(grid.shape)
+        self._prob = np.empty(grid.shape)
+        self.n_updates = 0
+        self.set_prior(prior=prior, log_prior=log_prior)
+
+    # ------------------------------------------------------------------ state
+    def set_prior(self, *, prior: object | None = None, log_prior: object | None = None) -> None:
+        """Reset the posterior to a prior (uniform when neither is given)."""
+        if prior is not None and log_prior is not None:
+            raise ProblemValueError("prior/log_prior", "give at most one of prior and log_prior")
+        if prior is None and log_prior is None:
+            buf = self.grid.uniform_log_prior()
+        elif prior is not None:
+            p = np.asarray(prior, dtype=np.float64)
+            if p.shape != self.grid.shape:
+                raise ProblemValueError("prior", f"expected shape {self.grid.shape}, got {p.shape}")
+            if not np.all(np.isfinite(p)) or np.any(p < 0) or not np.any(p > 0):
+                raise ProblemValueError("prior", "masses must be finite, non-negative and not all zero")
+            with np.errstate(divide="ignore"):
+                buf = np.log(p)
+        else:
+            buf = np.array(log_prior, dtype=np.float64)
+            if buf.shape != self.grid.shape:
+                raise ProblemValueError("log_prior", f"expected shape {self.grid.shape}, got {buf.shape}")
+            if np.any(np.isnan(buf)) or np.any(buf == np.inf):
+                raise ProblemValueError("log_prior", "log-masses must be finite or -inf")
+        np.copyto(self._scratch, buf)
+        self._commit(self._scratch, "prior")
+        self.n_updates = 0
+
+    def _commit(self, buf: np.ndarray, field: str) -> None:
+        """Normalise ``buf`` (log-masses) into the state; leave the state untouched on error."""
+        if buf is not self._scratch:
+            np.copyto(self._scratch, buf)
+            buf = self._scratch
+        top, nans = _kernels.log_normalise(buf.reshape(-1), self._prob.reshape(-1))
+        if nans:
+            raise ProblemValueError(
+                field, f"log-likelihood is NaN at {nans} grid point(s); check predict; posterior unchanged"
+            )
+        if top == np.inf:
+            raise ProblemValueError(field, "log-likelihood is +inf somewhere; posterior unchanged")
+        if top == -np.inf:
+            what = {
+                "measurement": "zero likelihood at every grid point (the measurement is impossible under the model)",
+                "motion_update": "every bit of probability mass left the grid",
+                "prior": "the prior has zero mass everywhere",
+            }[field]
+            raise ProblemValueError(field, f"{what}; posterior unchanged")
+        self._logp, self._scratch = self._scratch, self._logp
+
+    @property
+    def log_posterior(self) -> np.ndarray:
+        """Log-probability masses, shape ``grid.shape`` (read-only view, logsumexp = 0)."""
+        v = self._logp.view()
+        v.setflags(write=False)
+        return v
+
+    @property
+    def posterior(self) -> np.ndarray:
+        """Probability masses of the cells, shape ``grid.shape`` (read-only view, sum = 1).
+
+        Masses below ``exp(-700)`` times the largest are exactly zero here;
+        :attr:`log_posterior` keeps their logarithms.
+        """
+        v = self._prob.view()
+        v.setflags(write=False)
+        return v
+
+    def density(self) -> np.ndarray:
+        """Probability density (mass / cell volume), shape ``grid.shape``, in inverse parameter units."""
+        return self._prob / self.grid.cell_volumes()
+
+    def copy(self) -> GridFilter:
+        """An independent copy of the filter and its posterior."""
+        new = GridFilter.__new__(GridFilter)
+        new.grid = self.grid
+        new._logp = self._logp.copy()
+        new._scratch = np.empty_like(self._scratch)
+        new._prob = self._prob.copy()
+        new.n_updates = self.n_updates
+        return new
+
+    # ------------------------------------------------------------------ updates
+    def update(
+        self,
+        likelihood: Likelihood | Observation | Sequence[Observation],
+        measurement: object = MISSING,
+        /,
+        **inputs: Any,
+    ) -> GridFilter:
+        """Measurement update: multiply by the likelihood(s) and renormalise.
+
+        Parameters
+        ----------
+        likelihood : Likelihood, Observation or sequence of Observation
+            One likelihood (then give ``measurement`` and its ``predict`` inputs), or
+            observations from :meth:`Likelihood.observe` to fuse in one update.
+        measurement : array_like, shape M
+            The measurement of a single likelihood.
+        **inputs
+            Keyword inputs of the likelihood's ``predict`` (e.g. sensor positions).
+
+        Returns
+        -------
+        GridFilter
+            ``self``, updated.
+
+        Raises
+        ------
+        ProblemValueError
+            If the log-likelihood is NaN somewhere or the measurement has zero likelihood
+            everywhere; the posterior is then left unchanged.
+
+        Notes
+        -----
+        (2.22) with the product of likelihoods (2.25), (7.26) computed as a sum of
+        log-likelihoods, normalised by ``logsumexp``.
+        """
+        obs = collect_observations(likelihood, measurement, inputs)
+        buf = self._scratch
+        np.copyto(buf, self._logp)
+        for o in obs:
+            o.accumulate(buf, self.grid.mesh)
+        self._commit(buf, "measurement")
+        self.n_updates += 1
+        return self
+
+    def motion_update(
+        self,
+        shift: Mapping[str, float] | Sequence[float] | float | None = None,
+        *,
+        noise_std: Mapping[str, float] | Sequence[float] | float | None = None,
+        boundary: str = "drop",
+        compensate_interpolation: bool = True,
+    ) -> GridFilter:
+        """Propagate the posterior through known linear motion with Gaussian process noise.
+
+        Parameters
+        ----------
+        shift : mapping of name to float, sequence of G floats, or float, optional
+            Displacement of each parameter over the step, parameter units (``Psi`` applied to
+            the state, e.g. ``-V_y dt``); missing names do not move.
+        noise_std : mapping, sequence or float, optional
+            Process-noise standard deviation per parameter over the step, parameter units
+            (``sqrt`` of the diagonal of ``Sigma_p``); zero or missing means none.
+        boundary : {"drop", "clamp"}
+            What happens to mass pushed across the edge of the grid: ``"drop"`` discards it,
+            ``"clamp"`` keeps it in the edge cells (and reflects blurred mass back). Cells
+            uncovered on the inflow side get zero mass in both cases (the blur then fills
+            them from their neighbours).
+        compensate_interpolation : bool
+            A fractional shift by linear interpolation adds the variance ``f (1 - f) h**2``
+            (``f`` the fraction of a cell, ``h`` the spacing); when True this is taken off
+            the process-noise variance of that axis (down to zero), so that the total added
+            variance is ``Sigma_p`` whenever ``Sigma_p`` exceeds it.
+
+        Returns
+        -------
+        GridFilter
+            ``self``, propagated and renormalised.
+
+        Notes
+        -----
+        The motion model ``N(Psi Omega(t - dt); Sigma_p)`` of (2.22), (6.13), (7.28):
+        shift, then separable Gaussian blur; see
+        :func:`~trajopt.estimation.motion.propagate_log_density`. Every moved or blurred
+        axis must be uniformly spaced.
+        """
+        names = self.grid.names
+        d = per_axis(shift, names, "shift")
+        q = per_axis(noise_std, names, "noise_std")
+        if not np.all(np.isfinite(d)):
+            raise ProblemValueError("shift", "every displacement must be finite")
+        if not np.all(np.isfinite(q)) or np.any(q < 0):
+            raise ProblemValueError("noise_std", "every standard deviation must be finite and >= 0")
+        choice(boundary, "boundary", BOUNDARIES)
+        logp = propagate_log_density(
+            self._logp, self.grid, d, q, boundary=boundary, compensate_interpolation=compensate_interpolation
+        )
+        if logp is self._logp:
+            return self
+        self._commit(logp, "motion_update")
+        return self
+
+    # ------------------------------------------------------------------ estimates
+    def map_index(self) -> tuple[int, ...]:
+        """Multi-index of the most probable cell."""
+        return tuple(int(i) for i in np.unravel_index(int(np.argmax(self._logp)), self.grid.shape))
+
+    def map_estimate(self) -> dict[str, float]:
+        """Mode of the posterior (2.23), as ``{name: value}`` at the most probable node."""
+        return self.grid.values_at(self.map_index())
+
+    def marginal(self, *axes: str | int, density: bool = False) -> np.ndarray:
+        """Marginal over the named axes (in the order given), summing out the others.
+
+        Parameters
+        ----------
+        *axes : str or int
+            One or more axis names (or positions), distinct.
+        density : bool
+            Return a density (mass / cell area) instead of masses.
+
+        Returns
+        -------
+        ndarray, shape ``(n_a, n_b, ...)``
+            Masses (sum 1) or density along the requested axes.
+        """
+        if not axes:
+            raise ProblemValueError("axes", f"name at least one axis of {', '.join(self.grid.names)}")
+        idx = [self.grid.axis_index(a, "axes") for a in axes]
+        if len(set(idx)) != len(idx):
+            raise ProblemValueError("axes", f"axes must be distinct, got {axes}")
+        others = tuple(i for i in range(self.grid.ndim) if i not in idx)
+        m = self._prob.sum(axis=others) if others else self._prob.copy()
+        kept = sorted(idx)
+        m = np.transpose(m, [kept.index(i) for i in idx])
+        if density:
+            for pos, i in enumerate(idx):
+                shape = [1] * len(idx)
+                shape[pos] = self.grid.shape[i]
+                m = m / self.grid.cell_widths(i).reshape(shape)
+        return m
+
+    def marginals(self) -> dict[str, np.ndarray]:
+        """Every 1-D marginal (masses), ``{name: ndarray (n_g,)}`` — one call per time step for plots."""
+        p = self._prob
+        g = self.grid.ndim
+        return {
+            n: p.sum(axis=tuple(j for j in range(g) if j != i)) if g > 1 else p.copy()
+            for i, n in enumerate(self.grid.names)
+        }
+
+    def mean(self) -> dict[str, float]:
+        """Posterior mean ``{name: value}``."""
+        return {n: float(m @ a) for n, m, a in zip(self.grid.names, self.marginals().values(), self.grid.axes)}
+
+    def covariance(self) -> np.ndarray:
+        """Posterior covariance, shape (G, G), in the order of ``grid.names``."""
+        g = self.grid.ndim
+        marg = list(self.marginals().values())
+        mu = [float(m @ a) for m, a in zip(marg, self.grid.axes)]
+        cen = [a - u for a, u in zip(self.grid.axes, mu)]
+        cov = np.empty((g, g))
+        for i in range(g):
+            cov[i, i] = float(marg[i] @ (cen[i] * cen[i]))
+            for j in range(i + 1, g):
+                m2 = self.marginal(i, j)
+                cov[i, j] = cov[j, i] = float(cen[i] @ m2 @ cen[j])
+        return cov
+
+    def std(self) -> dict[str, float]:
+        """Posterior standard deviation per parameter ``{name: value}``."""
+        return {n: float(np.sqrt(max(v, 0.0))) for n, v in zip(self.grid.names, np.diag(self.covariance()))}
+
+    def credible_interval(self, axis: str | int, level: float = 0.9) -> tuple[float, float]:
+        """Equal-tailed credible interval of one parameter from its 1-D marginal.
+
+        Parameters
+        ----------
+        axis : str or int
+            Parameter name (or axis position).
+        level : float in (0, 1)
+            Probability inside the interval.
+
+        Returns
+        -------
+        (float, float)
+            Lower and upper end, parameter units: the ``(1 - level) / 2`` and
+            ``(1 + level) / 2`` quantiles of the marginal with each cell's mass spread
+            uniformly over the cell (a piecewise-linear CDF between cell edges).
+        """
+        i = self.grid.axis_index(axis)
+        lv = fraction(level, "level", low_open=True, high_open=True)
+        m = self.marginal(i)
+        return _interval(m, self.grid.cell_edges(i), lv)
+
+    def entropy(self, *, differential: bool = False) -> float:
+        """Entropy of the posterior, nats.
+
+        ``-sum P log P`` over cells; with ``differential=True`` the differential entropy of
+        the piecewise-constant density, ``-sum P log(P / cell volume)``.
+        """
+        p = self._prob
+        mask = p > 0
+        h = -float(np.sum(p[mask] * self._logp[mask]))
+        if differential:
+            h += float(np.sum(p[mask] * np.log(self.grid.cell_volumes()[mask])))
+        return h
+
+
+def _interval(mass: np.ndarray, edges: np.ndarray, level: float) -> tuple[float, float]:
+    cdf = np.concatenate(([0.0], np.cumsum(mass)))
+    cdf /= cdf[-1]
+    cdf[-1] = 1.0
+    out = []
+    for q in (0.5 * (1.0 - level), 0.5 * (1.0 + level)):
+        k = int(np.searchsorted(cdf, q, side="left"))
+        k = min(max(k, 1), cdf.size - 1)
+        c0, c1 = cdf[k - 1], cdf[k]
+        frac = 0.0 if c1 <= c0 else (q - c0) / (c1 - c0)
+        out.append(float(edges[k - 1] + frac * (edges[k] - edges[k - 1])))
+    return out[0], out[1]
+
+
+class GridHistory:
+    """Record a grid filter's marginals and estimates every step (for the marginal-vs-time figures).
+
+    Parameters
+    ----------
+    grid : Grid
+        The filter's grid.
+
+    Examples
+    --------
+    >>> hist = GridHistory(filt.grid)
+    >>> for t, beta in ...:
+    ...     filt.update(lik, beta, positions=z(t))
+    ...     hist.record(filt, t)
+    >>> hist.marginal("r_max")        # (T, n_r_max) masses, rows in time order
+    """
+
+    def __init__(self, grid: Grid) -> None:
+        self.grid = grid
+        self.times: list[float] = []
+        self._marg: dict[str, list[np.ndarray]] = {n: [] for n in grid.names}
+        self._map: list[dict[str, float]] = []
+        self._mean: list[dict[str, float]] = []
+
+    def record(self, filt: GridFilter, t: float | None = None) -> None:
+        """Append the filter's 1-D marginals, MAP and mean (``t`` defaults to the step count)."""
+        if filt.grid is not self.grid:
+            raise ProblemValueError("filt", "the filter's grid is not this history's grid")
+        marg = filt.marginals()
+        for n, m in marg.items():
+            self._marg[n].append(m)
+        self.times.append(float(len(self.times) if t is None else t))
+        self._map.append(filt.map_estimate())
+        self._mean.append({n: float(m @ a) for (n, m), a in zip(marg.items(), self.grid.axes)})
+
+    def __len__(self) -> int:
+        return len(self.times)
+
+    def marginal(self, name: str) -> np.ndarray:
+        """Recorded 1-D marginal of ``name``, shape (T, n)."""
+        i = self.grid.axis_index(name, "name")
+        rows = self._marg[self.grid.names[i]]
+        return np.array(rows) if rows else np.empty((0, self.grid.shape[i]))
+
+    def estimates(self, kind: str = "map") -> dict[str, np.ndarray]:
+        """Recorded MAP (``"map"``) or mean (``"mean"``) estimates, ``{name: (T,)}``."""
+        choice(kind, "kind", ("map", "mean"))
+        rows = self._map if kind == "map" else self._mean
+        return {n: np.array([r[n] for r in rows]) for n in self.grid.names}
+
+    def to_dataset(self) -> Any:
+        """The record as an ``xarray.Dataset``: ``marginal_<name>(time, <name>)``, ``map_<name>``, ``mean_<name>``."""
+        import xarray as xr
+
+        data: dict[str, Any] = {}
+        coords: dict[str, Any] = {"time": np.array(self.times)}
+        for n, a in zip(self.grid.names, self.grid.axes):
+            coords[n] = a
+            data[f"marginal_{n}"] = (("time", n), self.marginal(n))
+        for kind in ("map", "mean"):
+            for n, v in self.estimates(kind).items():
+                data[f"{kind}_{n}"] = (("time",), v)
+        return xr.Dataset(data, coords=coords)
