@@ -16,10 +16,26 @@ __all__ = ["STUDIES", "load_problem", "problem_from_table", "problem_files", "PR
 PROBLEM_DIR = Path(__file__).resolve().parent
 
 
-def _studies() -> dict[str, type]:
-    from problems.formation_selection import FormationSelection
+#: study name -> "module:class" of its frozen problem dataclass
+_STUDY_PATHS = {
+    "formation_selection": "problems.formation_selection:FormationSelection",
+    "adaptive_sampling": "problems.adaptive_sampling:AdaptiveSampling",
+    "sensor_placement": "problems.sensor_placement:SensorPlacement",
+}
 
-    return {"formation_selection": FormationSelection}
+
+def _studies() -> dict[str, type]:
+    import importlib
+
+    out = {}
+    for name, path in _STUDY_PATHS.items():
+        mod, cls = path.split(":")
+        try:
+            out[name] = getattr(importlib.import_module(mod), cls)
+        except ModuleNotFoundError as exc:  # a study whose module is not present is not offered
+            if exc.name != mod:
+                raise
+    return out
 
 
 STUDIES = _studies()

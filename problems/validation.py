@@ -75,6 +75,20 @@ def _validate_formation(result: Result) -> dict:
     }
 
 
+#: study -> "module:function" of its validation and of its figure writer (other studies' modules)
+_VALIDATORS = {"sensor_placement": "problems.sensor_report:validate",
+               "adaptive_sampling": "problems.adaptive_report:validate"}
+_FIGURES = {"sensor_placement": "problems.sensor_report:figures",
+            "adaptive_sampling": "problems.adaptive_report:figures"}
+
+
+def _load(path: str):
+    import importlib
+
+    mod, fn = path.split(":")
+    return getattr(importlib.import_module(mod), fn)
+
+
 def validate(result: Result) -> Result:
     """Re-simulate a solved design in closed loop and attach the summary under ``validation``."""
     study = getattr(result.problem, "study", None)
@@ -82,6 +96,8 @@ def validate(result: Result) -> Result:
         extra = dict(result.extra)
         extra.update(_validate_formation(result))
         return dataclasses.replace(result, extra=extra)
+    if study in _VALIDATORS:
+        return _load(_VALIDATORS[study])(result)
     return result
 
 
@@ -145,6 +161,9 @@ def _formation_figures(result: Result, out: Path):
 
 def figures_for(problem):
     """The study-specific figure writer for ``problem`` (or None)."""
-    if getattr(problem, "study", None) == "formation_selection":
+    study = getattr(problem, "study", None)
+    if study == "formation_selection":
         return _formation_figures
+    if study in _FIGURES:
+        return _load(_FIGURES[study])
     return None

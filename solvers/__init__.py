@@ -12,14 +12,30 @@ from trajopt.errors import ProblemValueError, SolverFailure
 __all__ = ["solve", "Result", "Status", "METHODS"]
 
 
+#: method name -> "module:function"; every function is ``f(problem, **options) -> Result``
+_METHOD_PATHS = {
+    "grid": "solvers.grid:solve_grid",
+    "parallel": "solvers.parallel:solve_parallel",
+    "ipopt": "solvers.ipopt:solve_ipopt",
+    "convex": "solvers.convex:solve_convex",
+    "milp": "solvers.milp:solve_milp",
+    "greedy": "solvers.greedy:solve_greedy",
+}
+METHODS = tuple(_METHOD_PATHS)
+
+
 def _methods():
-    from solvers.grid import solve_grid
-    from solvers.parallel import solve_parallel
+    import importlib
 
-    return {"grid": solve_grid, "parallel": solve_parallel}
-
-
-METHODS = ("grid", "parallel")
+    out = {}
+    for name, path in _METHOD_PATHS.items():
+        mod, fn = path.split(":")
+        try:
+            out[name] = getattr(importlib.import_module(mod), fn)
+        except ModuleNotFoundError as exc:
+            if exc.name != mod:
+                raise
+    return out
 
 
 def solve(problem, method: str | None = None, *, raise_on_failure: bool = False, **options) -> Result:

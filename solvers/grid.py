@@ -48,6 +48,10 @@ def solve_grid(problem, **options) -> Result:
     """Evaluate every grid candidate in one vectorised call and return the best."""
     from trajopt.errors import check_options
 
+    if getattr(problem, "kind", "grid_search") == "subset_selection":
+        from solvers.subset import solve_subset_enumeration
+
+        return solve_subset_enumeration(problem, **options)
     check_options("solve(method='grid')", options, ())
     t0 = time.perf_counter()
     grid = problem.decision_grid()
