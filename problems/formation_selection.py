@@ -145,7 +145,7 @@ class Simulation:
 class SolverSpec:
     """Default solver and its settings (``trajopt run`` uses these)."""
 
-    method: Literal["grid", "parallel"] = "grid"
+    method: Literal["grid", "parallel", "ipopt"] = "grid"
     n_jobs: int = 2
 
     def __post_init__(self) -> None:
@@ -175,7 +175,7 @@ class FormationSelection:
     solver: SolverSpec = field(default_factory=SolverSpec)
     title: str = ""
 
-    methods = ("grid", "parallel")
+    methods = ("grid", "parallel", "ipopt")
 
     def __post_init__(self) -> None:
         names = self.flow.build().param_names

@@ -141,3 +141,24 @@ def test_validation_resimulates_the_solution(fig54):
     assert v["status"] == "ok"
     assert v["objective_relative_difference"] < 1e-6
     assert v["final_formation_error"] < 0.01 * result.x["radius"]
+
+
+def test_ipopt_agrees_with_grid_on_fig_5_6_within_grid_spacing():
+    """Cross-check: the exhaustive 81 × 40 map and IPOPT on the spline surrogate find the same
+    optimum to within one grid spacing (1 in centre distance, 1 in radius)."""
+    problem = load_problem("problems/rankine_circle_map.toml")
+    grid = solve(problem, "grid")
+    ipopt = solve(problem, "ipopt")
+    assert ipopt.success, ipopt.message
+    assert ipopt.stats["return_status"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+    assert abs(ipopt.x["center_distance"] - grid.x["center_distance"]) <= 1.0
+    assert abs(ipopt.x["radius"] - grid.x["radius"]) <= 1.0
+    # the simulated objective at IPOPT's point is as good as the grid's best to within 5 %
+    assert ipopt.objective <= 1.05 * grid.objective
+
+
+def test_ipopt_iteration_limit_is_a_status():
+    problem = load_problem("problems/rankine_circle_center.toml")
+    r = solve(problem, "ipopt", max_iter=0, starts=1, refine=0)
+    assert r.status.value == "iteration_limit"
+    assert "Maximum_Iterations_Exceeded" in r.stats["return_status"]
