@@ -83,6 +83,19 @@ class Flow:
         z = np.asarray(z, dtype=complex)
         return self._velocity(z, *self._split(z, theta))
 
+    def evaluate(self, z: ArrayLike, *components: ArrayLike) -> NDArray[np.complex128]:
+        """Flow velocity with the parameters given as separate broadcastable arrays.
+
+        ``evaluate(z, p_1, ..., p_G)`` broadcasts ``z`` against every ``p_i`` (numpy rules), the
+        form a grid filter's ``predict`` needs: positions of shape ``(n, 1, 1, 1)`` against
+        parameter meshes of shape ``(1, A, B, C)`` give the flow at every vehicle for every cell.
+        """
+        if len(components) != len(self.param_names):
+            from trajopt.errors import ProblemValueError
+
+            raise ProblemValueError("theta", f"expected {len(self.param_names)} parameter arrays, got {len(components)}")
+        return self._velocity(np.asarray(z, dtype=complex), *(np.asarray(c, dtype=float) for c in components))
+
     def jacobian(self, z: ArrayLike, theta: ArrayLike | None = None) -> tuple[NDArray, NDArray]:
         """Analytic spatial Jacobian of the flow.
 

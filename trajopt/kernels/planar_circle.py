@@ -19,7 +19,7 @@ import math
 import numba as nb
 import numpy as np
 
-__all__ = ["FLOW_IDS", "circle_gramians", "STATUS_OK", "STATUS_NONFINITE", "STATUS_STALLED"]
+__all__ = ["FLOW_IDS", "circle_gramians", "fly_circle", "STATUS_OK", "STATUS_NONFINITE", "STATUS_STALLED"]
 
 #: Flow models the kernel evaluates natively, with their parameter layout.
 FLOW_IDS = {"rankine": 0, "uniform": 1}
@@ -59,18 +59,25 @@ def _flow(flow_id, x, y, Q, j):
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
-def _derivs(flow_id, P, j, x, y, hx, hy, n, inv_omega0, mode, c0x, c0y, dist, gain, informed,
+def _derivs(flow_id, P, j, Pd, jd, same, x, y, hx, hy, n, inv_omega0, mode, c0x, c0y, dist, gain, informed,
             u_max, nu_max, D, stage, fu, fv, cx, cy, ex, ey, sp):
-    """Closed-loop derivatives of trajectory ``j``'s n vehicles into ``D[stage]``; flow into fu, fv.
+    """Closed-loop derivatives of trajectory ``j``'s n vehicles into ``D[stage]``.
 
+    The controller steers with the flow of constants ``P[j]``; the vehicles move in the flow of
+    ``Pd[jd]`` (the same flow when ``same``), whose values at the vehicles go to ``fu, fv``.
     Whole arrays and indices are passed (no views) so the loop does no reference counting.
     """
     mcx = 0.0
     mcy = 0.0
     for k in range(n):
         u_, v_, ux, uy, vx_, vy_ = _flow(flow_id, x[k], y[k], P, j)
-        fu[k] = u_
-        fv[k] = v_
+        if same:
+            fu[k] = u_
+            fv[k] = v_
+        else:
+            tu, tv, _a, _b, _c, _d = _flow(flow_id, x[k], y[k], Pd, jd)
+            fu[k] = tu
+            fv[k] = tv
         wx = hx[k] + u_
         wy = hy[k] + v_
         s = math.sqrt(wx * wx + wy * wy)
@@ -91,8 +98,8 @@ def _derivs(flow_id, P, j, x, y, hx, hy, n, inv_omega0, mode, c0x, c0y, dist, ga
         fdy = vx_ * wx + vy_ * wy
         D[stage, 2, k] = fdx
         D[stage, 3, k] = fdy
-        D[stage, 0, k] = wx
-        D[stage, 1, k] = wy
+        D[stage, 0, k] = hx[k] + fu[k]
+        D[stage, 1, k] = hy[k] + fv[k]
     mcx *= 1.0 / n
     mcy *= 1.0 / n
     for k in range(n):
@@ -112,7 +119,8 @@ def _derivs(flow_id, P, j, x, y, hx, hy, n, inv_omega0, mode, c0x, c0y, dist, ga
             nu = nu_max
         elif nu < -nu_max:
             nu = -nu_max
-        den = sp[k] - (e1 * fu[k] + e2 * fv[k])
+        # the controller's flow at the vehicle: its course direction times speed minus heading
+        den = sp[k] - (e1 * (sp[k] * e1 - hx[k]) + e2 * (sp[k] * e2 - hy[k]))
         if abs(den) < 1e-12:
             den = -1e-12 if den < 0 else 1e-12
         u = (sp[k] * nu - (-e2 * D[stage, 2, k] + e1 * D[stage, 3, k])) / den
@@ -161,7 +169,7 @@ def _circle_gramians(flow_id, theta, eps, x0, y0, hx0, hy0, radius, direction, m
             for j in range(J):
                 for k in range(n):
                     x1[k] = X[j, k]; y1[k] = Y[j, k]; hx1[k] = HX[j, k]; hy1[k] = HY[j, k]
-                _derivs(flow_id, Q, j, x1, y1, hx1, hy1, n, inv_omega0, mode, c0x[b], c0y[b], dist[b],
+                _derivs(flow_id, Q, j, Q, j, True, x1, y1, hx1, hy1, n, inv_omega0, mode, c0x[b], c0y[b], dist[b],
                         gain, informed, u_max, nu_max, D, 0, fu, fv, cx, cy, ex, ey, sp)
                 any_slow = False
                 for k in range(n):
@@ -180,7 +188,7 @@ def _circle_gramians(flow_id, theta, eps, x0, y0, hx0, hy0, radius, direction, m
                     for k in range(n):
                         xs[k] = x1[k] + h * D[st - 1, 0, k]; ys[k] = y1[k] + h * D[st - 1, 1, k]
                         hxs[k] = hx1[k] + h * D[st - 1, 2, k]; hys[k] = hy1[k] + h * D[st - 1, 3, k]
-                    _derivs(flow_id, Q, j, xs, ys, hxs, hys, n, inv_omega0, mode, c0x[b], c0y[b], dist[b],
+                    _derivs(flow_id, Q, j, Q, j, True, xs, ys, hxs, hys, n, inv_omega0, mode, c0x[b], c0y[b], dist[b],
                             gain, informed, u_max, nu_max, D, st, fu, fv, cx, cy, ex, ey, sp)
                 c6 = dt / 6.0
                 for k in range(n):
@@ -208,6 +216,75 @@ def _circle_gramians(flow_id, theta, eps, x0, y0, hx0, hy0, radius, direction, m
                 W[b, i, q] /= 4.0 * eps[b, i] * eps[b, q]
                 W[b, q, i] = W[b, i, q]
     return W, status
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _fly(flow_id, theta_true, theta_ctrl, x, y, hx, hy, radius, direction, mode, c0x, c0y, dist, gain, informed,
+         u_max, nu_max, dt, nsteps):
+    """Integrate one fleet for ``nsteps`` RK4 steps: moved by the true flow, steered with another."""
+    n = x.shape[0]
+    Pd = np.empty((1, theta_true.shape[0])); Pd[0, :] = theta_true
+    Pc = np.empty((1, theta_ctrl.shape[0])); Pc[0, :] = theta_ctrl
+    Qd = np.empty((1, 5)); Qc = np.empty((1, 5))
+    _prepare(flow_id, Pd, Qd)
+    _prepare(flow_id, Pc, Qc)
+    inv_omega0 = direction * radius
+    D = np.empty((4, 4, n))
+    xs = np.empty(n); ys = np.empty(n); hxs = np.empty(n); hys = np.empty(n)
+    fu = np.empty(n); fv = np.empty(n); cx = np.empty(n); cy = np.empty(n)
+    ex = np.empty(n); ey = np.empty(n); sp = np.empty(n)
+    X = x.copy(); Y = y.copy(); HX = hx.copy(); HY = hy.copy()
+    for step in range(nsteps):
+        _derivs(flow_id, Qc, 0, Qd, 0, False, X, Y, HX, HY, n, inv_omega0, mode, c0x, c0y, dist, gain, informed,
+                u_max, nu_max, D, 0, fu, fv, cx, cy, ex, ey, sp)
+        for st in range(1, 4):
+            h = 0.5 * dt if st < 3 else dt
+            for k in range(n):
+                xs[k] = X[k] + h * D[st - 1, 0, k]; ys[k] = Y[k] + h * D[st - 1, 1, k]
+                hxs[k] = HX[k] + h * D[st - 1, 2, k]; hys[k] = HY[k] + h * D[st - 1, 3, k]
+            _derivs(flow_id, Qc, 0, Qd, 0, False, xs, ys, hxs, hys, n, inv_omega0, mode, c0x, c0y, dist, gain,
+                    informed, u_max, nu_max, D, st, fu, fv, cx, cy, ex, ey, sp)
+        c6 = dt / 6.0
+        for k in range(n):
+            X[k] += c6 * (D[0, 0, k] + 2.0 * D[1, 0, k] + 2.0 * D[2, 0, k] + D[3, 0, k])
+            Y[k] += c6 * (D[0, 1, k] + 2.0 * D[1, 1, k] + 2.0 * D[2, 1, k] + D[3, 1, k])
+            a = HX[k] + c6 * (D[0, 2, k] + 2.0 * D[1, 2, k] + 2.0 * D[2, 2, k] + D[3, 2, k])
+            c = HY[k] + c6 * (D[0, 3, k] + 2.0 * D[1, 3, k] + 2.0 * D[2, 3, k] + D[3, 3, k])
+            nrm = math.sqrt(a * a + c * c)
+            HX[k] = a / nrm
+            HY[k] = c / nrm
+    return X, Y, HX, HY
+
+
+def fly_circle(flow_model: str, theta_true: np.ndarray, theta_control: np.ndarray, r: np.ndarray,
+               heading: np.ndarray, radius: float, *, center: complex | None = None, distance: float | None = None,
+               direction: int = 1, gain: float = 0.1, informed: np.ndarray | None = None,
+               u_max: float = np.pi / 2, nu_max: float = np.pi / 2, dt: float = 0.1, nsteps: int = 10
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """Fly one fleet under circle steering: moved by the flow ``theta_true``, steered with ``theta_control``.
+
+    The compiled twin of :class:`trajopt.vehicles.PlanarParticles` with ``control_flow`` set
+    (the adaptive mission's closed loop: the controller uses the estimated flow (Table 1, step 2)).
+
+    Returns
+    -------
+    (r, heading) : complex positions (n,) and headings θ (n,) after ``nsteps`` RK4 steps.
+    """
+    r = np.asarray(r, dtype=complex).ravel()
+    h = np.exp(1j * np.asarray(heading, dtype=float).ravel())
+    n = r.size
+    if center is not None:
+        mode, c0x, c0y, dist = MODE_CENTER, float(np.real(center)), float(np.imag(center)), 0.0
+    elif distance is not None:
+        mode, c0x, c0y, dist = MODE_DISTANCE, 0.0, 0.0, float(distance)
+    else:
+        mode, c0x, c0y, dist = MODE_FREE, 0.0, 0.0, 0.0
+    inf = np.ones(n) if informed is None else np.asarray(informed, dtype=float)
+    X, Y, HX, HY = _fly(FLOW_IDS[flow_model], np.asarray(theta_true, dtype=float), np.asarray(theta_control, dtype=float),
+                        np.ascontiguousarray(r.real), np.ascontiguousarray(r.imag), np.ascontiguousarray(h.real),
+                        np.ascontiguousarray(h.imag), float(radius), float(direction), mode, c0x, c0y, dist,
+                        float(gain), inf, float(u_max), float(nu_max), float(dt), int(nsteps))
+    return X + 1j * Y, np.arctan2(HY, HX)
 
 
 def circle_gramians(
