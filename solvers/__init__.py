@@ -20,6 +20,7 @@ _METHOD_PATHS = {
     "convex": "solvers.convex:solve_convex",
     "milp": "solvers.milp:solve_milp",
     "greedy": "solvers.greedy:solve_greedy",
+    "mission": "solvers.mission:solve_mission",
 }
 METHODS = tuple(_METHOD_PATHS)
 

@@ -76,7 +76,10 @@ class Result:
     problem : object
         The problem solved.
     extra : dict
-        Study-specific results (validation summary, iteration lists, estimates).
+        Study-specific results (validation summary, iteration lists, estimates), written to
+        result.json.
+    details : object
+        Full study-specific output for figures and further analysis (not written to JSON).
     """
 
     status: Status
@@ -87,6 +90,7 @@ class Result:
     map: Any = None
     problem: Any = None
     extra: dict = field(default_factory=dict)
+    details: Any = field(default=None, repr=False, compare=False)
 
     @property
     def success(self) -> bool:

@@ -46,8 +46,8 @@ class MissionSettings:
     truth : tuple of float
         True ``(r_max, v_max, μ)``.
     prior_bounds : tuple of (float, float)
-        Bounds of the uniform prior per parameter; the filter's nodes are the centres of
-        ``prior_cells`` equal cells.
+        Bounds of the uniform prior per parameter, split into ``prior_cells`` equal cells
+        (see :meth:`grid`).
     center_distances, radii : ndarray
         Candidate grids of ``|c0|`` and radius (a single radius fixes it, as in Fig 5.8).
     """
@@ -79,16 +79,18 @@ class MissionSettings:
     def __post_init__(self) -> None:
         if self.n < 1:
             raise ProblemValueError("vehicles.n", f"must be >= 1, got {self.n}")
-        for name in ("t_opt", "t_final", "dt", "measure_every", "noise"):
+        fields = {"t_opt": "observability.horizon", "t_final": "mission.duration", "dt": "simulation.dt",
+                  "measure_every": "estimator.measure_every", "noise": "estimator.noise"}
+        for name, where in fields.items():
             if not getattr(self, name) > 0:
-                raise ProblemValueError(f"mission.{name}", f"must be > 0, got {getattr(self, name)}")
+                raise ProblemValueError(where, f"must be > 0, got {getattr(self, name)}")
         k = self.t_final / self.t_opt
-        if abs(k - round(k)) > 1e-9:
-            raise ProblemValueError("mission.t_final", f"must be a whole number of t_opt = {self.t_opt}")
+        if abs(k - round(k)) > 1e-9 or round(k) < 1:
+            raise ProblemValueError("mission.duration", f"must be a whole number (>= 1) of horizons T_opt = {self.t_opt}")
         m = self.t_opt / self.measure_every
         s = self.measure_every / self.dt
         if abs(m - round(m)) > 1e-9 or abs(s - round(s)) > 1e-9:
-            raise ProblemValueError("mission.measure_every", "must divide t_opt and be a multiple of dt")
+            raise ProblemValueError("estimator.measure_every", "must divide the horizon T_opt and be a multiple of simulation.dt")
         if self.scoring not in ("transient", "steady", "steady+transient"):
             raise ProblemValueError("mission.scoring", f"must be transient, steady or steady+transient, got {self.scoring!r}")
         if not 0 <= self.hysteresis < 1:
@@ -106,10 +108,14 @@ class MissionSettings:
         return round(self.t_final / self.t_opt)
 
     def grid(self) -> Grid:
+        """Filter grid: ``cells`` equal cells per bound, nodes at ``lo + h, lo + 2h, ..., hi``.
+
+        The lower bound itself is not a node (``r_max = 0`` is a singular vortex), so with the
+        default bounds round parameter values such as (30, 0.6, 0.8) are nodes.
+        """
         axes = {}
         for (lo, hi), c, name in zip(self.prior_bounds, self.prior_cells, PARAMS):
-            h = (hi - lo) / c
-            axes[name] = np.linspace(lo + h / 2, hi - h / 2, c)
+            axes[name] = np.linspace(lo, hi, c + 1)[1:]
         return Grid(axes)
 
 

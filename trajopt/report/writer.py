@@ -47,8 +47,10 @@ def write_report(result, out: str | Path, *, figures=None) -> dict[str, Path]:
         written["map"] = out / "map.nc"
         objective = result.map.attrs.get("objective")
         if objective in result.map:
-            figs.append((f"{objective} map", plot_map(result.map, objective, out / f"{objective}.png",
-                                                       best=result.x or None, title=getattr(result.problem, "title", "") or objective)))
+            path = plot_map(result.map, objective, out / f"{objective}.png", best=result.x or None,
+                            title=getattr(result.problem, "title", "") or objective)
+            if path is not None:
+                figs.append((f"{objective} map", path))
     if figures is not None:
         figs.extend(figures(result, out))  # may add study summaries to result.extra
     doc = result.to_dict()
