@@ -53,4 +53,10 @@ def parallel_map(
     f = joblib.Memory(str(cache_dir), verbose=0).cache(func) if cache_dir is not None else func
     if n_jobs == 1 and backend is None:
         return [f(it) for it in items]
-    return list(joblib.Parallel(n_jobs=n_jobs, backend=backend, verbose=verbose)(joblib.delayed(f)(it) for it in items))
+    tasks = (joblib.delayed(f)(it) for it in items)
+    if backend == "dask":
+        # the dask backend is selected through parallel_config (it needs a distributed Client);
+        # passing it to Parallel by name forwards joblib's own keywords to Client.submit
+        with joblib.parallel_config(backend="dask"):
+            return list(joblib.Parallel(n_jobs=n_jobs, verbose=verbose)(tasks))
+    return list(joblib.Parallel(n_jobs=n_jobs, backend=backend, verbose=verbose)(tasks))
