@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import multiprocessing
 import time
 
 import numpy as np
@@ -18,6 +19,10 @@ __all__ = ["solve_mission", "mission_summary"]
 def mission_summary(args: tuple[MissionSettings, int]) -> dict:
     """One mission reduced to what the Monte Carlo statistics need (picklable, small)."""
     settings, seed = args
+    if multiprocessing.parent_process() is not None:
+        import numba
+
+        numba.set_num_threads(1)  # in a worker process the workers are the parallelism
     t0 = time.perf_counter()
     res = run_mission(settings, seed)
     return {"seed": seed, "chi": res.chi, "feasible_true": res.feasible_true,

@@ -204,7 +204,8 @@ def search_formation(settings: MissionSettings, est: NDArray, r: NDArray, th: ND
     """``argmin`` of the metric over the candidate grid (5.5).
 
     ``search="grid"`` scores every candidate; ``"refine"`` scores every ``stride``-th candidate
-    along each axis and then every candidate within ``stride`` nodes of the best coarse one.
+    along each axis, then repeatedly the nodes at half the previous step within one previous
+    step of the incumbent, down to a step of one node (a coarse map plus pattern search).
     ``allowed`` (bool, grid-shaped) excludes candidates (infeasible under the estimate).
 
     Returns
@@ -233,11 +234,20 @@ def search_formation(settings: MissionSettings, est: NDArray, r: NDArray, th: ND
         coarse[::s, ::s] = True
         coarse[-1, ::s] = True
         coarse[::s, -1] = True
+        coarse[-1, -1] = True
         evaluate(coarse)
-        best = np.unravel_index(np.argmin(np.where(np.isnan(values), np.inf, values)), shape)
-        window = np.zeros(shape, dtype=bool)
-        window[max(0, best[0] - s):best[0] + s + 1, max(0, best[1] - s):best[1] + s + 1] = True
-        evaluate(window)
+        # pattern search: halve the step around the incumbent until it is one node
+        while s > 1:
+            best = np.unravel_index(np.argmin(np.where(np.isnan(values), np.inf, values)), shape)
+            h = s
+            s = max(1, s // 2)
+            window = np.zeros(shape, dtype=bool)
+            rows = np.arange(max(0, best[0] - h), min(shape[0], best[0] + h + 1))
+            cols = np.arange(max(0, best[1] - h), min(shape[1], best[1] + h + 1))
+            rows = rows[(rows - best[0]) % s == 0]
+            cols = cols[(cols - best[1]) % s == 0]
+            window[np.ix_(rows, cols)] = True
+            evaluate(window)
     filled = np.where(np.isnan(values), np.inf, values)
     best = np.unravel_index(np.argmin(filled), shape)
     return (int(best[0]), int(best[1])), values, int(np.isfinite(values).sum() + np.isinf(values).sum())

@@ -17,6 +17,8 @@ _REGISTRY: dict[str, Callable[[], dict]] = {}
 _MODULES = (
     "trajopt.bench.gramian",
     "trajopt.bench.estimation",
+    "trajopt.bench.adaptive",
+    "trajopt.bench.sensors",
 )
 
 
