@@ -200,7 +200,8 @@ def _score(settings: MissionSettings, est: NDArray, r: NDArray, th: NDArray, d: 
 
 
 def search_formation(settings: MissionSettings, est: NDArray, r: NDArray, th: NDArray,
-                     allowed: NDArray | None = None, search: str | None = None) -> tuple[tuple[int, int], NDArray, int]:
+                     allowed: NDArray | None = None, search: str | None = None,
+                     cache: dict | None = None) -> tuple[tuple[int, int], NDArray, int]:
     """``argmin`` of the metric over the candidate grid (5.5).
 
     ``search="grid"`` scores every candidate; ``"refine"`` scores every ``stride``-th candidate
@@ -208,11 +209,18 @@ def search_formation(settings: MissionSettings, est: NDArray, r: NDArray, th: ND
     step of the incumbent, down to a step of one node (a coarse map plus pattern search).
     ``allowed`` (bool, grid-shaped) excludes candidates (infeasible under the estimate).
 
+    ``cache`` (a dict kept across calls) memoises scores that do not depend on the vehicles'
+    states — the ``"steady"`` scoring is a function of the estimate and the candidate only — so
+    a mission whose estimate has settled re-scores nothing.
+
     Returns
     -------
     (index, values, evaluations) : grid index of the best candidate, the grid of values (NaN
-        where not evaluated, inf where unusable or excluded), and the number scored.
+        where not evaluated, inf where unusable or excluded), and the number of Gramians computed.
     """
+    use_cache = cache is not None and settings.scoring == "steady"
+    key0 = tuple(float(v) for v in est)
+    computed = 0
     dgrid, agrid = settings.center_distances, settings.radii
     shape = (dgrid.size, agrid.size)
     values = np.full(shape, np.nan)
@@ -220,11 +228,21 @@ def search_formation(settings: MissionSettings, est: NDArray, r: NDArray, th: ND
     search = search or settings.search
 
     def evaluate(mask: NDArray) -> None:
+        nonlocal computed
         todo = mask & np.isnan(values)
-        idx = np.nonzero(todo & allowed)
         values[todo & ~allowed] = np.inf
+        idx = np.nonzero(todo & allowed)
+        if use_cache:
+            hit = np.array([(key0, i, j) in cache for i, j in zip(*idx)], dtype=bool)
+            for i, j in zip(idx[0][hit], idx[1][hit]):
+                values[i, j] = cache[(key0, i, j)]
+            idx = (idx[0][~hit], idx[1][~hit])
         if idx[0].size:
             values[idx] = _score(settings, est, r, th, dgrid[idx[0]], agrid[idx[1]])
+            computed += idx[0].size
+            if use_cache:
+                for i, j in zip(*idx):
+                    cache[(key0, i, j)] = values[i, j]
 
     if search == "grid":
         evaluate(np.ones(shape, dtype=bool))
@@ -250,7 +268,7 @@ def search_formation(settings: MissionSettings, est: NDArray, r: NDArray, th: ND
             evaluate(window)
     filled = np.where(np.isnan(values), np.inf, values)
     best = np.unravel_index(np.argmin(filled), shape)
-    return (int(best[0]), int(best[1])), values, int(np.isfinite(values).sum() + np.isinf(values).sum())
+    return (int(best[0]), int(best[1])), values, computed
 
 
 def _rankine_predict(params, z):
@@ -294,6 +312,7 @@ def run_mission(settings: MissionSettings, seed: int) -> MissionResult:
     chis, maps, feas_est, feas_true, ests = [], [], [], [], [est.copy()]
     evaluations = 0
     current = None
+    score_cache: dict = {}
     steps_per_meas = round(settings.measure_every / settings.dt)
     meas_per_iter = round(settings.t_opt / settings.measure_every)
     store_stride = max(1, round(settings.store_every / settings.measure_every))
@@ -308,7 +327,7 @@ def run_mission(settings: MissionSettings, seed: int) -> MissionResult:
             allowed = circle_feasible(RankineVortex(*est), est, dd, aa)
             if not allowed.any():
                 allowed = None  # nothing feasible under the estimate: fall back to all candidates
-        best, values, n_eval = search_formation(settings, est, r, th, allowed)
+        best, values, n_eval = search_formation(settings, est, r, th, allowed, cache=score_cache)
         evaluations += n_eval
         if current is not None and settings.hysteresis > 0:
             cur = values[current]
