@@ -73,7 +73,7 @@ def test_solve_rejects_unknown_options_and_methods():
     with pytest.raises(UnknownOptionError, match="accepted"):
         solve(p, "grid", tolerance=1e-3)
     with pytest.raises(ProblemValueError, match="solver.method"):
-        solve(p, "ipopt")
+        solve(p, "milp")
 
 
 def test_infeasible_result_is_a_status_with_a_message():
