@@ -42,6 +42,26 @@ def fly_formation(problem, center_distance: float, radius: float, *, store_every
     return sim, steer, model
 
 
+def pattern_subset_summary(result: Result) -> dict | None:
+    """Candidates, unobservable count and median log10 objective per pattern subset (Fig 5.5)."""
+    from problems.formation_selection import pattern_subset
+
+    p, ds = result.problem, result.map
+    if ds is None or p.flow.model != "rankine" or not all(ds.sizes[k] > 1 for k in ("center_distance", "radius")):
+        return None
+    sub = pattern_subset(*np.meshgrid(ds.center_distance.values, ds.radius.values, indexing="ij"), p.flow.r_max)
+    obj = ds[p.objective_metric].values
+    summary = {}
+    for name in ("inside", "crossing", "enclosing", "outside"):
+        sel = sub == name
+        if sel.any():
+            v = obj[sel]
+            fin = v[np.isfinite(v)]
+            summary[name] = {"candidates": int(sel.sum()), "unobservable": int((~np.isfinite(v)).sum()),
+                             "median_log10": float(np.median(np.log10(fin))) if fin.size else None}
+    return summary
+
+
 def _validate_formation(result: Result) -> dict:
     from trajopt.gramian import metric
     from trajopt.vehicles import course_speed
@@ -62,17 +82,20 @@ def _validate_formation(result: Result) -> dict:
     rel = abs(recomputed - result.objective) / abs(result.objective) if np.isfinite(result.objective) and result.objective else 0.0
     # control effort: the turn rate actually commanded, from the stored headings
     dth = np.diff(np.unwrap(th, axis=0), axis=0) / (sim.t[1] - sim.t[0])
-    return {
-        "validation": {
-            "engine": "numpy (independent of the compiled scoring kernel)",
-            "status": "ok" if int(sim.status.max()) == 0 else f"flagged ({int(sim.status.max())})",
-            "objective_recomputed": recomputed,
-            "objective_relative_difference": rel,
-            "max_formation_error": float(err.max()),
-            "final_formation_error": float(err[-1].max()),
-            "mean_turn_rate_squared": float(np.mean(dth**2)),
-        }
+    out = {}
+    subsets = pattern_subset_summary(result)
+    if subsets is not None:
+        out["pattern_subsets"] = subsets
+    out["validation"] = {
+        "engine": "numpy (independent of the compiled scoring kernel)",
+        "status": "ok" if int(sim.status.max()) == 0 else f"flagged ({int(sim.status.max())})",
+        "objective_recomputed": recomputed,
+        "objective_relative_difference": rel,
+        "max_formation_error": float(err.max()),
+        "final_formation_error": float(err[-1].max()),
+        "mean_turn_rate_squared": float(np.mean(dth**2)),
     }
+    return out
 
 
 #: study -> "module:function" of its validation and of its figure writer (other studies' modules)
@@ -107,7 +130,6 @@ def _formation_figures(result: Result, out: Path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from problems.formation_selection import pattern_subset
     from trajopt.report.figures import plot_map
 
     figs = []
@@ -126,17 +148,6 @@ def _formation_figures(result: Result, out: Path):
             path = plot_map(ds, p.objective_metric, out / "map_with_subsets.png", best=result.x,
                             title="pattern subsets: inside / crossing / enclosing / outside r_max", overlays=overlay)
             figs.append(("map with pattern-subset boundaries", path))
-            sub = pattern_subset(*np.meshgrid(ds.center_distance.values, ds.radius.values, indexing="ij"), r_max)
-            obj = ds[p.objective_metric].values
-            summary = {}
-            for name in ("inside", "crossing", "enclosing", "outside"):
-                sel = sub == name
-                if sel.any():
-                    v = obj[sel]
-                    fin = v[np.isfinite(v)]
-                    summary[name] = {"candidates": int(sel.sum()), "unobservable": int((~np.isfinite(v)).sum()),
-                                     "median_log10": float(np.median(np.log10(fin))) if fin.size else None}
-            result.extra["pattern_subsets"] = summary
     if result.x:
         from problems.validation import fly_formation
 

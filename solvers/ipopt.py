@@ -44,16 +44,14 @@ IPOPT_STATUS = {
 
 
 def _surrogate_values(problem, grid: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Objective on the grid and which candidates are usable (valid simulation, finite value)."""
     values, status = problem.evaluate(mesh(grid))
     obj = np.asarray(values[problem.objective_metric], dtype=float)
-    sign = 1.0 if problem.sense == "min" else -1.0
-    usable = (np.asarray(status) == 0) & np.isfinite(obj)
-    return obj, usable if sign > 0 else usable
+    return obj, (np.asarray(status) == 0) & np.isfinite(obj)
 
 
 def _fit(problem, grid, obj, usable, varying):
     """Log-objective (sign-adjusted to minimisation) on the grid, unusable cells set high."""
-    sign = 1.0 if problem.sense == "min" else -1.0
     if problem.sense == "min":
         with np.errstate(divide="ignore", invalid="ignore"):
             f = np.log(np.where(usable & (obj > 0), obj, np.nan))
@@ -69,7 +67,6 @@ def _fit(problem, grid, obj, usable, varying):
     axes = [grid[k] for k in varying]
     fv = fv.reshape(tuple(len(a) for a in axes))
     interp = ca.interpolant("surrogate", "bspline", axes, fv.ravel(order="F"))
-    del sign
     return interp, f
 
 

@@ -31,6 +31,7 @@ __all__ = [
     "sum_gramians",
     "METRICS",
     "metric",
+    "metric_sense",
     "metrics",
     "unobservability_index",
     "condition_number",
@@ -370,5 +371,3 @@ def metrics(w: ArrayLike, names: tuple[str, ...] | list[str] | None = None, rtol
     """Several metrics at once (default: all of :data:`METRICS`)."""
     return {n: metric(w, n, rtol) for n in (names or tuple(METRICS))}
 
-
-__all__ += ["metric_sense"]
