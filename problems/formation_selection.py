@@ -22,7 +22,7 @@ from problems.spec import GridSpec, decision_values
 from trajopt.errors import ProblemValueError
 from trajopt.flows import RankineVortex, UniformFlow
 from trajopt.flows.base import Flow
-from trajopt.formations import formation_gramians, start_on_circle
+from trajopt.formations import formation_gramians, spirograph_gramians, start_on_circle
 from trajopt.gramian import METRICS, metric, metric_sense
 
 __all__ = ["FlowSpec", "Decision", "Formation", "Vehicles", "Steering", "Observability", "Simulation",
@@ -55,10 +55,13 @@ class Decision:
 
     center_distance: float | GridSpec = 28.0
     radius: float | GridSpec = 10.0
+    rotation_rate: float | GridSpec = 0.0  # Ω of the spirograph family's rotating frame (rad per unit time)
 
     def __post_init__(self) -> None:
         cd = decision_values(self.center_distance)
         rd = decision_values(self.radius)
+        if not np.all(np.isfinite(decision_values(self.rotation_rate))):
+            raise ProblemValueError("decision.rotation_rate", "must be finite")
         if np.any(cd < 0):
             raise ProblemValueError("decision.center_distance", "must be >= 0")
         if np.any(rd <= 0):
@@ -67,8 +70,13 @@ class Decision:
 
 @dataclass(frozen=True)
 class Formation:
-    """Where the circle centres lie and which way the vehicles travel."""
+    """Formation family, where the centres lie and which way the vehicles travel.
 
+    ``family = "circle"``: circles in the inertial frame; ``"spirograph"``: circles in a frame
+    rotating at ``decision.rotation_rate`` (§3.3.3), which are spirographs in the inertial frame.
+    """
+
+    family: Literal["circle", "spirograph"] = "circle"
     center_azimuth: float = 90.0  # degrees: centres on the positive imaginary axis
     direction: Literal["ccw", "cw"] = "ccw"
 
@@ -189,12 +197,16 @@ class FormationSelection:
     # --- the problem protocol used by solvers ------------------------------------------
     @property
     def decision_names(self) -> tuple[str, ...]:
-        return ("center_distance", "radius")
+        base = ("center_distance", "radius")
+        return base + ("rotation_rate",) if self.formation.family == "spirograph" else base
 
     def decision_grid(self) -> dict[str, np.ndarray]:
         """Grid of every decision variable (a fixed value is a grid of one)."""
-        return {"center_distance": decision_values(self.decision.center_distance),
+        grid = {"center_distance": decision_values(self.decision.center_distance),
                 "radius": decision_values(self.decision.radius)}
+        if self.formation.family == "spirograph":
+            grid["rotation_rate"] = decision_values(self.decision.rotation_rate)
+        return grid
 
     @property
     def objective_metric(self) -> str:
@@ -209,31 +221,45 @@ class FormationSelection:
         names = tuple(METRICS)
         return names if self.observability.metric in names else names + (self.observability.metric,)
 
-    def gramians(self, center_distance: np.ndarray, radius: np.ndarray, *, engine: str | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Gramians of the observed parameters and status per candidate (arrays of shape (M,))."""
+    def gramians(self, center_distance: np.ndarray, radius: np.ndarray, *, rotation_rate: np.ndarray | None = None,
+                  engine: str | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Gramians of the observed parameters and status per candidate (arrays of shape (M,)).
+
+        Spirograph candidates are simulated by the numpy rotating-frame model, one batch per
+        distinct rotation rate.
+        """
         flow = self.flow.build()
         cd = np.asarray(center_distance, dtype=float).ravel()
         rad = np.broadcast_to(np.asarray(radius, dtype=float).ravel(), cd.shape)
         az = np.deg2rad(self.formation.center_azimuth)
         c0 = cd * np.exp(1j * az)
         sign = self.formation.sign
-        r0, h0, _ = start_on_circle(flow, c0, rad, self.vehicles.n, sign)
         theta = flow.params
         eps = self.observability.perturbation * np.abs(theta)
         eps = np.where(eps > 0, eps, self.observability.perturbation)
         kw = dict(direction=sign, gain=self.steering.gain, u_max=self.vehicles.u_max, nu_max=self.steering.nu_max,
-                  horizon=self.observability.horizon, dt=self.simulation.dt, engine=engine or self.simulation.engine)
-        if self.steering.law == "distance":
-            kw["distance"] = cd
+                  horizon=self.observability.horizon, dt=self.simulation.dt)
+        law = "distance" if self.steering.law == "distance" else "center"
+        if self.formation.family == "spirograph":
+            omega = np.broadcast_to(np.asarray(0.0 if rotation_rate is None else rotation_rate, dtype=float).ravel(), cd.shape)
+            w = np.zeros((cd.size, len(theta), len(theta)))
+            status = np.zeros(cd.size, dtype=int)
+            for om in np.unique(omega):
+                sel = omega == om
+                prescribed = {"distance": cd[sel]} if law == "distance" else {"center": c0[sel]}
+                w[sel], status[sel] = spirograph_gramians(flow, theta, eps, om, rad[sel], self.vehicles.n,
+                                                          **prescribed, **kw)
         else:
-            kw["center"] = c0
-        w, status = formation_gramians(flow, theta, eps, r0, h0, rad, **kw)
+            r0, h0, _ = start_on_circle(flow, c0, rad, self.vehicles.n, sign)
+            prescribed = {"distance": cd} if law == "distance" else {"center": c0}
+            w, status = formation_gramians(flow, theta, eps, r0, h0, rad, engine=engine or self.simulation.engine,
+                                           **prescribed, **kw)
         idx = [flow.param_names.index(p) for p in self.observability.observed]
         return w[:, idx][:, :, idx], status
 
     def evaluate(self, points: dict[str, np.ndarray]) -> tuple[dict[str, np.ndarray], np.ndarray]:
         """Every metric at the candidate points, and the status code per candidate."""
-        w, status = self.gramians(points["center_distance"], points["radius"])
+        w, status = self.gramians(points["center_distance"], points["radius"], rotation_rate=points.get("rotation_rate"))
         vals = {m: metric(w, m, self.observability.rtol) for m in self.metric_names}
         return vals, status
 

@@ -162,3 +162,26 @@ def test_ipopt_iteration_limit_is_a_status():
     r = solve(problem, "ipopt", max_iter=0, starts=1, refine=0)
     assert r.status.value == "iteration_limit"
     assert "Maximum_Iterations_Exceeded" in r.stats["return_status"]
+
+
+def test_spirograph_family_at_zero_rotation_is_the_circle_family():
+    """A circle in a frame rotating at Ω = 0 is the inertial circle: identical Gramians."""
+    circle = load_problem("problems/rankine_circle_center.toml")
+    spiro = load_problem("problems/rankine_circle_center.toml", ["formation.family=\"spirograph\""])
+    d, a = np.array([25.0, 30.0, 50.0]), np.array([10.0, 8.0, 12.0])
+    wc, sc = circle.gramians(d, a, engine="numpy")
+    ws, ss = spiro.gramians(d, a, rotation_rate=np.zeros(3))
+    np.testing.assert_array_equal(sc, ss)
+    np.testing.assert_allclose(ws, wc, rtol=1e-12, atol=1e-14 * np.abs(wc).max())
+
+
+def test_spirograph_scan_has_rotation_rate_coordinate():
+    p = load_problem("problems/rankine_circle_center.toml",
+                     ["formation.family=\"spirograph\"", "decision.center_distance={start=20.0, stop=40.0, num=3}",
+                      "decision.rotation_rate={start=0.0, stop=0.0125, num=2}", "decision.radius=20.0",
+                      "observability.horizon=60.0"])
+    r = solve(p, "grid")
+    assert r.success
+    assert set(r.map.unobservability_index.dims) == {"center_distance", "radius", "rotation_rate"}
+    assert "rotation_rate" in r.x
+    assert np.isfinite(r.map.unobservability_index.values).all()

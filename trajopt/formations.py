@@ -22,8 +22,9 @@ from trajopt.gramian import GramianAccumulator, perturbation_batch
 from trajopt.kernels.planar_circle import FLOW_IDS, circle_gramians
 from trajopt.simulate import integrate
 from trajopt.vehicles.planar import PlanarParticles, heading_for_course
+from trajopt.vehicles.rotating import RotatingParticles
 
-__all__ = ["start_on_circle", "formation_gramians", "fused_flow_model"]
+__all__ = ["start_on_circle", "formation_gramians", "fused_flow_model", "spirograph_gramians"]
 
 
 def fused_flow_model(flow: Flow) -> str | None:
@@ -132,3 +133,57 @@ def formation_gramians(
                     on_step=acc.on_step, monitor=model_.monitor, stall_time=stall_time)
     status = sim.status.reshape(b, 2 * g).max(axis=1)
     return acc.gramian, status
+
+
+def spirograph_gramians(
+    flow: Flow,
+    theta: ArrayLike,
+    eps: ArrayLike,
+    omega: float,
+    radius: ArrayLike,
+    n: int,
+    *,
+    center: ArrayLike | None = None,
+    distance: ArrayLike | None = None,
+    direction: int = 1,
+    gain: float = 0.1,
+    u_max: float = np.pi / 2,
+    nu_max: float = np.pi / 2,
+    horizon: float = 150.0,
+    dt: float = 0.1,
+) -> tuple[NDArray, NDArray]:
+    """Gramians (2.15) for spirograph formations: circles in a frame rotating at ``omega`` (§3.3.3).
+
+    The vehicles start evenly spaced on the circle of the rotating frame (centre ``center``, or
+    at distance ``distance`` on the positive imaginary axis), their rotating-frame course along
+    it under the nominal flow (the same initial state for every perturbation), and are steered by :class:`~trajopt.control.CircleFormation` on rotating-frame quantities
+    through :class:`~trajopt.vehicles.RotatingParticles`. Batched over candidates of one ``omega``.
+
+    Returns
+    -------
+    (W, status) : (B, G, G) Gramians and per-candidate status codes.
+    """
+    g = len(flow.param_names)
+    radius = np.atleast_1d(np.asarray(radius, dtype=float))
+    b = radius.size
+    if center is None:
+        c0 = 1j * np.broadcast_to(np.asarray(distance if distance is not None else 0.0, dtype=float), (b,))
+    else:
+        c0 = np.broadcast_to(np.asarray(center, dtype=complex), (b,))
+    th = np.broadcast_to(np.asarray(theta, dtype=float), (b, g))
+    pts, ep = perturbation_batch(th, np.broadcast_to(np.asarray(eps, dtype=float), (b, g)))
+    rep = lambda a: np.repeat(np.asarray(a), 2 * g, axis=0)  # noqa: E731 - candidate → its 2G runs
+    phi = 2 * np.pi * np.arange(n) / n
+    r_tilde = rep(c0)[:, None] + rep(radius)[:, None] * np.exp(1j * phi)[None, :]
+    gamma_tilde = np.broadcast_to(phi[None, :] + direction * np.pi / 2, r_tilde.shape)
+    law = dict(center=rep(c0)[:, None]) if distance is None or center is not None else dict(distance=rep(np.abs(c0))[:, None])
+    steer = CircleFormation(radius=rep(radius)[:, None], direction=direction, gain=gain, nu_max=nu_max, **law)
+    model = RotatingParticles(flow, steer, omega=float(omega), u_max=u_max, theta_true=pts.reshape(-1, g))
+    # the initial state is the same for every perturbation: headings from the nominal flow
+    nominal = RotatingParticles(flow, steer, omega=float(omega), u_max=u_max, theta_true=rep(th))
+    r0, h0 = nominal.initial_state(r_tilde, gamma_tilde)
+    nsteps = round(horizon / dt)
+    t = np.linspace(0.0, nsteps * dt, nsteps + 1)
+    acc = GramianAccumulator(model.output, ep, t)
+    sim = integrate(model.rhs, (r0, h0), horizon, dt, on_step=acc.on_step, monitor=model.monitor)
+    return acc.gramian, sim.status.reshape(b, 2 * g).max(axis=1)
