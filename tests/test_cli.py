@@ -60,3 +60,11 @@ def test_bad_toml_is_one_line(tmp_path):
 def test_list_shows_shipped_files(capsys):
     assert main(["list"]) == 0
     assert "rankine_circle_center" in capsys.readouterr().out
+
+
+def test_benchmark_entries_are_registered():
+    from trajopt import bench
+
+    names = set(bench.available())
+    assert {"rankine_map", "grid_filter_3d", "grid_filter_4d", "particle_filter", "adaptive_mission",
+            "montecarlo_400"} <= names
