@@ -1,0 +1,536 @@
+"""Study: observability-based sensor placement on a streamlined body (Chapter 7, §7.3, §7.5).
+
+Where should ``N_f`` flow sensors and ``N_p`` pressure sensors go on a Joukowski foil (7.1) so
+that the uniform flow ``Ω = (U, α)`` (7.2) is most observable? Candidates are polar angles
+about the origin of (7.1) — a discretised arc or the mounting slots of a prototype. Each
+candidate flow sensor contributes a Gramian ``F_i`` and each candidate pressure pair a
+Gramian ``D_ij`` (exact (2.17), noise-weighted (2.19)), computed once; a configuration's
+Gramian is their sum (7.18), scored by a metric of §2.3.2 at one operating point or robustly
+over an envelope of them (worst case or sum).
+
+The decision is a subset; ``kind = "subset_selection"`` routes ``method="grid"`` to
+exhaustive enumeration, and ``convex`` (relaxation + rounding + certificate), ``greedy``
+(greedy + swaps) and ``milp`` (exact, cutting planes) apply as well.
+
+Problem files: ``single_sensor_metrics.toml`` (Figs 7.3–7.4), ``sensor_config_montecarlo.toml``
+(Figs 7.5–7.6), ``prototype_slots.toml`` (slot selection on the §7.5.1 prototype, Figs 7.7–7.8).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from problems.spec import GridSpec, decision_values
+from trajopt.errors import ProblemValueError
+from trajopt.flows.foil import FoilUniformFlow, JoukowskiFoil
+from trajopt.gramian import METRICS, metric, metric_sense
+from trajopt.lateral_line import (
+    AGGREGATES,
+    MEASUREMENTS,
+    DesignGramians,
+    LateralLine,
+    SensorGroup,
+    empirical_flow_sensor_information,
+    flow_sensor_information,
+    half_chi2_table,
+    one_shot_kl,
+    pressure_pair_information,
+    uniform_flow_table,
+)
+
+__all__ = ["FoilSpec", "Candidates", "FlowSensors", "PressureSensors", "OperatingPoint", "Envelope",
+           "Objective", "ValidationSpec", "SolverSpec", "SensorPlacement", "PROTOTYPE_FLOW_SLOTS_DEG",
+           "PROTOTYPE_PRESSURE_SLOTS_DEG", "PROTOTYPE_FLOW_DEG", "PROTOTYPE_PRESSURE_DEG"]
+
+#: §7.5.2: the eight IPMC sensors and four pressure sensors of the prototype, degrees.
+PROTOTYPE_FLOW_DEG = (84.9, 105.6, 130.7, 161.0, -84.9, -105.6, -130.7, -161.0)
+PROTOTYPE_PRESSURE_DEG = (156.3, 170.7, -156.3, -170.7)
+#: The text gives ten IPMC clamping slots per side but only the four used angles; the other six
+#: per side are a choice: midpoints of the gaps between used slots (118.2°, 145.9°), two
+#: toward the tail at ~20° steps (45°, 65°) and two toward the nose (168°, 175°).
+PROTOTYPE_FLOW_SLOTS_DEG = tuple(s * a for a in (45.0, 65.0, 84.9, 105.6, 118.2, 130.7, 145.9, 161.0, 168.0, 175.0)
+                                 for s in (1, -1))
+#: Nine pressure slots: the nose and four symmetric pairs; the used pairs at ±170.7°, ±156.3°
+#: are 1.96 cm apart along the surface, and the two unused pairs continue that spacing
+#: (5.11 cm and 7.08 cm of arc from the nose: ±141.9°, ±122.3°) — a choice.
+PROTOTYPE_PRESSURE_SLOTS_DEG = (180.0, 170.7, -170.7, 156.3, -156.3, 141.9, -141.9, 122.3, -122.3)
+
+_CUSP_CLEARANCE_DEG = 1.0
+
+
+@dataclass(frozen=True)
+class FoilSpec:
+    """Joukowski foil (7.1): disk radius ``R`` and offset ``xi0``, cm."""
+
+    R: float = 4.35
+    xi0: float = -1.5
+
+    def __post_init__(self) -> None:
+        self.build()
+
+    def build(self) -> JoukowskiFoil:
+        return JoukowskiFoil(R=self.R, xi0=self.xi0)
+
+
+@dataclass(frozen=True)
+class Candidates:
+    """Candidate mount points: a discretised arc of polar angles or a list of slots (degrees).
+
+    Give exactly one of ``arc`` (``{start, stop, num}``, e.g. the [π/6, 11π/6] arc of §7.3.1 as
+    ``{start = 30, stop = 330, num = 601}``) and ``slots_deg``.
+    """
+
+    arc: GridSpec | None = None
+    slots_deg: tuple[float, ...] = ()
+
+    def __post_init__(self) -> None:
+        if (self.arc is None) == (len(self.slots_deg) == 0):
+            raise ProblemValueError("candidates", "give exactly one of arc = {start, stop, num} and slots_deg = [...]")
+        a = self.angles()
+        if not np.all(np.isfinite(a)):
+            raise ProblemValueError("candidates", "every polar angle must be finite (degrees)")
+        near = np.abs(np.angle(np.exp(1j * np.deg2rad(a)), deg=True)) < _CUSP_CLEARANCE_DEG
+        if near.any():
+            raise ProblemValueError("candidates", f"polar angles within {_CUSP_CLEARANCE_DEG}° of the trailing-edge cusp "
+                                                  f"(0°) are not allowed, got {a[near].tolist()}")
+        wrapped = np.round(np.mod(a, 360.0), 9)
+        if np.unique(wrapped).size != a.size:
+            raise ProblemValueError("candidates", "candidate polar angles must be distinct (modulo 360°)")
+
+    def angles(self) -> np.ndarray:
+        """Candidate polar angles, degrees, shape (S,)."""
+        return self.arc.values() if self.arc is not None else np.asarray(self.slots_deg, dtype=float)
+
+
+@dataclass(frozen=True)
+class FlowSensors:
+    """Flow sensors protruding ``length`` cm along the surface normal (§7.2).
+
+    ``measurement``: ``total`` (the flow, §7.3 and (7.22)), ``speed_sq``, ``normal_sq``
+    ((7.12)) or ``tangential_sq`` (§7.5.2); ``sigma`` is the noise standard deviation in the
+    measurement's units (m/s for ``total``, (m/s)² for the squared kinds), ``sigma_v`` that of
+    the cross-stream component of ``total`` (default ``sigma``).
+    """
+
+    n: int = 9
+    measurement: Literal["total", "speed_sq", "normal_sq", "tangential_sq"] = "total"
+    length: float = 1.0
+    sigma: float = 0.05
+    sigma_v: float | None = None
+    candidates: Candidates = field(default_factory=lambda: Candidates(arc=GridSpec(30.0, 330.0, 601)))
+
+    def __post_init__(self) -> None:
+        if self.n < 0:
+            raise ProblemValueError("flow_sensors.n", f"must be >= 0, got {self.n}")
+        if self.n > self.candidates.angles().size:
+            raise ProblemValueError("flow_sensors.n", f"must be <= the {self.candidates.angles().size} candidates, got {self.n}")
+        if self.measurement not in MEASUREMENTS:
+            raise ProblemValueError("flow_sensors.measurement", f"accepted: {', '.join(MEASUREMENTS)}")
+        if not (np.isfinite(self.length) and self.length >= 0):
+            raise ProblemValueError("flow_sensors.length", f"must be >= 0 cm, got {self.length}")
+        for name in ("sigma", "sigma_v"):
+            v = getattr(self, name)
+            if v is not None and not (np.isfinite(v) and v > 0):
+                raise ProblemValueError(f"flow_sensors.{name}", f"must be > 0, got {v}")
+
+    @property
+    def noise(self) -> float | tuple[float, float]:
+        if self.measurement == "total":
+            return (self.sigma, self.sigma if self.sigma_v is None else self.sigma_v)
+        return self.sigma
+
+
+@dataclass(frozen=True)
+class PressureSensors:
+    """Flush pressure sensors (7.13); every pair's difference is measured (7.14).
+
+    ``sigma`` is the noise standard deviation of each difference, kPa; ``rho`` the water
+    density, kg/m³.
+    """
+
+    n: int = 0
+    sigma: float = 0.2
+    rho: float = 1000.0
+    candidates: Candidates = field(default_factory=lambda: Candidates(slots_deg=PROTOTYPE_PRESSURE_SLOTS_DEG))
+
+    def __post_init__(self) -> None:
+        if self.n < 0 or self.n == 1:
+            raise ProblemValueError("pressure_sensors.n", f"must be 0 or >= 2 (a difference needs a pair), got {self.n}")
+        if self.n > self.candidates.angles().size:
+            raise ProblemValueError("pressure_sensors.n", f"must be <= the {self.candidates.angles().size} candidates, got {self.n}")
+        if not (np.isfinite(self.sigma) and self.sigma > 0):
+            raise ProblemValueError("pressure_sensors.sigma", f"must be > 0 kPa, got {self.sigma}")
+        if not (np.isfinite(self.rho) and self.rho > 0):
+            raise ProblemValueError("pressure_sensors.rho", f"must be > 0 kg/m³, got {self.rho}")
+
+
+@dataclass(frozen=True)
+class OperatingPoint:
+    """The nominal flow: speed ``U`` (m/s) and angle of attack ``alpha_deg`` (degrees)."""
+
+    U: float = 0.3
+    alpha_deg: float = 10.0
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.U) and self.U > 0):
+            raise ProblemValueError("operating_point.U", f"must be > 0 m/s, got {self.U}")
+        if not (np.isfinite(self.alpha_deg) and -15.0 <= self.alpha_deg <= 15.0):
+            raise ProblemValueError("operating_point.alpha_deg", f"must be in [-15, 15] degrees (the potential-flow range), got {self.alpha_deg}")
+
+
+@dataclass(frozen=True)
+class Envelope:
+    """The flow envelope of a robust design: a grid of ``U`` (m/s) and ``alpha_deg`` (degrees)."""
+
+    U: float | GridSpec = field(default_factory=lambda: GridSpec(0.01, 0.6, 3))
+    alpha_deg: float | GridSpec = field(default_factory=lambda: GridSpec(-15.0, 15.0, 7))
+
+    def __post_init__(self) -> None:
+        u, a = decision_values(self.U), decision_values(self.alpha_deg)
+        if np.any(u <= 0):
+            raise ProblemValueError("envelope.U", "every speed must be > 0 m/s")
+        if np.any(np.abs(a) > 15.0):
+            raise ProblemValueError("envelope.alpha_deg", "angles of attack must lie in [-15, 15] degrees")
+
+    def points(self) -> np.ndarray:
+        """``(U, α)`` of every envelope point (m/s, rad), shape (K, 2)."""
+        u, a = np.meshgrid(decision_values(self.U), np.deg2rad(decision_values(self.alpha_deg)), indexing="ij")
+        return np.stack([u.ravel(), a.ravel()], axis=-1)
+
+
+@dataclass(frozen=True)
+class Objective:
+    """What is optimised.
+
+    ``metric`` — a Gramian metric (``log_det``, ``sigma_min``, ``unobservability_index``,
+    ``trace``, ``trace_inverse``, ``condition_number``, ``diag_0`` (speed), ``diag_1`` (angle));
+    ``robust`` — ``nominal`` (the operating point), ``worst`` or ``sum`` over the envelope;
+    ``parameterisation`` — ``log_speed`` (Gramian in (ln U, α): relative speed perturbations,
+    every element ∝ U²) or ``raw`` ((U, α)); ``gramian`` — ``analytic`` (exact (2.17)) or
+    ``empirical`` ((2.15) with perturbations ``eps`` in the chosen parameterisation).
+    """
+
+    metric: str = "log_det"
+    robust: Literal["nominal", "worst", "sum"] = "nominal"
+    parameterisation: Literal["log_speed", "raw"] = "log_speed"
+    gramian: Literal["analytic", "empirical"] = "analytic"
+    eps: tuple[float, ...] = (1e-4, 1e-4)
+    rtol: float = 1e-10
+
+    def __post_init__(self) -> None:
+        metric(np.eye(2), self.metric)  # raises naming objective.metric
+        if self.robust not in AGGREGATES:
+            raise ProblemValueError("objective.robust", f"accepted: {', '.join(AGGREGATES)}")
+        if len(self.eps) != 2 or not all(np.isfinite(e) and e > 0 for e in self.eps):
+            raise ProblemValueError("objective.eps", f"must be two perturbations > 0 (ln U, α rad), got {self.eps}")
+        if not 0 < self.rtol < 1:
+            raise ProblemValueError("objective.rtol", f"must be in (0, 1), got {self.rtol}")
+
+
+@dataclass(frozen=True)
+class ValidationSpec:
+    """How a design is re-evaluated.
+
+    A one-shot grid-Bayes posterior (uniform prior) at the operating point from noise-free
+    measurements of the chosen sensors on the ``(U, alpha_deg)`` grid below (the truth must be
+    a grid node), its KL divergence from a Kronecker delta at the truth (7.23); with
+    ``n_random > 0`` the same for random configurations of the flow sensors (angles drawn
+    without repetition from a ``random_lattice_deg`` lattice over the candidate arc, seeded)
+    and for the heuristic placement of §7.3.2 (Fig 7.5); ``modalities`` adds the flow /
+    pressure / fused likelihoods and their symmetrised KL over the ``kl_map`` grid (Figs
+    7.7–7.8); ``rheotaxis`` runs the closed loop (7.28) with the grid filter at step
+    ``rheotaxis_dt`` s, gain ``K_α``, noise levels of Fig 7.9 and process-noise variance rates
+    ``Σ_p`` (the per-step variance is ``Σ_p dt``).
+    """
+
+    U: GridSpec = field(default_factory=lambda: GridSpec(0.01, 0.6, 60))
+    alpha_deg: GridSpec = field(default_factory=lambda: GridSpec(-15.0, 15.0, 61))
+    n_random: int = 0
+    random_lattice_deg: float = 0.1
+    seed: int = 0
+    modalities: bool = False
+    kl_map_U: GridSpec = field(default_factory=lambda: GridSpec(0.05, 0.6, 12))
+    kl_map_alpha_deg: GridSpec = field(default_factory=lambda: GridSpec(-15.0, 15.0, 7))
+    rheotaxis: bool = False
+    rheotaxis_steps: int = 100
+    rheotaxis_dt: float = 0.1
+    rheotaxis_gain: float = 1.0
+    rheotaxis_alpha0_deg: float = 10.0
+    rheotaxis_sigma_flow: float = 0.02
+    rheotaxis_sigma_pressure: float = 0.08
+    rheotaxis_process_var: tuple[float, ...] = (0.025, 0.05)
+
+    def __post_init__(self) -> None:
+        if self.U.num < 2 or self.alpha_deg.num < 2:
+            raise ProblemValueError("validation.U", "the validation grid needs at least 2 nodes per axis")
+        if self.U.start <= 0:
+            raise ProblemValueError("validation.U", f"speeds must be > 0 m/s, got start = {self.U.start}")
+        if self.n_random < 0:
+            raise ProblemValueError("validation.n_random", f"must be >= 0, got {self.n_random}")
+        if not (np.isfinite(self.random_lattice_deg) and 0 < self.random_lattice_deg <= 10):
+            raise ProblemValueError("validation.random_lattice_deg", f"must be in (0, 10] degrees, got {self.random_lattice_deg}")
+        if self.rheotaxis_steps < 1 or not self.rheotaxis_dt > 0 or not self.rheotaxis_gain > 0:
+            raise ProblemValueError("validation.rheotaxis_steps", "rheotaxis needs steps >= 1, dt > 0 and gain > 0")
+        if len(self.rheotaxis_process_var) != 2 or any(not v >= 0 for v in self.rheotaxis_process_var):
+            raise ProblemValueError("validation.rheotaxis_process_var", "give two variance rates >= 0 ((m/s)²/s, rad²/s)")
+
+
+@dataclass(frozen=True)
+class SolverSpec:
+    """Default method of ``trajopt run``."""
+
+    method: Literal["grid", "convex", "greedy", "milp"] = "convex"
+
+
+@dataclass(frozen=True)
+class SensorPlacement:
+    """Observability-based sensor placement on a Joukowski foil (§7.3), frozen and self-validating.
+
+    Examples
+    --------
+    >>> from problems.sensor_placement import SensorPlacement, FlowSensors
+    >>> p = SensorPlacement(flow_sensors=FlowSensors(n=3))
+    >>> from solvers import solve
+    >>> r = solve(p, "greedy")
+    >>> r.x["flow_sensors_deg"]
+    """
+
+    study: Literal["sensor_placement"] = "sensor_placement"
+    title: str = ""
+    foil: FoilSpec = field(default_factory=FoilSpec)
+    flow_sensors: FlowSensors = field(default_factory=FlowSensors)
+    pressure_sensors: PressureSensors = field(default_factory=PressureSensors)
+    operating_point: OperatingPoint = field(default_factory=OperatingPoint)
+    envelope: Envelope = field(default_factory=Envelope)
+    objective: Objective = field(default_factory=Objective)
+    validation: ValidationSpec = field(default_factory=ValidationSpec)
+    solver: SolverSpec = field(default_factory=SolverSpec)
+
+    kind = "subset_selection"
+    methods = ("grid", "convex", "greedy", "milp")
+
+    def __post_init__(self) -> None:
+        if self.flow_sensors.n + self.pressure_sensors.n == 0:
+            raise ProblemValueError("flow_sensors.n", "place at least one sensor (flow_sensors.n or pressure_sensors.n)")
+        if self.objective.gramian == "empirical" and self.pressure_sensors.n > 0:
+            raise ProblemValueError("objective.gramian", "the empirical Gramian is offered for flow sensors only; use 'analytic'")
+        if self.objective.robust == "nominal":
+            pass
+        elif self.envelope.points().shape[0] < 2:
+            raise ProblemValueError("envelope", f"robust = {self.objective.robust!r} needs an envelope of two or more points")
+        self.truth_index()  # the operating point must be a validation-grid node
+
+    # --- models ---------------------------------------------------------------------------
+    def build_foil(self) -> JoukowskiFoil:
+        return self.foil.build()
+
+    def flow_model(self, U: float | None = None, alpha_deg: float | None = None) -> FoilUniformFlow:
+        """The uniform flow (7.2) at the operating point (or at the given one)."""
+        u = self.operating_point.U if U is None else U
+        a = self.operating_point.alpha_deg if alpha_deg is None else alpha_deg
+        return FoilUniformFlow(foil=self.build_foil(), U=float(u), alpha=float(np.deg2rad(a)))
+
+    def operating_points(self) -> np.ndarray:
+        """``(U, α)`` (m/s, rad) the objective is evaluated at, shape (K, 2)."""
+        if self.objective.robust == "nominal":
+            return np.array([[self.operating_point.U, np.deg2rad(self.operating_point.alpha_deg)]])
+        return self.envelope.points()
+
+    def lateral_line(self, x: dict | None = None) -> LateralLine:
+        """The array of a decision ``x`` (``{"flow_sensors_deg": [...], "pressure_sensors_deg": [...]}``)."""
+        x = x or {}
+        return LateralLine(foil=self.build_foil(), flow_angles_deg=tuple(x.get("flow_sensors_deg", ())),
+                           pressure_angles_deg=tuple(x.get("pressure_sensors_deg", ())), length=self.flow_sensors.length,
+                           measurement=self.flow_sensors.measurement, rho=self.pressure_sensors.rho)
+
+    # --- the problem protocol of the subset solvers ----------------------------------------
+    @property
+    def objective_metric(self) -> str:
+        return self.objective.metric
+
+    @property
+    def sense(self) -> str:
+        return metric_sense(self.objective.metric)
+
+    @property
+    def metric_names(self) -> tuple[str, ...]:
+        names = tuple(METRICS) + ("diag_0", "diag_1")
+        return names if self.objective.metric in names else names + (self.objective.metric,)
+
+    def flow_information(self, angles: np.ndarray, points: np.ndarray) -> np.ndarray:
+        """Per-sensor noise-weighted Gramians of flow sensors, shape (K, S, 2, 2)."""
+        fs, ob = self.flow_sensors, self.objective
+        flow = self.flow_model()
+        kw = dict(sigma=fs.noise, length=fs.length, measurement=fs.measurement, theta=points,
+                  parameterisation=ob.parameterisation)
+        if ob.gramian == "empirical":
+            return empirical_flow_sensor_information(flow, angles, eps=ob.eps, **kw)
+        return flow_sensor_information(flow, angles, **kw)
+
+    def pressure_information(self, angles: np.ndarray, points: np.ndarray) -> np.ndarray:
+        """Per-pair noise-weighted Gramians of pressure differences, shape (K, S, S, 2, 2)."""
+        ps = self.pressure_sensors
+        return pressure_pair_information(self.flow_model(), angles, sigma=ps.sigma, theta=points, rho=ps.rho,
+                                         parameterisation=self.objective.parameterisation)
+
+    def design(self, metric_name: str | None = None) -> DesignGramians:
+        """The per-candidate information and objective the subset solvers work on (cached)."""
+        return self._design(metric_name or self.objective.metric)
+
+    @functools.lru_cache(maxsize=8)  # noqa: B019 - the problem is frozen and hashable
+    def _design(self, metric_name: str) -> DesignGramians:
+        pts = self.operating_points()
+        groups = []
+        if self.flow_sensors.n > 0:
+            a = self.flow_sensors.candidates.angles()
+            groups.append(SensorGroup("flow_sensors_deg", a, self.flow_sensors.n, linear=self.flow_information(a, pts)))
+        if self.pressure_sensors.n > 0:
+            a = self.pressure_sensors.candidates.angles()
+            groups.append(SensorGroup("pressure_sensors_deg", a, self.pressure_sensors.n,
+                                      pairwise=self.pressure_information(a, pts)))
+        names = ("ln_U", "alpha") if self.objective.parameterisation == "log_speed" else ("U", "alpha")
+        return DesignGramians(tuple(groups), metric_name, self.objective.robust, pts, names, self.objective.rtol)
+
+    def evaluate_design(self, x: dict, metric_name: str | None = None) -> float:
+        """Objective of a decision, recomputed from the lateral line (not from the candidate cache)."""
+        d = self.design(metric_name)
+        ll = self.lateral_line(x)
+        fs, ps = self.flow_sensors, self.pressure_sensors
+        w = ll.information(self.flow_model(), self.operating_points(), sigma_flow=fs.noise, sigma_pressure=ps.sigma,
+                           parameterisation=self.objective.parameterisation)
+        return float(d.objective(w))
+
+    # --- the heuristic of §7.3.2 and the validation grid ------------------------------------
+    def max_speed_angle(self, alpha_deg: float, *, upper: bool = True, U: float | None = None) -> float:
+        """Polar angle (deg) of the fastest flow a sensor length from the surface, on one side.
+
+        The maximiser of ``|f|`` at the sensor tips over the candidate arc's side (upper:
+        0°–180°), on a 0.05° lattice refined by a bounded scalar search.
+        """
+        from scipy.optimize import minimize_scalar
+
+        foil = self.build_foil()
+        flow = self.flow_model(U=U, alpha_deg=alpha_deg)
+        length = self.flow_sensors.length
+
+        def neg_speed(phi):
+            return -float(np.abs(flow.velocity(foil.offset_point(np.atleast_1d(phi), length)))[0])
+
+        lo, hi = (1.0, 179.95) if upper else (180.05, 359.0)
+        lattice = np.arange(lo, hi, 0.05)
+        sp = np.abs(flow.velocity(foil.offset_point(lattice, length)))
+        i = int(np.argmax(sp))
+        a, b = lattice[max(i - 1, 0)], lattice[min(i + 1, lattice.size - 1)]
+        res = minimize_scalar(neg_speed, bounds=(a, b), method="bounded", options={"xatol": 1e-6})
+        return float(res.x)
+
+    def heuristic_configuration(self, n: int | None = None, alpha_step_deg: float | None = None) -> tuple[float, ...]:
+        """The §7.3.2 placement (Fig 7.5): one sensor at the nose and ``n − 1`` in symmetric pairs.
+
+        Pair ``k = 1 … (n−1)/2`` sits at ``±φ*(k Δα)``, ``φ*`` the maximum-flowspeed angle at
+        angle of attack ``k Δα`` with ``Δα = 15°/n`` ("angles of attack in 15°/N_f intervals");
+        its mirror image serves ``−k Δα``.
+
+        Returns
+        -------
+        tuple of float
+            Polar angles in degrees, the nose first (180°), then upper/lower pairs.
+        """
+        n = self.flow_sensors.n if n is None else int(n)
+        if n < 1 or n % 2 == 0:
+            raise ProblemValueError("flow_sensors.n", f"the heuristic of §7.3.2 needs an odd number of sensors, got {n}")
+        step = 15.0 / n if alpha_step_deg is None else float(alpha_step_deg)
+        out = [180.0]
+        for k in range(1, (n - 1) // 2 + 1):
+            phi = self.max_speed_angle(k * step, upper=True)
+            out += [phi, 360.0 - phi]
+        return tuple(out)
+
+    def validation_axes(self) -> tuple[np.ndarray, np.ndarray]:
+        """Grid axes of the one-shot posteriors: U (m/s) and α (degrees)."""
+        return self.validation.U.values(), self.validation.alpha_deg.values()
+
+    def truth_index(self) -> tuple[int, int]:
+        """Grid multi-index of the operating point (which must be a node of the validation grid)."""
+        u, a = self.validation_axes()
+        iu = int(np.argmin(np.abs(u - self.operating_point.U)))
+        ia = int(np.argmin(np.abs(a - self.operating_point.alpha_deg)))
+        if abs(u[iu] - self.operating_point.U) > 1e-9 * max(1.0, abs(u[iu])):
+            raise ProblemValueError("validation.U", f"the operating point U = {self.operating_point.U} must be a grid node "
+                                                    f"(nearest {u[iu]:.6g})")
+        if abs(a[ia] - self.operating_point.alpha_deg) > 1e-9 * max(1.0, abs(a[ia])):
+            raise ProblemValueError("validation.alpha_deg", f"the operating point alpha_deg = {self.operating_point.alpha_deg} "
+                                                            f"must be a grid node (nearest {a[ia]:.6g})")
+        return iu, ia
+
+    def flow_table(self, angles: np.ndarray, kind: str | None = None, U_axis=None, alpha_deg_axis=None) -> np.ndarray:
+        """Measurements of flow sensors (or ``kind="pressure"``) over the validation grid, (S, nU, nα)."""
+        u, a = self.validation_axes()
+        u = u if U_axis is None else np.asarray(U_axis, dtype=float)
+        a = a if alpha_deg_axis is None else np.asarray(alpha_deg_axis, dtype=float)
+        kind = kind or self.flow_sensors.measurement
+        return uniform_flow_table(self.build_foil(), angles, u, np.deg2rad(a), kind=kind,
+                                  length=self.flow_sensors.length, rho=self.pressure_sensors.rho)
+
+    def one_shot_kl(self, configurations: list | np.ndarray, angles: np.ndarray | None = None) -> np.ndarray:
+        """KL(δ_truth || posterior) of flow-sensor configurations (Fig 7.6), nats.
+
+        Parameters
+        ----------
+        configurations : array of int, shape (C, n), or list of angle tuples when ``angles`` is None
+        angles : ndarray, shape (S,), optional
+            The candidate angles the indices refer to.
+        """
+        if angles is None:
+            cfg = [np.asarray(c, dtype=float) for c in configurations]
+            angles = np.unique(np.concatenate(cfg))
+            idx = np.array([[int(np.searchsorted(angles, v)) for v in c] for c in cfg])
+        else:
+            idx = np.asarray(configurations, dtype=np.int64)
+        table = half_chi2_table(self.flow_table(np.asarray(angles)), self.truth_index(), self.flow_sensors.noise)
+        u, a = self.validation_axes()
+        truth = int(np.ravel_multi_index(self.truth_index(), (u.size, a.size)))
+        return one_shot_kl(table, idx, truth)
+
+    def random_lattice(self) -> np.ndarray:
+        """The lattice random configurations are drawn from, degrees."""
+        c = self.flow_sensors.candidates
+        a = c.angles()
+        if c.arc is None:
+            return a
+        step = self.validation.random_lattice_deg
+        n = int(math.floor((c.arc.stop - c.arc.start) / step + 1e-9)) + 1
+        return c.arc.start + step * np.arange(n)
+
+    def random_configurations(self, n_configs: int | None = None, seed: int | None = None) -> np.ndarray:
+        """Indices into :meth:`random_lattice` of seeded random configurations, shape (C, N_f)."""
+        n_configs = self.validation.n_random if n_configs is None else int(n_configs)
+        rng = np.random.default_rng(self.validation.seed if seed is None else seed)
+        size = self.random_lattice().size
+        k = self.flow_sensors.n
+        if not 1 <= k <= size:
+            raise ProblemValueError("flow_sensors.n", f"random configurations need 1 <= n <= {size} lattice angles")
+        idx = rng.integers(0, size, size=(n_configs, k))
+        srt = np.sort(idx, axis=1)
+        for row in np.flatnonzero((np.diff(srt, axis=1) == 0).any(axis=1)):  # rows with a repeated angle
+            idx[row] = rng.choice(size, k, replace=False)
+        return idx
+
+    def describe(self) -> dict:
+        """Fields a report states next to the results."""
+        fs, ps = self.flow_sensors, self.pressure_sensors
+        return {
+            "foil": {"R_cm": self.foil.R, "xi0_cm": self.foil.xi0, "c0_cm": self.build_foil().c0},
+            "flow_sensors": {"n": fs.n, "measurement": fs.measurement, "length_cm": fs.length, "sigma": fs.noise,
+                             "candidates": int(fs.candidates.angles().size)},
+            "pressure_sensors": {"n": ps.n, "sigma_kPa": ps.sigma, "candidates": int(ps.candidates.angles().size)},
+            "operating_point": {"U_m_s": self.operating_point.U, "alpha_deg": self.operating_point.alpha_deg},
+            "objective": {"metric": self.objective.metric, "robust": self.objective.robust,
+                          "parameterisation": self.objective.parameterisation, "gramian": self.objective.gramian,
+                          "operating_points": int(self.operating_points().shape[0])},
+        }
