@@ -68,3 +68,12 @@ def test_benchmark_entries_are_registered():
     names = set(bench.available())
     assert {"rankine_map", "grid_filter_3d", "grid_filter_4d", "particle_filter", "adaptive_mission",
             "montecarlo_400"} <= names
+
+
+def test_run_a_placement_file_prints_angle_lists(tmp_path, capsys):
+    code = main(["run", "single_sensor_metrics", "--out", str(tmp_path / "single")])
+    assert code == 0
+    out = capsys.readouterr().out
+    assert "flow_sensors_deg=[" in out
+    doc = json.loads((tmp_path / "single" / "result.json").read_text())
+    assert doc["study"] == "sensor_placement" and isinstance(doc["x"]["flow_sensors_deg"], list)

@@ -12,6 +12,16 @@ from trajopt.errors import TrajoptError
 __all__ = ["main"]
 
 
+def _fmt(value) -> str:
+    """Numbers with ``:g``, sequences element by element."""
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_fmt(v) for v in value) + "]"
+    try:
+        return f"{float(value):g}"
+    except (TypeError, ValueError):
+        return str(value)
+
+
 def _run(args: argparse.Namespace) -> int:
     from problems import load_problem
     from problems.validation import figures_for, validate
@@ -29,7 +39,7 @@ def _run(args: argparse.Namespace) -> int:
     written = write_report(result, out, figures=figures_for(problem))
     print(f"{result.status.value}: {result.message}")
     if result.x:
-        print("x = " + ", ".join(f"{k}={v:g}" for k, v in result.x.items()) + f"; objective = {result.objective:g}")
+        print("x = " + ", ".join(f"{k}={_fmt(v)}" for k, v in result.x.items()) + f"; objective = {_fmt(result.objective)}")
     print(f"wrote {written['html']}")
     return 0 if result.success else 1
 

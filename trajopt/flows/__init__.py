@@ -1,24 +1,29 @@
 """Flowfield models, vectorised over complex positions, with analytic Jacobians."""
 
 from trajopt.flows.base import Flow, split_params
+from trajopt.flows.foil import FoilObstacleFlow, FoilUniformFlow, FoilVortexFlow, JoukowskiFoil
 from trajopt.flows.random_field import RandomField
 from trajopt.flows.rankine import RankineVortex
 from trajopt.flows.shear import LogShearFlow, log_profile
 from trajopt.flows.uniform import UniformFlow
 
 __all__ = ["Flow", "split_params", "UniformFlow", "RankineVortex", "RandomField", "LogShearFlow",
-           "log_profile", "FLOW_MODELS", "make_flow"]
+           "log_profile", "JoukowskiFoil", "FoilUniformFlow", "FoilObstacleFlow", "FoilVortexFlow",
+           "FLOW_MODELS", "make_flow"]
 
 FLOW_MODELS: dict[str, type[Flow]] = {
     "uniform": UniformFlow,
     "rankine": RankineVortex,
     "random": RandomField,
     "log_shear": LogShearFlow,
+    "foil_uniform": FoilUniformFlow,
+    "foil_obstacle": FoilObstacleFlow,
+    "foil_vortex": FoilVortexFlow,
 }
 
 
 def make_flow(model: str, **fields) -> Flow:
-    """Build a flow by model name (``uniform``, ``rankine``, ``random``, ``log_shear``)."""
+    """Build a flow by model name (a key of :data:`FLOW_MODELS`)."""
     from trajopt.errors import ProblemValueError
 
     try:
