@@ -58,8 +58,7 @@ from numpy.typing import ArrayLike, NDArray
 from trajopt.errors import ProblemValueError
 from trajopt.flows.base import Flow
 from trajopt.geometry import inner, sat
-from trajopt.simulate import TrajectoryStatus
-from trajopt.vehicles.planar import heading_for_course, turn_rate_from_course_rate
+from trajopt.vehicles.planar import PlanarParticles, heading_for_course, turn_rate_from_course_rate
 
 __all__ = [
     "RotatingParticles",
@@ -375,16 +374,6 @@ class RotatingParticles:
         u = rotating_turn_rate(nu, et, st, ft, ft_dot, self.omega)
         return heading + f, sat(u, self.u_max)
 
-    def output(self, t: float, state: tuple[NDArray, NDArray]) -> NDArray:
-        """Flow measured at every particle, in the inertial frame, complex, shape ``(B, n)``."""
-        return self.flow.velocity(state[0], self.theta_true)
-
-    def monitor(self, t: float, state: tuple[NDArray, NDArray]) -> tuple[NDArray, NDArray]:
-        """Status codes (left the flow's domain) and the no-progress flag per trajectory."""
-        r, theta = state
-        inside = self.flow.contains(r).reshape(r.shape[0], -1).all(axis=1)
-        codes = np.where(inside, 0, int(TrajectoryStatus.LEFT_DOMAIN))
-        f = self.flow.velocity(r, self.theta_true)
-        speed = np.abs(np.exp(1j * theta) + f).reshape(r.shape[0], -1)
-        stalled = (speed < self.stall_speed).any(axis=1)
-        return codes, stalled
+    # the state is the inertial (r, θ) of PlanarParticles: measurements and monitoring are the same
+    output = PlanarParticles.output
+    monitor = PlanarParticles.monitor
