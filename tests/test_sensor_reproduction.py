@@ -150,6 +150,8 @@ def test_problem_files_end_to_end(tmp_path, name):
     assert v["objective_relative_difference"] < 1e-9
     if name == "prototype_slots":
         assert doc["status"] == "optimal"  # the MILP certifies its design
+        # Fig 7.9: α → 0 from 10° (it ends within 1°) and stays within the bound ζ/K_α
+        assert abs(v["rheotaxis"]["final_alpha_deg"]) < 1.0
         assert v["rheotaxis"]["within_bound"]
         assert abs(v["modalities"]["prototype"]["crossover_U_0.5nat"] - FIG_7_8["crossover_U"]) <= FIG_7_8["crossover_tolerance"]
     if name == "sensor_config_montecarlo":
