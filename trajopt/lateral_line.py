@@ -44,7 +44,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from trajopt.errors import ProblemValueError
 from trajopt.flows.foil import FoilFlow, JoukowskiFoil
-from trajopt.gramian import gramian_from_differences, metric, metric_sense, perturbation_batch
+from trajopt.gramian import fisher_information, gramian_from_differences, metric, metric_sense, perturbation_batch
 
 __all__ = [
     "MEASUREMENTS",
@@ -273,8 +273,7 @@ def flow_sensor_information(
     jac = flow_sensor_jacobians(flow, polar_deg, length=length, measurement=measurement, theta=theta,
                                 parameterisation=parameterisation)
     w = _noise_weights(sigma, jac.shape[-2], "sigma")
-    out = np.einsum("...qi,q,...qj->...ij", jac, w, jac)
-    return 0.5 * (out + np.swapaxes(out, -1, -2))
+    return fisher_information(jac, 1.0 / w)
 
 
 def empirical_flow_sensor_information(
