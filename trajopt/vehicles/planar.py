@@ -20,7 +20,7 @@ from trajopt.flows.base import Flow
 from trajopt.geometry import inner, sat
 from trajopt.simulate import TrajectoryStatus
 
-__all__ = ["PlanarParticles", "course_speed", "heading_for_course", "turn_rate_from_course_rate"]
+__all__ = ["PlanarParticles", "controller_flow", "course_speed", "heading_for_course", "turn_rate_from_course_rate"]
 
 Steering = Callable[[NDArray, NDArray, NDArray], NDArray]
 
@@ -79,6 +79,14 @@ def turn_rate_from_course_rate(nu: ArrayLike, e_gamma: ArrayLike, s: ArrayLike, 
     return (s * nu - inner(1j * np.asarray(e_gamma), f_dot)) / den
 
 
+def controller_flow(flow: Flow, theta_true: NDArray | None, control_flow: Flow | None,
+                    theta_control: NDArray | None) -> tuple[Flow, NDArray | None]:
+    """The flow and parameters a controller steers with: the true ones unless others are given."""
+    if control_flow is None:
+        return flow, theta_true if theta_control is None else theta_control
+    return control_flow, theta_control
+
+
 @dataclass(frozen=True)
 class PlanarParticles:
     """Closed-loop ensemble of planar particles (3.12) steered through mapping (3.6).
@@ -119,14 +127,8 @@ class PlanarParticles:
     def __post_init__(self) -> None:
         if not (np.isfinite(self.u_max) and self.u_max > 0):
             raise ProblemValueError("vehicle.u_max", f"must be > 0, got {self.u_max}")
-        ctrl_flow = self.flow if self.control_flow is None else self.control_flow
-        if self.theta_control is not None:
-            ctrl_theta = self.theta_control
-        elif self.control_flow is None:
-            ctrl_theta = self.theta_true
-        else:
-            ctrl_theta = None
-        object.__setattr__(self, "_ctrl", (ctrl_flow, ctrl_theta))
+        object.__setattr__(self, "_ctrl", controller_flow(self.flow, self.theta_true, self.control_flow,
+                                                          self.theta_control))
 
     def rhs(self, t: float, state: tuple[NDArray, NDArray]) -> tuple[NDArray, NDArray]:
         """Right-hand side of (3.12) with the steering law mapped through (3.6)."""

@@ -58,7 +58,7 @@ from numpy.typing import ArrayLike, NDArray
 from trajopt.errors import ProblemValueError
 from trajopt.flows.base import Flow
 from trajopt.geometry import inner, sat
-from trajopt.vehicles.planar import PlanarParticles, heading_for_course, turn_rate_from_course_rate
+from trajopt.vehicles.planar import PlanarParticles, controller_flow, heading_for_course, turn_rate_from_course_rate
 
 __all__ = [
     "RotatingParticles",
@@ -305,14 +305,8 @@ class RotatingParticles:
             raise ProblemValueError("vehicle.u_max", f"must be > 0, got {self.u_max}")
         if not self.stall_speed >= 0:
             raise ProblemValueError("vehicle.stall_speed", f"must be >= 0, got {self.stall_speed}")
-        ctrl_flow = self.flow if self.control_flow is None else self.control_flow
-        if self.theta_control is not None:
-            ctrl_theta = self.theta_control
-        elif self.control_flow is None:
-            ctrl_theta = self.theta_true
-        else:
-            ctrl_theta = None
-        object.__setattr__(self, "_ctrl", (ctrl_flow, ctrl_theta))
+        object.__setattr__(self, "_ctrl", controller_flow(self.flow, self.theta_true, self.control_flow,
+                                                          self.theta_control))
 
     def alpha(self, t: ArrayLike) -> NDArray:
         """Frame orientation ``α(t) = Ω t + α0``."""
