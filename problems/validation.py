@@ -149,8 +149,6 @@ def _formation_figures(result: Result, out: Path):
                             title="pattern subsets: inside / crossing / enclosing / outside r_max", overlays=overlay)
             figs.append(("map with pattern-subset boundaries", path))
     if result.x:
-        from problems.validation import fly_formation
-
         sim, steer, model = fly_formation(p, result.x["center_distance"], result.x["radius"])
         fig, ax = plt.subplots(figsize=(5, 5), dpi=110)
         r = sim.states[0]
