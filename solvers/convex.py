@@ -22,7 +22,7 @@ import numpy as np
 
 from solvers.greedy import certify, greedy_indices, swap_refine
 from solvers.result import Result, Status
-from solvers.subset import Polytope, check_relaxable, design_of
+from solvers.subset import Polytope, prepare_relaxation
 from trajopt.errors import ProblemValueError, check_options
 
 __all__ = ["solve_convex", "relax", "STATUS_MAP"]
@@ -168,11 +168,7 @@ def solve_convex(problem, **options) -> Result:
     if not float(opts["gap_tol"]) >= 0 or int(opts["max_swaps"]) < 0:
         raise ProblemValueError("gap_tol", "need gap_tol >= 0 and max_swaps >= 0")
     t0 = time.perf_counter()
-    design = design_of(problem)
-    check_relaxable(design, "method 'convex'")
-    scale = design.reference_scale()
-    sd = design.scaled(1.0 / scale)
-    poly = Polytope.of(sd)
+    design, scale, sd, poly = prepare_relaxation(problem, "method 'convex'")
     xr, info = relax(sd, poly, solver=str(opts["solver"]), verbose=bool(opts["verbose"]))
     stats: dict = {"method": "convex relaxation + rounding + swaps", "candidates": [g.size for g in design.groups],
                    "scale": scale, **info}

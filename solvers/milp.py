@@ -28,7 +28,7 @@ import numpy as np
 
 from solvers.greedy import greedy_indices, swap_refine
 from solvers.result import Result, Status
-from solvers.subset import Polytope, check_relaxable, design_of, point_utilities, aggregate, supergradients, utility_scaling
+from solvers.subset import aggregate, point_utilities, prepare_relaxation, supergradients, utility_scaling
 from trajopt.errors import ProblemValueError, check_options
 
 __all__ = ["solve_milp", "STATUS_MAP"]
@@ -97,7 +97,6 @@ def solve_milp(problem, **options) -> Result:
     import pyomo.environ as pe
     from pyomo.contrib.appsi.solvers import Highs
 
-    global STATUS_MAP
     if not STATUS_MAP:
         STATUS_MAP.update(_status_map())
     check_options("solve(method='milp')", options, tuple(_OPTIONS))
@@ -105,11 +104,7 @@ def solve_milp(problem, **options) -> Result:
     if not float(opts["time_limit"]) > 0 or int(opts["max_rounds"]) < 1 or int(opts["directions"]) < 1:
         raise ProblemValueError("time_limit", "need time_limit > 0, max_rounds >= 1 and directions >= 1")
     t0 = time.perf_counter()
-    design = design_of(problem)
-    check_relaxable(design, "method 'milp'")
-    scale = design.reference_scale()
-    sd = design.scaled(1.0 / scale)
-    poly = Polytope.of(sd)
+    design, scale, sd, poly = prepare_relaxation(problem, "method 'milp'")
     k, g = sd.n_points, sd.n_params
     m = sd.metric
     e_opt = m == "sigma_min" or (m == "unobservability_index" and sd.aggregate != "sum")

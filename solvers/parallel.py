@@ -8,7 +8,7 @@ import numpy as np
 
 from solvers.grid import assemble, mesh
 from solvers.result import Result
-from trajopt.errors import ProblemValueError, check_options
+from trajopt.errors import ProblemValueError
 from trajopt.sweep import parallel_map
 
 __all__ = ["solve_parallel"]

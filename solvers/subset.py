@@ -88,6 +88,18 @@ def check_relaxable(design: DesignGramians, where: str) -> None:
                                                 f"Accepted: {', '.join(RELAXABLE_METRICS)} (or use method 'grid' / 'greedy')")
 
 
+def prepare_relaxation(problem, where: str) -> tuple[DesignGramians, float, DesignGramians, "Polytope"]:
+    """Design, its reference scale, the design scaled by ``1/scale`` and its relaxation polytope.
+
+    The shared first step of the relaxation-based back-ends (``convex``, ``milp``).
+    """
+    design = design_of(problem)
+    check_relaxable(design, where)
+    scale = design.reference_scale()
+    scaled = design.scaled(1.0 / scale)
+    return design, scale, scaled, Polytope.of(scaled)
+
+
 # ---------------------------------------------------------------------- utilities
 def _eigh(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.linalg.eigh(0.5 * (w + np.swapaxes(w, -1, -2)))

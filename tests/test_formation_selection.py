@@ -8,7 +8,7 @@ import pytest
 from problems import load_problem
 from problems.formation_selection import pattern_subset
 from solvers import solve
-from trajopt.gramian import empirical_observability_gramian, sensitivity_gramian, unobservability_index
+from trajopt.gramian import sensitivity_gramian, unobservability_index
 from trajopt.sensitivity import circle_rankine_output, circle_rankine_rhs, forward_sensitivities
 from trajopt.vehicles import heading_for_course
 

@@ -6,7 +6,6 @@ import html
 import json
 from pathlib import Path
 
-import numpy as np
 
 from trajopt.report.figures import plot_map
 
