@@ -1,4 +1,8 @@
-"""Declarative studies (frozen dataclasses) and the ready-made problem files beside them.
+"""The studies, one package each, and the ready-made problem files beside them.
+
+``STUDIES`` is the one registry: each study package declares ``STUDY`` (name, problem class,
+validation, figures, the methods that apply), and ``load_problem``, ``trajopt run``,
+``trajopt list``, the report writer and the benchmarks read it.
 
 ``load_problem("problems/rankine_circle_center.toml", overrides=["flow.r_max=40"])`` reads a
 problem file, applies overrides and builds the study named by its ``study`` key.
@@ -8,37 +12,27 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from problems.adaptive import STUDY as ADAPTIVE
+from problems.formation import STUDY as FORMATION
+from problems.registry import Study
+from problems.sensor import STUDY as SENSOR
 from problems.spec import apply_overrides, build, read_toml
-from trajopt.errors import ProblemValueError
+from trajopt.errors import ProblemTypeError, ProblemValueError
 
-__all__ = ["STUDIES", "load_problem", "problem_from_table", "problem_files", "PROBLEM_DIR"]
+__all__ = ["STUDIES", "Study", "study_of", "load_problem", "problem_from_table", "problem_files", "PROBLEM_DIR"]
 
 PROBLEM_DIR = Path(__file__).resolve().parent
 
-
-#: study name -> "module:class" of its frozen problem dataclass
-_STUDY_PATHS = {
-    "formation_selection": "problems.formation_selection:FormationSelection",
-    "adaptive_sampling": "problems.adaptive_sampling:AdaptiveSampling",
-    "sensor_placement": "problems.sensor_placement:SensorPlacement",
-}
+#: study name -> its registry entry
+STUDIES: dict[str, Study] = {s.name: s for s in (FORMATION, ADAPTIVE, SENSOR)}
 
 
-def _studies() -> dict[str, type]:
-    import importlib
-
-    out = {}
-    for name, path in _STUDY_PATHS.items():
-        mod, cls = path.split(":")
-        try:
-            out[name] = getattr(importlib.import_module(mod), cls)
-        except ModuleNotFoundError as exc:  # a study whose module is not present is not offered
-            if exc.name != mod:
-                raise
-    return out
-
-
-STUDIES = _studies()
+def study_of(problem) -> Study:
+    """The registry entry of a built problem."""
+    name = getattr(problem, "study", None)
+    if name not in STUDIES:
+        raise ProblemValueError("study", f"{name!r} is not a registered study; accepted: {', '.join(STUDIES)}")
+    return STUDIES[name]
 
 
 def problem_from_table(table: dict):
@@ -46,9 +40,11 @@ def problem_from_table(table: dict):
     study = table.get("study")
     if study is None:
         raise ProblemValueError("study", f"missing; accepted: {', '.join(STUDIES)}")
+    if not isinstance(study, str):
+        raise ProblemTypeError("study", f"expected a string, one of {', '.join(STUDIES)}; got {study!r}")
     if study not in STUDIES:
         raise ProblemValueError("study", f"unknown study {study!r}; accepted: {', '.join(STUDIES)}")
-    return build(STUDIES[study], table)
+    return build(STUDIES[study].problem, table)
 
 
 def problem_files() -> dict[str, Path]:

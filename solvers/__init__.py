@@ -1,42 +1,59 @@
 """Solver back-ends behind one entry point, ``solve(problem, method=..., **options) -> Result``.
 
-Solvers work on the problem protocol (``decision_grid``, ``evaluate``, ``objective_metric``,
-``sense``, ``methods``) and never import a concrete study.
+Solvers work on the problem protocols of :mod:`solvers.protocols` and never import a concrete
+study. :data:`METHODS` is the one table: for each method name, the back-end to call for each
+protocol it serves. Back-ends import their heavy optional libraries (CasADi, cvxpy, Pyomo)
+inside the call, so importing :mod:`solvers` stays cheap.
+
+Every back-end takes keyword-only options, parsed into its frozen options dataclass
+(:mod:`solvers.options`): an unknown option is a :class:`trajopt.errors.UnknownOptionError`, a
+bad value a :class:`trajopt.errors.ProblemValueError` naming it. A back-end failure is a status
+with a message (:class:`trajopt.errors.BackendError` becomes ``solver_error``); programming
+errors surface as the exceptions they are.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
+from solvers.convex import solve_convex
+from solvers.greedy import solve_greedy
+from solvers.grid import solve_grid
+from solvers.ipopt import solve_ipopt
+from solvers.milp import solve_milp
+from solvers.mission import solve_mission
+from solvers.parallel import solve_parallel
+from solvers.protocols import GridProblem, MissionProblem, SubsetProblem
 from solvers.result import Result, Status
-from trajopt.errors import ProblemValueError, SolverFailure
+from solvers.subset import solve_subset_enumeration
+from trajopt.errors import BackendError, ProblemValueError, SolverFailure
 
-__all__ = ["solve", "Result", "Status", "METHODS"]
+__all__ = ["solve", "Result", "Status", "METHODS", "backend_for"]
 
+Backend = Callable[..., Result]
 
-#: method name -> "module:function"; every function is ``f(problem, **options) -> Result``
-_METHOD_PATHS = {
-    "grid": "solvers.grid:solve_grid",
-    "parallel": "solvers.parallel:solve_parallel",
-    "ipopt": "solvers.ipopt:solve_ipopt",
-    "convex": "solvers.convex:solve_convex",
-    "milp": "solvers.milp:solve_milp",
-    "greedy": "solvers.greedy:solve_greedy",
-    "mission": "solvers.mission:solve_mission",
+#: method name -> ((protocol, back-end), ...): the first protocol the problem satisfies wins
+METHODS: dict[str, tuple[tuple[type, Backend], ...]] = {
+    "grid": ((GridProblem, solve_grid), (SubsetProblem, solve_subset_enumeration)),
+    "parallel": ((GridProblem, solve_parallel),),
+    "ipopt": ((GridProblem, solve_ipopt),),
+    "convex": ((SubsetProblem, solve_convex),),
+    "greedy": ((SubsetProblem, solve_greedy),),
+    "milp": ((SubsetProblem, solve_milp),),
+    "mission": ((MissionProblem, solve_mission),),
 }
-METHODS = tuple(_METHOD_PATHS)
 
 
-def _methods():
-    import importlib
-
-    out = {}
-    for name, path in _METHOD_PATHS.items():
-        mod, fn = path.split(":")
-        try:
-            out[name] = getattr(importlib.import_module(mod), fn)
-        except ModuleNotFoundError as exc:
-            if exc.name != mod:
-                raise
-    return out
+def backend_for(problem, method: str) -> Backend:
+    """The back-end function of ``method`` for ``problem`` (a typed error when none applies)."""
+    if method not in METHODS:
+        raise ProblemValueError("solver.method", f"unknown method {method!r}; accepted: {', '.join(METHODS)}")
+    for protocol, func in METHODS[method]:
+        if isinstance(problem, protocol):
+            return func
+    study = getattr(problem, "study", type(problem).__name__)
+    served = " or ".join(p.__name__ for p, _ in METHODS[method])
+    raise ProblemValueError("solver.method", f"{method!r} does not apply to {study} (it needs a {served})")
 
 
 def solve(problem, method: str | None = None, *, raise_on_failure: bool = False, **options) -> Result:
@@ -45,30 +62,25 @@ def solve(problem, method: str | None = None, *, raise_on_failure: bool = False,
     Parameters
     ----------
     problem : a study from :mod:`problems`
+        Anything satisfying the protocol the method needs (:mod:`solvers.protocols`).
     method : str, optional
-        One of the methods the problem supports (``problem.methods``).
+        A name in :data:`METHODS` that applies to the problem.
     raise_on_failure : bool
         Raise :class:`trajopt.errors.SolverFailure` when the status is not a success.
     **options
-        Keyword options of the method; unknown ones are rejected with the accepted list.
+        Keyword options of the method's back-end; unknown ones are rejected with the accepted list.
 
     Returns
     -------
     Result
     """
-    method = method or getattr(getattr(problem, "solver", None), "method", "grid")
-    supported = tuple(getattr(problem, "methods", METHODS))
-    if method not in supported:
-        raise ProblemValueError("solver.method", f"{method!r} does not apply to {getattr(problem, 'study', 'this problem')}; accepted: {', '.join(supported)}")
-    table = _methods()
-    if method not in table:
-        raise ProblemValueError("solver.method", f"{method!r} is not available; available: {', '.join(table)}")
+    if method is None:
+        method = getattr(getattr(problem, "solver", None), "method", None) or "grid"
+    func = backend_for(problem, method)
     try:
-        result = table[method](problem, **options)
-    except (ProblemValueError, TypeError):
-        raise
-    except Exception as exc:  # a back-end crash becomes a status with a message
-        result = Result(Status.SOLVER_ERROR, f"{type(exc).__name__}: {exc}", problem=problem, stats={"method": method})
+        result = func(problem, **options)
+    except BackendError as exc:  # the back-end's own failure: a status with its message
+        result = Result(Status.SOLVER_ERROR, str(exc), problem=problem, stats={"method": method})
     if raise_on_failure and not result.success:
         raise SolverFailure(result.status.value, result.message)
     return result

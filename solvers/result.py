@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import dataclasses
 from dataclasses import dataclass, field
 from enum import Enum
 from typing import Any
@@ -11,8 +12,12 @@ from typing import Any
 import numpy as np
 
 from trajopt.errors import SolverFailure
+from trajopt.verdict import Validation
 
-__all__ = ["Status", "Result"]
+__all__ = ["Status", "Result", "RESERVED_KEYS"]
+
+#: keys of ``result.json`` that ``Result.extra`` may not use
+RESERVED_KEYS = ("study", "status", "message", "x", "objective", "stats", "validation")
 
 
 class Status(str, Enum):
@@ -25,6 +30,7 @@ class Status(str, Enum):
     TIME_LIMIT = "time_limit"
     SOLVER_ERROR = "solver_error"
     INVALID_PROBLEM = "invalid_problem"
+    VALIDATION_FAILED = "validation_failed"
 
     @property
     def success(self) -> bool:
@@ -80,6 +86,8 @@ class Result:
         result.json.
     details : object
         Full study-specific output for figures and further analysis (not written to JSON).
+    validation : trajopt.verdict.Validation or None
+        The closed-loop validation and its verdict, once :meth:`with_validation` attached it.
     """
 
     status: Status
@@ -91,6 +99,25 @@ class Result:
     problem: Any = None
     extra: dict = field(default_factory=dict)
     details: Any = field(default=None, repr=False, compare=False)
+    validation: Validation | None = field(default=None, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        clash = sorted(set(self.extra) & set(RESERVED_KEYS))
+        if clash:
+            raise ValueError(f"Result.extra may not use the reserved key(s) {', '.join(clash)}")
+
+    def with_validation(self, validation: Validation) -> "Result":
+        """Attach a study's validation; a failed verdict turns the status into ``validation_failed``.
+
+        The solver's own status and message are kept in ``stats["solver_status"]`` and
+        ``stats["solver_message"]``.
+        """
+        if validation.passed:
+            return dataclasses.replace(self, validation=validation)
+        reasons = "; ".join(validation.verdict.reasons())
+        stats = {**self.stats, "solver_status": self.status.value, "solver_message": self.message}
+        return dataclasses.replace(self, status=Status.VALIDATION_FAILED, validation=validation, stats=stats,
+                                   message=f"closed-loop validation failed: {reasons}")
 
     @property
     def success(self) -> bool:
@@ -113,6 +140,8 @@ class Result:
             "stats": self.stats,
         }
         out.update(self.extra)
+        if self.validation is not None:
+            out["validation"] = self.validation.to_dict()
         return _jsonable(out)
 
     def to_json(self, **kw) -> str:

@@ -27,7 +27,7 @@ def moderate():
 
 
 def test_fig_5_8_reproduction(moderate):
-    from problems.adaptive_report import settling_iteration
+    from problems.adaptive.report import settling_iteration
 
     r = moderate
     ratio = np.array([i["center_distance_over_r_max"] for i in r.extra["iterations"]])

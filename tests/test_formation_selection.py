@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from problems import load_problem
-from problems.formation_selection import pattern_subset
+from problems.formation.problem import pattern_subset
 from solvers import solve
 from trajopt.gramian import sensitivity_gramian, unobservability_index
 from trajopt.sensitivity import circle_rankine_output, circle_rankine_rhs, forward_sensitivities
@@ -134,7 +134,7 @@ def test_fig_5_6_full_map():
 
 
 def test_validation_resimulates_the_solution(fig54):
-    from problems.validation import validate
+    from problems.formation.validate import validate
 
     problem, result = fig54
     v = validate(result).extra["validation"]

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from problems import load_problem, problem_from_table
-from problems.sensor_placement import (
+from problems.sensor.problem import (
     PROTOTYPE_FLOW_SLOTS_DEG,
     PROTOTYPE_PRESSURE_SLOTS_DEG,
     Candidates,

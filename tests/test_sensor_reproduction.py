@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from problems import load_problem
-from problems.sensor_placement import PROTOTYPE_FLOW_DEG, PROTOTYPE_PRESSURE_DEG, FoilSpec
-from problems.sensor_report import crossover_speed, envelope_optima, modality_map, montecarlo, one_shot_posteriors
+from problems.sensor.problem import PROTOTYPE_FLOW_DEG, PROTOTYPE_PRESSURE_DEG, FoilSpec
+from problems.sensor.report import crossover_speed, envelope_optima, modality_map, montecarlo, one_shot_posteriors
 from solvers import solve
 
 # targets.md, Chapter 7

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from problems import load_problem, problem_files, problem_from_table
-from problems.formation_selection import Decision, FormationSelection, Observability
+from problems.formation.problem import Decision, FormationSelection, Observability
 from problems.spec import GridSpec, apply_overrides, parse_override
 from solvers import Result, Status, solve
 from trajopt.errors import ProblemTypeError, ProblemValueError, SolverFailure, UnknownOptionError

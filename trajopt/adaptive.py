@@ -39,7 +39,7 @@ PARAMS = ("r_max", "v_max", "mu")
 
 @dataclass(frozen=True)
 class MissionSettings:
-    """Everything one adaptive mission needs (see :mod:`problems.adaptive_sampling` for the study).
+    """Everything one adaptive mission needs (see :mod:`problems.adaptive.problem` for the study).
 
     Attributes
     ----------

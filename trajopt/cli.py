@@ -24,7 +24,7 @@ def _fmt(value) -> str:
 
 def _run(args: argparse.Namespace) -> int:
     from problems import load_problem
-    from problems.validation import figures_for, validate
+    from problems.formation.validate import figures_for, validate
     from solvers import solve
     from trajopt.report import write_report
 

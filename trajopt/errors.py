@@ -12,6 +12,7 @@ __all__ = [
     "ProblemTypeError",
     "UnknownOptionError",
     "SolverFailure",
+    "BackendError",
 ]
 
 
@@ -61,6 +62,14 @@ class SolverFailure(TrajoptError, RuntimeError):
     def __init__(self, status: str, message: str) -> None:
         self.status = status
         super().__init__(f"{status}: {message}")
+
+
+class BackendError(TrajoptError, RuntimeError):
+    """A solver back-end (IPOPT, HiGHS, a cvxpy solver, ...) failed on its own terms.
+
+    Back-ends raise it with the back-end's words; ``solvers.solve`` turns it into a Result with
+    status ``solver_error`` and the message. Programming errors are never wrapped in it.
+    """
 
 
 def check_options(where: str, given: dict, accepted: tuple[str, ...] | list[str]) -> None:

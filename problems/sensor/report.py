@@ -279,7 +279,7 @@ def validate(result: Result) -> Result:
         v["montecarlo"]["kl_random_percentiles"] = {str(q): float(np.percentile(mc["kl_random"], q))
                                                      for q in (0, 0.1, 1, 50, 99)}
     if p.validation.modalities and p.flow_sensors.n > 0 and p.pressure_sensors.n > 1:
-        from problems.sensor_placement import PROTOTYPE_FLOW_DEG, PROTOTYPE_PRESSURE_DEG
+        from problems.sensor.problem import PROTOTYPE_FLOW_DEG, PROTOTYPE_PRESSURE_DEG
 
         proto = {"flow_sensors_deg": PROTOTYPE_FLOW_DEG, "pressure_sensors_deg": PROTOTYPE_PRESSURE_DEG}
         v["modalities"] = {}
@@ -292,7 +292,7 @@ def validate(result: Result) -> Result:
         v["rheotaxis"] = rheotaxis(p, result.x)
     v["problem"] = p.describe()
     extra = dict(result.extra)
-    extra["validation"] = v
+    extra["closed_loop"] = v
     return dataclasses.replace(result, extra=extra)
 
 
@@ -333,7 +333,7 @@ def figures(result: Result, out_dir) -> list[tuple[str, Path]]:
     out = Path(out_dir)
     p = result.problem
     figs: list[tuple[str, Path]] = []
-    v = result.extra.get("validation", {})
+    v = result.validation.summary if result.validation is not None else {}
     if result.x:
         fig, ax = plt.subplots(figsize=(6.4, 3.6), dpi=110)
         _draw_foil(ax, p, result.x, label="(design)")
@@ -382,7 +382,7 @@ def figures(result: Result, out_dir) -> list[tuple[str, Path]]:
         plt.close(fig)
         figs.append(("optimal single-sensor angle against angle of attack (Fig 7.4b)", out / "optimal_angle.png"))
     if "montecarlo" in v and p.flow_sensors.n % 2 == 1:
-        from problems.sensor_placement import FoilSpec
+        from problems.sensor.problem import FoilSpec
 
         shapes = (-0.75, -1.5, -2.25)
         fig, axes = plt.subplots(len(shapes), 1, figsize=(5.6, 7.2), dpi=110, sharex=True)
@@ -414,7 +414,7 @@ def figures(result: Result, out_dir) -> list[tuple[str, Path]]:
         plt.close(fig)
         figs.append(("KL divergence of random configurations, heuristic and design (Fig 7.6)", out / "kl_histogram.png"))
     if "modalities" in v:
-        from problems.sensor_placement import PROTOTYPE_FLOW_DEG, PROTOTYPE_PRESSURE_DEG
+        from problems.sensor.problem import PROTOTYPE_FLOW_DEG, PROTOTYPE_PRESSURE_DEG
 
         u, a = p.validation_axes()
         for name, x in (("prototype", {"flow_sensors_deg": PROTOTYPE_FLOW_DEG, "pressure_sensors_deg": PROTOTYPE_PRESSURE_DEG}),

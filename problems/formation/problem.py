@@ -167,7 +167,7 @@ class FormationSelection:
 
     Examples
     --------
-    >>> from problems.formation_selection import FormationSelection, Decision
+    >>> from problems.formation.problem import FormationSelection, Decision
     >>> from problems.spec import GridSpec
     >>> p = FormationSelection(decision=Decision(center_distance=GridSpec(0, 80, 81), radius=10.0))
     """

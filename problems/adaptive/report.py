@@ -29,14 +29,14 @@ def validate(result):
     extra = dict(result.extra)
     if "montecarlo" in extra:
         it = extra["iterations"]
-        extra["validation"] = {
+        extra["closed_loop"] = {
             "final_mean_center_distance_over_r_max": it[-1]["center_distance_over_r_max"]["mean"],
             "final_std_center_distance_over_r_max": it[-1]["center_distance_over_r_max"]["std"],
             "infeasible_under_truth_fraction": extra["montecarlo"]["infeasible_under_truth_fraction"],
         }
     else:
         ratio = np.array([i["center_distance_over_r_max"] for i in extra["iterations"]])
-        extra["validation"] = {
+        extra["closed_loop"] = {
             "settled_from_iteration": settling_iteration(ratio),
             "final_center_distance_over_r_max": float(ratio[-1]),
             "max_estimate_error_cells": float(max(extra["estimate_error_cells"].values())),

@@ -293,7 +293,7 @@ class SensorPlacement:
 
     Examples
     --------
-    >>> from problems.sensor_placement import SensorPlacement, FlowSensors
+    >>> from problems.sensor.problem import SensorPlacement, FlowSensors
     >>> p = SensorPlacement(flow_sensors=FlowSensors(n=3))
     >>> from solvers import solve
     >>> r = solve(p, "greedy")

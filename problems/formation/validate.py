@@ -1,0 +1,155 @@
+"""Closed-loop validation of a solved formation (independent of the kernel that scored it).
+
+The chosen formation is flown by the batched numpy model of (3.12) under the steering law
+(3.77) or (3.71), its Gramian (2.15) recomputed by the numpy engine, and the trajectory
+summarised. The verdict holds the run to:
+
+* ``objective_recomputed`` — the numpy engine's objective within 1 % of the solver's (both
+  integrate the same closed loop with RK4 at the same step; they differ by round-off and by the
+  order of operations only, so 1 % is loose and a real mismatch is far larger);
+* ``simulation_status`` — no trajectory flagged (NaN, domain exit, stall);
+* ``final_formation_error`` — at the end of the horizon the circle centre of every vehicle within
+  ``FORMATION_TOLERANCE`` of the radius from the prescribed one (the law converges exponentially;
+  a vehicle that cannot hold the circle, e.g. infeasible under Theorem 1, leaves it);
+* ``objective_finite`` — the chosen formation is observable.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from trajopt.verdict import Validation, Verdict, at_most, holds, relative_difference
+
+__all__ = ["validate", "fly_formation", "FormationTrace", "OBJECTIVE_TOLERANCE", "FORMATION_TOLERANCE"]
+
+#: relative difference allowed between the solver's objective and the closed-loop recomputation
+OBJECTIVE_TOLERANCE = 0.01
+#: final circle-centre error allowed, as a fraction of the formation radius
+FORMATION_TOLERANCE = 0.05
+
+
+@dataclass(frozen=True)
+class FormationTrace:
+    """What the formation figures draw: the stored closed loop of the chosen formation.
+
+    Attributes
+    ----------
+    t : ndarray, shape (T,)
+    positions : ndarray of complex, shape (T, 1, N)
+    headings : ndarray, shape (T, 1, N)
+    formation_error : ndarray, shape (T, 1, N)
+        Distance of each vehicle's circle centre from the prescribed one.
+    """
+
+    t: np.ndarray
+    positions: np.ndarray
+    headings: np.ndarray
+    formation_error: np.ndarray
+
+
+def fly_formation(problem, center_distance: float, radius: float, *, store_every: int = 5):
+    """Simulate the formation ``(center_distance, radius)`` of a formation-selection problem.
+
+    Returns
+    -------
+    (sim, steering, model) : the :class:`trajopt.simulate.Simulation` (states stored every
+        ``store_every`` steps), the steering law and the closed-loop model.
+    """
+    from trajopt.control import CircleFormation
+    from trajopt.formations import start_on_circle
+    from trajopt.simulate import integrate
+    from trajopt.vehicles import PlanarParticles
+
+    flow = problem.flow.build()
+    c0 = center_distance * np.exp(1j * np.deg2rad(problem.formation.center_azimuth))
+    r0, h0, _ = start_on_circle(flow, c0, radius, problem.vehicles.n, problem.formation.sign)
+    law = dict(distance=center_distance) if problem.steering.law == "distance" else dict(center=c0)
+    steer = CircleFormation(radius=radius, direction=problem.formation.sign, gain=problem.steering.gain,
+                            nu_max=problem.steering.nu_max, **law)
+    model = PlanarParticles(flow, steer, u_max=problem.vehicles.u_max)
+    sim = integrate(model.rhs, (r0, h0), problem.observability.horizon, problem.simulation.dt,
+                    monitor=model.monitor, store=True, store_every=store_every)
+    return sim, steer, model
+
+
+def validate(result) -> Validation:
+    """Fly the solved formation, recompute its objective and return the verdict (module notes)."""
+    from trajopt.gramian import metric
+    from trajopt.vehicles import course_speed
+
+    p = result.problem
+    if p.formation.family == "spirograph":
+        return _validate_spirograph(result)
+    d, a = result.x["center_distance"], result.x["radius"]
+    sim, steer, model = fly_formation(p, d, a)
+    r, th = sim.states
+    e, _ = course_speed(th, p.flow.build().velocity(r))
+    c = steer.centers(r, e)
+    if p.steering.law == "distance":
+        err = np.abs(np.abs(c) - d)
+    else:
+        err = np.abs(c - d * np.exp(1j * np.deg2rad(p.formation.center_azimuth)))
+    w, status = p.gramians(np.array([d]), np.array([a]), engine="numpy")
+    recomputed = float(metric(w, p.observability.metric, p.observability.rtol)[0])
+    rel = relative_difference(recomputed, result.objective)
+    dth = np.diff(np.unwrap(th, axis=0), axis=0) / (sim.t[1] - sim.t[0])
+    flagged = int(sim.status.max())
+    checks = (
+        at_most("objective_recomputed", rel, OBJECTIVE_TOLERANCE,
+                f"numpy engine {recomputed:.6g} against the solver's {result.objective:.6g} (relative difference)"),
+        holds("simulation_status", flagged == 0 and int(np.max(status)) == 0,
+              "no trajectory flagged" if flagged == 0 else f"trajectory flagged with status {flagged}"),
+        at_most("final_formation_error", float(err[-1].max()) / a, FORMATION_TOLERANCE,
+                "circle-centre error at the end of the horizon over the radius"),
+        holds("objective_finite", bool(np.isfinite(recomputed)), "the chosen formation is observable"),
+    )
+    summary = {
+        "engine": "numpy (independent of the compiled scoring kernel)",
+        "objective_recomputed": recomputed,
+        "objective_relative_difference": rel,
+        "max_formation_error": float(err.max()),
+        "final_formation_error": float(err[-1].max()),
+        "mean_turn_rate_squared": float(np.mean(dth**2)),
+    }
+    subsets = _pattern_subset_summary(result)
+    if subsets is not None:
+        summary["pattern_subsets"] = subsets
+    return Validation(Verdict(checks), summary, FormationTrace(sim.t, r, th, err))
+
+
+def _validate_spirograph(result) -> Validation:
+    """Spirograph formations: recompute the objective by a second, un-batched evaluation."""
+    p = result.problem
+    from trajopt.gramian import metric
+
+    x = result.x
+    w, status = p.gramians(np.array([x["center_distance"]]), np.array([x["radius"]]),
+                           rotation_rate=np.array([x["rotation_rate"]]))
+    recomputed = float(metric(w, p.observability.metric, p.observability.rtol)[0])
+    rel = relative_difference(recomputed, result.objective)
+    checks = (at_most("objective_recomputed", rel, OBJECTIVE_TOLERANCE, "single-candidate re-evaluation"),
+              holds("simulation_status", int(np.max(status)) == 0, "no trajectory flagged"),
+              holds("objective_finite", bool(np.isfinite(recomputed)), "the chosen formation is observable"))
+    return Validation(Verdict(checks), {"objective_recomputed": recomputed, "objective_relative_difference": rel})
+
+
+def _pattern_subset_summary(result) -> dict | None:
+    """Candidates, unobservable count and median log10 objective per pattern subset (Fig 5.5)."""
+    from problems.formation.problem import pattern_subset
+
+    p, ds = result.problem, result.map
+    if ds is None or p.flow.model != "rankine" or not all(ds.sizes.get(k, 1) > 1 for k in ("center_distance", "radius")):
+        return None
+    sub = pattern_subset(*np.meshgrid(ds.center_distance.values, ds.radius.values, indexing="ij"), p.flow.r_max)
+    obj = ds[p.objective_metric].values
+    summary = {}
+    for name in ("inside", "crossing", "enclosing", "outside"):
+        sel = sub == name
+        if sel.any():
+            v = obj[sel]
+            fin = v[np.isfinite(v)]
+            summary[name] = {"candidates": int(sel.sum()), "unobservable": int((~np.isfinite(v)).sum()),
+                             "median_log10": float(np.median(np.log10(fin))) if fin.size else None}
+    return summary
