@@ -28,7 +28,7 @@ from solvers.result import Result, Status
 from solvers.subset import solve_subset_enumeration
 from trajopt.errors import BackendError, ProblemValueError, SolverFailure
 
-__all__ = ["solve", "Result", "Status", "METHODS", "backend_for"]
+__all__ = ["solve", "Result", "Status", "METHODS", "backend_for", "GridProblem", "SubsetProblem", "MissionProblem"]
 
 Backend = Callable[..., Result]
 

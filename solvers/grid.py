@@ -3,13 +3,19 @@
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import numpy as np
-import xarray as xr
 
+from solvers.options import Options
 from solvers.result import Result, Status
 
-__all__ = ["solve_grid", "mesh", "assemble"]
+__all__ = ["solve_grid", "GridOptions", "mesh", "assemble"]
+
+
+@dataclass(frozen=True)
+class GridOptions(Options):
+    """The grid search has no options: every candidate is evaluated in one vectorised call."""
 
 
 def mesh(grid: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
@@ -21,6 +27,8 @@ def mesh(grid: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
 def assemble(problem, grid: dict[str, np.ndarray], values: dict[str, np.ndarray], status: np.ndarray,
              elapsed: float, method: str, extra_stats: dict | None = None) -> Result:
     """Pick the best candidate and build the Result with its map."""
+    import xarray as xr
+
     shape = tuple(len(v) for v in grid.values())
     obj = np.asarray(values[problem.objective_metric], dtype=float)
     better = obj if problem.sense == "min" else -obj
@@ -45,14 +53,15 @@ def assemble(problem, grid: dict[str, np.ndarray], values: dict[str, np.ndarray]
 
 
 def solve_grid(problem, **options) -> Result:
-    """Evaluate every grid candidate in one vectorised call and return the best."""
-    from trajopt.errors import check_options
+    """Evaluate every grid candidate in one vectorised call and return the best.
 
-    if getattr(problem, "kind", "grid_search") == "subset_selection":
-        from solvers.subset import solve_subset_enumeration
-
-        return solve_subset_enumeration(problem, **options)
-    check_options("solve(method='grid')", options, ())
+    Parameters
+    ----------
+    problem : solvers.protocols.GridProblem
+    **options
+        None are accepted (:class:`GridOptions`).
+    """
+    GridOptions.parse("solve(method='grid')", options)
     t0 = time.perf_counter()
     grid = problem.decision_grid()
     values, status = problem.evaluate(mesh(grid))

@@ -11,15 +11,55 @@ re-evaluated by the true objective, which is what the Result reports.
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
-import casadi as ca
 import numpy as np
 
 from solvers.grid import mesh
+from solvers.options import Options, positive_float, positive_int
 from solvers.result import Result, Status
-from trajopt.errors import ProblemValueError
+from trajopt.errors import ProblemTypeError, ProblemValueError
 
-__all__ = ["solve_ipopt", "IPOPT_STATUS"]
+__all__ = ["solve_ipopt", "IpoptOptions", "IPOPT_STATUS"]
+
+
+@dataclass(frozen=True)
+class IpoptOptions(Options):
+    """Options of ``method="ipopt"``.
+
+    Attributes
+    ----------
+    coarse : int
+        Points per varying decision of the initial surrogate grid (4–201; ≥ 4 for a cubic spline).
+    refine : int
+        Rounds of refitting (0–10), each on a grid spanning ± two spacings of the previous one
+        around the current point.
+    refine_points : int
+        Points per decision of each refinement grid (4–101).
+    starts : int
+        IPOPT runs from the best distinct coarse-grid points (1–20); the best re-evaluated answer
+        is returned.
+    max_iter, tol, print_level
+        IPOPT's own options (``max_iter`` ≥ 0, ``tol`` > 0, ``print_level`` 0–12).
+    """
+
+    coarse: int = 17
+    refine: int = 2
+    refine_points: int = 9
+    starts: int = 3
+    max_iter: int = 200
+    tol: float = 1e-8
+    print_level: int = 0
+
+    def __post_init__(self) -> None:
+        for name, lo, hi in (("coarse", 4, 201), ("refine", 0, 10), ("refine_points", 4, 101), ("starts", 1, 20),
+                             ("max_iter", 0, 100_000), ("print_level", 0, 12)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int):
+                raise ProblemTypeError(name, f"expected an integer, got {v!r}")
+            if not lo <= v <= hi:
+                raise ProblemValueError(name, f"must be in [{lo}, {hi}], got {v}")
+        positive_float(self, "tol")
 
 #: IPOPT's return_status → trajopt Status
 IPOPT_STATUS = {
@@ -66,11 +106,15 @@ def _fit(problem, grid, obj, usable, varying):
     fv = f.reshape(shape)
     axes = [grid[k] for k in varying]
     fv = fv.reshape(tuple(len(a) for a in axes))
+    import casadi as ca
+
     interp = ca.interpolant("surrogate", "bspline", axes, fv.ravel(order="F"))
     return interp, f
 
 
 def _ipopt(interp, x0, lo, hi, *, max_iter, tol, print_level):
+    import casadi as ca
+
     x = ca.MX.sym("x", len(x0))
     solver = ca.nlpsol("ipopt", "ipopt", {"x": x, "f": interp(x)},
                        {"ipopt.print_level": print_level, "print_time": False, "ipopt.max_iter": max_iter,
@@ -95,28 +139,17 @@ def _starts(f: np.ndarray, pts: dict, varying: list[str], spacing: np.ndarray, k
     return chosen
 
 
-def solve_ipopt(problem, *, coarse: int = 17, refine: int = 2, refine_points: int = 9, starts: int = 3,
-                max_iter: int = 200, tol: float = 1e-8, print_level: int = 0) -> Result:
+def solve_ipopt(problem, **options) -> Result:
     """Minimise the problem's objective over the bounds of its varying decisions with IPOPT.
 
     Parameters
     ----------
-    coarse : int
-        Points per varying decision of the initial surrogate grid (≥ 4 for a cubic spline).
-    refine : int
-        Rounds of refitting, each on a grid spanning ± two spacings of the previous one around
-        the current point.
-    refine_points : int
-        Points per decision of each refinement grid.
-    starts : int
-        IPOPT runs from the best distinct coarse-grid points (the objective can have several
-        shallow minima); the best re-evaluated answer is returned.
-    max_iter, tol, print_level : IPOPT options.
+    problem : solvers.protocols.GridProblem
+    **options
+        :class:`IpoptOptions`.
     """
-    if coarse < 4 or refine_points < 4:
-        raise ProblemValueError("coarse", "need at least 4 points per decision for the cubic spline")
-    if starts < 1:
-        raise ProblemValueError("starts", f"must be >= 1, got {starts}")
+    o = IpoptOptions.parse("solve(method='ipopt')", options)
+    coarse, refine, refine_points, starts = o.coarse, o.refine, o.refine_points, o.starts
     t0 = time.perf_counter()
     full = problem.decision_grid()
     varying = [k for k, v in full.items() if v.size > 1]
@@ -125,7 +158,7 @@ def solve_ipopt(problem, *, coarse: int = 17, refine: int = 2, refine_points: in
         raise ProblemValueError("decision", "ipopt needs at least one decision given as a range {start, stop, num}")
     lo = np.array([full[k].min() for k in varying])
     hi = np.array([full[k].max() for k in varying])
-    opts = dict(max_iter=max_iter, tol=tol, print_level=print_level)
+    opts = dict(max_iter=o.max_iter, tol=o.tol, print_level=o.print_level)
     evaluations, iterations = 0, 0
 
     def fit_on(spans):

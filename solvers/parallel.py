@@ -2,16 +2,46 @@
 
 from __future__ import annotations
 
+import os
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
 from solvers.grid import assemble, mesh
+from solvers.options import Options, n_jobs_field, one_of, positive_int
 from solvers.result import Result
-from trajopt.errors import ProblemValueError
 from trajopt.sweep import parallel_map
 
-__all__ = ["solve_parallel"]
+__all__ = ["solve_parallel", "ParallelOptions", "BACKENDS"]
+
+#: joblib backends the parallel search accepts
+BACKENDS = ("loky", "threading", "multiprocessing", "dask", "sequential")
+
+
+@dataclass(frozen=True)
+class ParallelOptions(Options):
+    """Options of ``method="parallel"``.
+
+    Attributes
+    ----------
+    n_jobs : int
+        Workers, 1–64 or -1 (all cores); never more workers than chunks are started.
+    chunks : int, optional
+        Number of chunks (default ``4 · n_jobs``, at most one per candidate).
+    backend : str
+        A joblib backend in :data:`BACKENDS` (``"dask"`` needs a ``distributed`` client).
+    """
+
+    n_jobs: int = 2
+    chunks: int | None = None
+    backend: str = "loky"
+
+    def __post_init__(self) -> None:
+        n_jobs_field(self)
+        if self.chunks is not None:
+            positive_int(self, "chunks")
+        one_of(self, "backend", BACKENDS)
 
 
 def _evaluate_chunk(args):
@@ -22,30 +52,27 @@ def _evaluate_chunk(args):
     return problem.evaluate(points)
 
 
-def solve_parallel(problem, *, n_jobs: int | None = None, chunks: int | None = None, backend: str | None = None) -> Result:
+def solve_parallel(problem, **options) -> Result:
     """Exhaustive search with candidates split into chunks evaluated by ``n_jobs`` workers.
 
     Parameters
     ----------
-    n_jobs : int, optional
-        Workers (default: the problem's ``solver.n_jobs``).
-    chunks : int, optional
-        Number of chunks (default ``4 · n_jobs``).
-    backend : str, optional
-        joblib backend (default loky; ``"dask"`` inside ``joblib.parallel_config(backend="dask")``).
+    problem : solvers.protocols.GridProblem
+    **options
+        :class:`ParallelOptions` (``n_jobs`` defaults to the problem's ``solver.n_jobs``).
     """
-    n_jobs = n_jobs if n_jobs is not None else getattr(getattr(problem, "solver", None), "n_jobs", 2)
-    if n_jobs == 0 or n_jobs < -1:
-        raise ProblemValueError("n_jobs", f"must be >= 1 or -1, got {n_jobs}")
+    default_jobs = getattr(getattr(problem, "solver", None), "n_jobs", None)
+    opts = ParallelOptions.parse("solve(method='parallel')", options, n_jobs=default_jobs)
     t0 = time.perf_counter()
     grid = problem.decision_grid()
     pts = mesh(grid)
     m = len(next(iter(pts.values())))
-    workers = n_jobs if n_jobs > 0 else 2
-    k = max(1, min(m, chunks or 4 * workers))
+    workers = opts.n_jobs if opts.n_jobs > 0 else (os.cpu_count() or 1)
+    k = max(1, min(m, opts.chunks or 4 * workers))
     bounds = np.linspace(0, m, k + 1).astype(int)
     parts = [(problem, {n: v[a:b] for n, v in pts.items()}) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
-    out = parallel_map(_evaluate_chunk, parts, n_jobs=n_jobs, backend=backend or "loky")
+    n_jobs = min(workers, len(parts))  # never more workers than chunks
+    out = parallel_map(_evaluate_chunk, parts, n_jobs=n_jobs, backend=opts.backend)
     values = {name: np.concatenate([o[0][name] for o in out]) for name in out[0][0]}
     status = np.concatenate([o[1] for o in out])
     return assemble(problem, grid, values, status, time.perf_counter() - t0, "parallel",

@@ -19,7 +19,8 @@ def test_run_writes_the_report(tmp_path):
     assert {"study", "status", "message", "x", "objective", "stats"} <= set(doc)
     assert doc["study"] == "formation_selection" and doc["status"] == "optimal"
     assert doc["x"] == {"center_distance": 30.0, "radius": 10.0} or doc["x"]["center_distance"] in (25.0, 30.0)
-    assert doc["validation"]["status"] == "ok"
+    assert doc["validation"]["passed"] is True
+    assert {c["name"] for c in doc["validation"]["checks"]} >= {"objective_recomputed", "final_formation_error"}
     ds = xr.open_dataset(out / "map.nc", engine="h5netcdf")
     assert "center_distance" in ds.coords and "radius" in ds.coords
     assert {"unobservability_index", "condition_number", "trace", "log_det"} <= set(ds.data_vars)
@@ -42,6 +43,9 @@ def test_set_overrides_change_the_problem(tmp_path):
     (["run", "problems/rankine_circle_center.toml", "--set", "flow.nope=1"], "flow.nope"),
     (["run", "no/such/file.toml"], "no such problem file"),
     (["bench", "no_such_benchmark"], "unknown benchmark"),
+    (["run", "problems/rankine_circle_center.toml", "--set", "steering.gain=inf"], "steering.gain"),
+    (["run", "rankine_circle_center", "--method", "ipopt", "--n-jobs", "2"], "n_jobs"),
+    (["run", "rankine_circle_center", "--method", "milp"], "solver.method"),
 ])
 def test_bad_input_exits_nonzero_with_one_line(args, needle):
     proc = subprocess.run([sys.executable, "-m", "trajopt.cli", *args], capture_output=True, text=True)
@@ -77,3 +81,41 @@ def test_run_a_placement_file_prints_angle_lists(tmp_path, capsys):
     assert "flow_sensors_deg=[" in out
     doc = json.loads((tmp_path / "single" / "result.json").read_text())
     assert doc["study"] == "sensor_placement" and isinstance(doc["x"]["flow_sensors_deg"], list)
+
+
+def test_failed_validation_is_a_failed_run(tmp_path, monkeypatch, capsys):
+    """A solver answer whose objective the closed loop does not reproduce ends with status
+    validation_failed, the failed check on stderr and exit code 3."""
+    import dataclasses
+
+    import solvers
+    from solvers.grid import solve_grid
+    from trajopt.cli import EXIT_VALIDATION
+
+    def tampered(problem, **options):
+        r = solve_grid(problem, **options)
+        return dataclasses.replace(r, objective=r.objective * 0.5)
+
+    monkeypatch.setitem(solvers.METHODS, "grid", ((solvers.GridProblem, tampered),))
+    out = tmp_path / "tampered"
+    code = main(["run", "rankine_circle_center", "--out", str(out),
+                 "--set", "decision.center_distance={start=25.0, stop=30.0, num=2}"])
+    assert code == EXIT_VALIDATION
+    err = capsys.readouterr().err
+    assert "validation failed" in err and "objective_recomputed" in err
+    doc = json.loads((out / "result.json").read_text())
+    assert doc["status"] == "validation_failed" and doc["validation"]["passed"] is False
+    assert "FAILED" in (out / "index.html").read_text()
+
+
+def test_list_names_the_studies_and_what_each_file_answers(capsys):
+    from problems import STUDIES, problem_files
+
+    assert main(["list"]) == 0
+    out = capsys.readouterr().out
+    for name in STUDIES:
+        assert name in out
+    for name, path in problem_files().items():
+        first = path.read_text().splitlines()[0]
+        assert first.startswith("#"), f"{path.name} must open with a comment naming its figure or question"
+        assert name in out

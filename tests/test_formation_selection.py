@@ -137,10 +137,40 @@ def test_validation_resimulates_the_solution(fig54):
     from problems.formation.validate import validate
 
     problem, result = fig54
-    v = validate(result).extra["validation"]
-    assert v["status"] == "ok"
-    assert v["objective_relative_difference"] < 1e-6
-    assert v["final_formation_error"] < 0.01 * result.x["radius"]
+    v = validate(result)
+    assert v.passed, v.verdict.reasons()
+    assert {c.name for c in v.verdict.checks} == {"objective_recomputed", "simulation_status",
+                                                   "final_formation_error", "objective_finite"}
+    assert v.summary["objective_relative_difference"] < 1e-6
+    assert v.summary["final_formation_error"] < 0.01 * result.x["radius"]
+    assert v.traces.positions.shape[2] == problem.vehicles.n
+
+
+def test_validation_fails_on_a_tampered_objective(fig54):
+    import dataclasses
+
+    from problems.formation.validate import validate
+
+    _, result = fig54
+    v = validate(dataclasses.replace(result, objective=result.objective * 1.5))
+    assert not v.passed
+    assert [c.name for c in v.verdict.failed] == ["objective_recomputed"]
+    failed = result.with_validation(v)
+    assert failed.status.value == "validation_failed" and not failed.success
+    assert "objective_recomputed" in failed.message and failed.stats["solver_status"] == "optimal"
+
+
+def test_validation_fails_on_a_tampered_decision(fig54):
+    """The reported objective belongs to (28, 10); claim it for a circle inside r_max instead."""
+    import dataclasses
+
+    from problems.formation.validate import validate
+
+    _, result = fig54
+    v = validate(dataclasses.replace(result, x={"center_distance": 5.0, "radius": 10.0}))
+    assert not v.passed
+    assert "objective_recomputed" in {c.name for c in v.verdict.failed}
+    assert "objective_finite" in {c.name for c in v.verdict.failed}
 
 
 def test_ipopt_agrees_with_grid_on_fig_5_6_within_grid_spacing():

@@ -96,8 +96,8 @@ class Vehicles:
     def __post_init__(self) -> None:
         if self.n < 1:
             raise ProblemValueError("vehicles.n", f"must be >= 1, got {self.n}")
-        if not self.u_max > 0:
-            raise ProblemValueError("vehicles.u_max", f"must be > 0, got {self.u_max}")
+        if not (math.isfinite(self.u_max) and self.u_max > 0):
+            raise ProblemValueError("vehicles.u_max", f"must be a finite number > 0, got {self.u_max}")
 
 
 @dataclass(frozen=True)
@@ -109,10 +109,10 @@ class Steering:
     nu_max: float = math.pi / 2
 
     def __post_init__(self) -> None:
-        if not self.gain > 0:
-            raise ProblemValueError("steering.gain", f"must be > 0, got {self.gain}")
-        if not self.nu_max > 0:
-            raise ProblemValueError("steering.nu_max", f"must be > 0, got {self.nu_max}")
+        if not (math.isfinite(self.gain) and self.gain > 0):
+            raise ProblemValueError("steering.gain", f"must be a finite number > 0, got {self.gain}")
+        if not (math.isfinite(self.nu_max) and self.nu_max > 0):
+            raise ProblemValueError("steering.nu_max", f"must be a finite number > 0, got {self.nu_max}")
 
 
 @dataclass(frozen=True)
@@ -126,8 +126,8 @@ class Observability:
     rtol: float = 1e-10
 
     def __post_init__(self) -> None:
-        if not self.horizon > 0:
-            raise ProblemValueError("observability.horizon", f"must be > 0, got {self.horizon}")
+        if not (math.isfinite(self.horizon) and self.horizon > 0):
+            raise ProblemValueError("observability.horizon", f"must be a finite number > 0, got {self.horizon}")
         if not 0 < self.perturbation < 1:
             raise ProblemValueError("observability.perturbation", f"must be in (0, 1), got {self.perturbation}")
         metric(np.eye(2), self.metric)  # raises a ProblemValueError naming the field if unknown
@@ -145,8 +145,8 @@ class Simulation:
     engine: Literal["fused", "numpy"] = "fused"
 
     def __post_init__(self) -> None:
-        if not self.dt > 0:
-            raise ProblemValueError("simulation.dt", f"must be > 0, got {self.dt}")
+        if not (math.isfinite(self.dt) and self.dt > 0):
+            raise ProblemValueError("simulation.dt", f"must be a finite number > 0, got {self.dt}")
 
 
 @dataclass(frozen=True)
@@ -183,7 +183,6 @@ class FormationSelection:
     solver: SolverSpec = field(default_factory=SolverSpec)
     title: str = ""
 
-    methods = ("grid", "parallel", "ipopt")
 
     def __post_init__(self) -> None:
         names = self.flow.build().param_names

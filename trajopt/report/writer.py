@@ -18,6 +18,23 @@ def _table(d: dict) -> str:
     return f"<table>{rows}</table>"
 
 
+def _validation_html(v: dict | None) -> str:
+    """The verdict as a table of checks, then the rest of the validation summary."""
+    if not v:
+        return "<p>not run</p>"
+    rows = "".join(
+        f"<tr class='{'passed' if c['passed'] else 'failed'}'><th>{html.escape(c['name'])}</th>"
+        f"<td>{'passed' if c['passed'] else 'FAILED'}</td><td>{html.escape(json.dumps(c['value']))}</td>"
+        f"<td>{html.escape(c['kind'].replace('_', ' '))} {html.escape(json.dumps(c['tolerance'])) if c['kind'] != 'holds' else ''}</td>"
+        f"<td>{html.escape(c.get('detail', ''))}</td></tr>"
+        for c in v.get("checks", []))
+    head = "<tr><th>check</th><th>verdict</th><th>value</th><th>tolerance</th><th>what it means</th></tr>"
+    verdict = "passed" if v.get("passed") else "failed"
+    rest = {k: x for k, x in v.items() if k not in ("checks", "passed")}
+    return (f"<p>Verdict: <b class='{verdict}'>{verdict}</b></p><table>{head}{rows}</table>"
+            + (_table(rest) if rest else ""))
+
+
 def write_report(result, out: str | Path, *, figures=None) -> dict[str, Path]:
     """Write ``result`` to ``out``.
 
@@ -59,17 +76,19 @@ def write_report(result, out: str | Path, *, figures=None) -> dict[str, Path]:
     title = html.escape(getattr(result.problem, "title", "") or str(doc.get("study")))
     imgs = "".join(f"<figure><img src='{html.escape(p.name)}' alt='{html.escape(t)}'><figcaption>{html.escape(t)}</figcaption></figure>"
                    for t, p in figs)
-    extra = {k: v for k, v in doc.items() if k not in ("study", "status", "message", "x", "objective", "stats")}
+    extra = {k: v for k, v in doc.items() if k not in ("study", "status", "message", "x", "objective", "stats", "validation")}
+    validation = _validation_html(doc.get("validation"))
     page = f"""<!doctype html><html><head><meta charset="utf-8"><title>{title}</title>
 <style>body{{font-family:sans-serif;max-width:60em;margin:2em auto;}}table{{border-collapse:collapse;margin:1em 0}}
 th,td{{border:1px solid #ccc;padding:.25em .6em;text-align:left;vertical-align:top}}img{{max-width:100%}}
-.status-optimal{{color:#070}}.status-infeasible,.status-solver_error{{color:#a00}}</style></head><body>
+.status-optimal,.status-feasible,.passed{{color:#070}}.status-infeasible,.status-solver_error,.status-validation_failed,.failed{{color:#a00}}</style></head><body>
 <h1>{title}</h1>
 <p>Study <code>{html.escape(str(doc.get('study')))}</code> — status
 <b class="status-{html.escape(doc['status'])}">{html.escape(doc['status'])}</b>: {html.escape(doc['message'])}</p>
 <h2>Decision</h2>{_table(doc['x'])}<p>Objective: {html.escape(json.dumps(doc['objective']))}</p>
 {imgs}
-<h2>Validation and details</h2>{_table(extra) if extra else '<p>none</p>'}
+<h2>Closed-loop validation</h2>{validation}
+<h2>Details</h2>{_table(extra) if extra else '<p>none</p>'}
 <h2>Solver statistics</h2>{_table(doc['stats'])}
 <p>Files: <a href="result.json">result.json</a>{' · <a href="map.nc">map.nc</a>' if 'map' in written else ''}</p>
 </body></html>
