@@ -25,8 +25,8 @@ __all__ = ["GridSpec", "decision_values", "build", "apply_overrides", "parse_ove
 class GridSpec:
     """An evenly spaced grid of a decision variable: ``numpy.linspace(start, stop, num)``.
 
-    Also accepts ``lower``/``upper`` bounds (a continuous decision for gradient solvers); the grid
-    then defaults to ``num`` points between them.
+    Gradient back-ends (``ipopt``) treat ``[start, stop]`` as the bounds of a continuous decision
+    and ``num`` as the resolution of their first surrogate grid.
     """
 
     start: float
@@ -69,7 +69,7 @@ def _coerce(value: Any, tp: Any, field: str) -> Any:
                 return _coerce(value, a, field)
             except (ProblemTypeError, ProblemValueError) as exc:
                 errors.append(exc)
-        if errors and isinstance(errors[-1], ProblemValueError) and isinstance(value, dict):
+        if errors and isinstance(value, dict):  # a table was meant for the dataclass member: its own error
             raise errors[-1]
         names = " or ".join(getattr(a, "__name__", str(a)) for a in args if a is not type(None))
         raise ProblemTypeError(field, f"expected {names}, got {value!r}")
