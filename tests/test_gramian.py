@@ -142,7 +142,7 @@ def test_metrics_known_values():
     assert unobservability_index(singular) == np.inf
     assert condition_number(singular) == np.inf
     assert metric(singular, "log_det") == -np.inf
-    with pytest.raises(ProblemValueError, match="observability.metric"):
+    with pytest.raises(ProblemValueError, match="^metric: unknown metric"):
         metric(w, "smallest_thing")
 
 

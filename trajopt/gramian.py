@@ -6,8 +6,9 @@
   loop is integrated (:func:`trajopt.simulate.integrate`'s ``on_step``), so outputs are never
   stored: memory O(candidates × G²).
 * :func:`sensitivity_gramian` — the ε→0 local Gramian (2.17) from output sensitivities.
-* Metrics (2.20), (2.21) and the other scalarisations of §2.3.2; Fisher information (2.19);
-  additivity over sensors (7.18).
+* :func:`metric`, :func:`metric_sense`, :data:`METRICS` — the metrics (2.20), (2.21) and the
+  other scalarisations of §2.3.2, by name (each defined once in :mod:`trajopt.metrics`);
+  Fisher information (2.19); additivity over sensors (7.18).
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from trajopt.errors import ProblemValueError
+from trajopt.metrics import DEFAULT_RTOL, METRICS, Metric, condition_number, parse_metric, unobservability_index
 
 __all__ = [
     "perturbation_batch",
@@ -37,9 +39,6 @@ __all__ = [
     "condition_number",
     "DEFAULT_RTOL",
 ]
-
-#: Relative tolerance below which σ_min counts as zero: ξ = ∞ when σ_min ≤ rtol · σ_max.
-DEFAULT_RTOL = 1e-10
 
 
 def _as_real_outputs(y: NDArray) -> NDArray:
@@ -271,103 +270,21 @@ def sum_gramians(per_sensor: ArrayLike, selection: ArrayLike) -> NDArray:
     return np.tensordot(np.asarray(selection, dtype=float), np.asarray(per_sensor, dtype=float), axes=([-1], [0]))
 
 
-def _svals(w: NDArray) -> NDArray:
-    # Gramians are symmetric PSD: singular values are |eigenvalues|; eigvalsh is faster and exact
-    return np.abs(np.linalg.eigvalsh(0.5 * (w + np.swapaxes(w, -1, -2))))
-
-
-def unobservability_index(w: ArrayLike, rtol: float = DEFAULT_RTOL) -> NDArray:
-    """Unobservability index ξ = 1/σ_min (2.20); ∞ where σ_min ≤ rtol·σ_max (or W = 0)."""
-    s = _svals(np.asarray(w, dtype=float))
-    smin, smax = s.min(axis=-1), s.max(axis=-1)
-    zero = (smin <= rtol * smax) | (smax == 0)
-    with np.errstate(divide="ignore"):
-        return np.where(zero, np.inf, 1.0 / np.where(zero, 1.0, smin))
-
-
-def condition_number(w: ArrayLike, rtol: float = DEFAULT_RTOL) -> NDArray:
-    """Estimation condition number λ = σ_max/σ_min (2.21); ∞ where σ_min is zero to ``rtol``."""
-    s = _svals(np.asarray(w, dtype=float))
-    smin, smax = s.min(axis=-1), s.max(axis=-1)
-    zero = (smin <= rtol * smax) | (smax == 0)
-    return np.where(zero, np.inf, smax / np.where(zero, 1.0, smin))
-
-
-def _trace(w: NDArray, rtol: float) -> NDArray:
-    return np.trace(w, axis1=-2, axis2=-1)
-
-
-def _logdet(w: NDArray, rtol: float) -> NDArray:
-    s = _svals(w)
-    smax = s.max(axis=-1, keepdims=True)
-    zero = (s <= rtol * smax).any(axis=-1) | (smax[..., 0] == 0)
-    with np.errstate(divide="ignore"):
-        val = np.log(np.where(s > 0, s, 1.0)).sum(axis=-1)
-    return np.where(zero, -np.inf, val)
-
-
-def _trace_inverse(w: NDArray, rtol: float) -> NDArray:
-    s = _svals(w)
-    smax = s.max(axis=-1, keepdims=True)
-    zero = (s <= rtol * smax).any(axis=-1) | (smax[..., 0] == 0)
-    return np.where(zero, np.inf, (1.0 / np.where(s > 0, s, 1.0)).sum(axis=-1))
-
-
-def _sigma_min(w: NDArray, rtol: float) -> NDArray:
-    return _svals(w).min(axis=-1)
-
-
-def _sigma_max(w: NDArray, rtol: float) -> NDArray:
-    return _svals(w).max(axis=-1)
-
-
-#: Metric name → (function of (W, rtol), sense) where sense is "min" or "max" (what is better).
-METRICS: dict[str, tuple[Callable[[NDArray, float], NDArray], str]] = {
-    "unobservability_index": (lambda w, rtol: unobservability_index(w, rtol), "min"),
-    "condition_number": (lambda w, rtol: condition_number(w, rtol), "min"),
-    "trace": (_trace, "max"),
-    "log_det": (_logdet, "max"),
-    "trace_inverse": (_trace_inverse, "min"),
-    "sigma_min": (_sigma_min, "max"),
-    "sigma_max": (_sigma_max, "max"),
-}
-
-
-def metric(w: ArrayLike, name: str, rtol: float = DEFAULT_RTOL) -> NDArray:
-    """Evaluate one metric of Gramian(s) ``w`` (shape (..., G, G)).
+def metric(w: ArrayLike, name: str | Metric, rtol: float = DEFAULT_RTOL) -> NDArray:
+    """Evaluate one metric of Gramian(s) ``w`` (shape (..., G, G)), shape (...).
 
     Names: those of :data:`METRICS`, and ``diag_<i>`` for the i-th diagonal element (the
-    observability of one parameter, Chapter 7).
+    observability of one parameter, Chapter 7), with ``i < G``. See :mod:`trajopt.metrics`.
     """
     w = np.asarray(w, dtype=float)
-    if name.startswith("diag_"):
-        try:
-            i = int(name[5:])
-        except ValueError:
-            raise ProblemValueError("observability.metric", f"unknown metric {name!r}") from None
-        if not 0 <= i < w.shape[-1]:
-            raise ProblemValueError("observability.metric", f"diag index must be in [0, {w.shape[-1] - 1}], got {i}")
-        return w[..., i, i]
-    try:
-        fn, _ = METRICS[name]
-    except KeyError:
-        raise ProblemValueError(
-            "observability.metric", f"unknown metric {name!r}; accepted: {', '.join(METRICS)}, diag_<i>"
-        ) from None
-    return fn(w, rtol)
+    return parse_metric(name, w.shape[-1]).value(w, rtol)
 
 
-def metric_sense(name: str) -> str:
+def metric_sense(name: str | Metric) -> str:
     """``"min"`` if smaller values of the metric are better, else ``"max"``."""
-    if name.startswith("diag_"):
-        return "max"
-    try:
-        return METRICS[name][1]
-    except KeyError:
-        raise ProblemValueError("observability.metric", f"unknown metric {name!r}; accepted: {', '.join(METRICS)}, diag_<i>") from None
+    return parse_metric(name).sense
 
 
 def metrics(w: ArrayLike, names: tuple[str, ...] | list[str] | None = None, rtol: float = DEFAULT_RTOL) -> dict[str, NDArray]:
     """Several metrics at once (default: all of :data:`METRICS`)."""
     return {n: metric(w, n, rtol) for n in (names or tuple(METRICS))}
-
