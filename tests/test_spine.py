@@ -94,3 +94,76 @@ def test_result_json_round_trip():
     doc = json.loads(r.to_json())
     assert doc == {"study": None, "status": "optimal", "message": "ok", "x": {"a": 1.5}, "objective": "inf",
                    "stats": {"n": 3}}
+
+
+def test_result_extra_may_not_overwrite_the_core_keys():
+    with pytest.raises(ValueError, match="status"):
+        Result(Status.OPTIMAL, "ok", extra={"status": "fine"})
+
+
+def test_backend_failure_is_a_status_and_a_bug_is_an_error(monkeypatch):
+    """solve() turns a back-end's own failure into solver_error and lets programming errors out."""
+    import solvers
+    from trajopt.errors import BackendError
+
+    p = FormationSelection(decision=Decision(center_distance=28.0, radius=10.0),
+                           observability=Observability(horizon=10.0))
+
+    def fails(problem, **options):
+        raise BackendError("HiGHS reported a numerical failure")
+
+    def buggy(problem, **options):
+        return problem.no_such_attribute
+
+    monkeypatch.setitem(solvers.METHODS, "grid", ((solvers.GridProblem, fails),))
+    r = solve(p, "grid")
+    assert r.status is Status.SOLVER_ERROR and "numerical failure" in r.message
+    monkeypatch.setitem(solvers.METHODS, "grid", ((solvers.GridProblem, buggy),))
+    with pytest.raises(AttributeError):
+        solve(p, "grid")
+
+
+def test_every_study_declares_methods_its_problem_can_use():
+    """The registry's method lists agree with the solver protocols, for every shipped file."""
+    from problems import STUDIES
+    from solvers import backend_for
+
+    for name, path in problem_files().items():
+        p = load_problem(path)
+        study = STUDIES[p.study]
+        assert isinstance(p, study.problem)
+        for method in study.methods:
+            backend_for(p, method)  # raises when the problem lacks the protocol the method needs
+    assert {"formation_selection", "adaptive_sampling", "sensor_placement"} <= set(STUDIES)
+
+
+def test_importing_the_spine_does_not_import_the_heavy_back_ends():
+    import subprocess
+    import sys
+
+    code = ("import sys, problems, solvers, trajopt.cli; "
+            "print(','.join(m for m in ('cvxpy', 'pyomo', 'casadi', 'matplotlib') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
+    assert out == "", f"imported at start-up: {out}"
+
+
+@pytest.mark.parametrize("method, options, field", [
+    ("parallel", {"n_jobs": 1000}, "n_jobs"),
+    ("parallel", {"n_jobs": 0}, "n_jobs"),
+    ("parallel", {"backend": "spark"}, "backend"),
+    ("ipopt", {"starts": 0}, "starts"),
+    ("ipopt", {"tol": -1.0}, "tol"),
+])
+def test_back_end_options_name_the_bad_field(method, options, field):
+    p = FormationSelection(decision=Decision(center_distance=GridSpec(20.0, 30.0, 3), radius=10.0),
+                           observability=Observability(horizon=10.0))
+    with pytest.raises(ProblemValueError) as info:
+        solve(p, method, **options)
+    assert info.value.field == field
+
+
+def test_parallel_never_starts_more_workers_than_chunks():
+    p = FormationSelection(decision=Decision(center_distance=GridSpec(20.0, 30.0, 3), radius=10.0),
+                           observability=Observability(horizon=10.0))
+    r = solve(p, "parallel", n_jobs=2, chunks=1)
+    assert r.success and r.stats["n_jobs"] == 1 and r.stats["chunks"] == 1
