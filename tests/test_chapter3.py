@@ -376,11 +376,11 @@ def test_parallel_formation_cannot_hold_an_infeasible_course():
 
 
 @pytest.mark.parametrize("make, field", [
-    (lambda: ParallelFormation(gain=0.0), "steering.gain"),
+    (lambda: ParallelFormation(gain=0.0), "gain"),
     (lambda: FoliumFormation(center=0.0, distance=3.0), "steering"),
-    (lambda: FoliumFormation(lobe=-1.0), "formation.lobe"),
-    (lambda: PolarRose(petals=6), "formation.petals"),
-    (lambda: PolarRose(petals=2), "formation.petals"),
+    (lambda: FoliumFormation(lobe=-1.0), "lobe"),
+    (lambda: PolarRose(petals=6), "petals"),
+    (lambda: PolarRose(petals=2), "petals"),
 ])
 def test_laws_reject_bad_input(make, field):
     with pytest.raises(ProblemValueError) as err:

@@ -196,7 +196,7 @@ def test_spirograph_without_flow_is_lemma3():
     (lambda: circle_feasibility_map(UniformFlow(), 1.0, [[0.0]], [0.0]), "x"),
     (lambda: circle_curve(1.0, direction=2), "direction"),
     (lambda: circle_curve(1.0, samples=3), "samples"),
-    (lambda: folium_curve(1.0, petals=6), "formation.petals"),
+    (lambda: folium_curve(1.0, petals=6), "petals"),
     (lambda: spirograph_feasibility_map(RankineVortex(), omega_hat=[0.0, 1.0], center_hat=-1.0, radius_hat=1.0),
      "center_hat"),
 ])

@@ -52,9 +52,9 @@ def test_rankine_batched_parameters_broadcast():
 
 
 def test_rankine_rejects_bad_parameters():
-    with pytest.raises(ProblemValueError, match="flow.r_max"):
+    with pytest.raises(ProblemValueError, match="r_max"):
         RankineVortex(r_max=-1)
-    with pytest.raises(ProblemValueError, match="flow.mu"):
+    with pytest.raises(ProblemValueError, match="mu"):
         RankineVortex(mu=-0.1)
 
 
@@ -108,10 +108,10 @@ def test_log_shear_profile_and_jacobian():
     h = 1e-4
     da = (f.velocity(z, altitude=500 + h) - f.velocity(z, altitude=500 - h)) / (2 * h)
     np.testing.assert_allclose(f.altitude_derivative(z, altitude=500.0), da, rtol=1e-6)
-    with pytest.raises(ProblemValueError, match="flow.h_ref"):
+    with pytest.raises(ProblemValueError, match="h_ref"):
         LogShearFlow(h0=12.0, h_ref=5.0)
 
 
 def test_make_flow_names_unknown_model():
-    with pytest.raises(ProblemValueError, match="flow.model"):
+    with pytest.raises(ProblemValueError, match="model"):
         make_flow("hurricane")

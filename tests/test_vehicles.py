@@ -189,8 +189,8 @@ def test_output_is_the_inertial_flow():
     np.testing.assert_allclose(veh.output(3.0, (r, np.zeros((1, 2)))), flow.velocity(r))
 
 
-@pytest.mark.parametrize("kwargs, field", [({"omega": np.nan}, "vehicle.omega"), ({"u_max": 0.0}, "vehicle.u_max"),
-                                           ({"alpha0": np.inf}, "vehicle.alpha0")])
+@pytest.mark.parametrize("kwargs, field", [({"omega": np.nan}, "omega"), ({"u_max": 0.0}, "u_max"),
+                                           ({"alpha0": np.inf}, "alpha0")])
 def test_rotating_particles_reject_bad_input(kwargs, field):
     with pytest.raises(ProblemValueError) as err:
         RotatingParticles(UniformFlow(psi=0.5), lambda a, b, c: 0 * c, **kwargs)

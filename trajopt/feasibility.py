@@ -346,7 +346,7 @@ def spirograph_parameters(vortex: RankineVortex, *, omega_hat: ArrayLike, center
     """
     rm, vm = float(vortex.r_max), float(vortex.v_max)
     if not vm > 0:
-        raise ProblemValueError("flow.v_max", "must be > 0 for the non-dimensional spirograph parameters")
+        raise ProblemValueError("vortex.v_max", "must be > 0 for the non-dimensional spirograph parameters")
     return (np.asarray(omega_hat, dtype=float) * vm / (2 * np.pi * rm),
             np.asarray(center_hat, dtype=float) * rm, np.asarray(radius_hat, dtype=float) * rm)
 
@@ -379,7 +379,7 @@ def spirograph_feasibility_map(vortex: RankineVortex, *, omega_hat: ArrayLike, c
         ``radius_hat`` at ``center_hat = 1``.
     """
     if not isinstance(vortex, RankineVortex):
-        raise ProblemTypeError("flow", f"must be a RankineVortex, got {type(vortex).__name__}")
+        raise ProblemTypeError("vortex", f"must be a RankineVortex, got {type(vortex).__name__}")
     named = {"omega_hat": omega_hat, "center_hat": center_hat, "radius_hat": radius_hat}
     dims, coords, attrs, arrays = [], {}, {}, {}
     for key, val in named.items():

@@ -106,7 +106,7 @@ def formation_gramians(
     ep = np.broadcast_to(np.asarray(eps, dtype=float), (b, g)).copy()
     nsteps = round(horizon / dt)
     if nsteps < 1 or abs(nsteps * dt - horizon) > 1e-9 * max(1.0, horizon):
-        raise ProblemValueError("simulation.dt", f"must divide the horizon {horizon} into whole steps, got {dt}")
+        raise ProblemValueError("dt", f"must divide the horizon {horizon} into whole steps, got {dt}")
     radius = np.broadcast_to(np.asarray(radius, dtype=float), (b,)).copy()
     model = fused_flow_model(flow)
     if engine == "fused" and model is not None and FLOW_IDS.get(model) is not None:
@@ -116,7 +116,7 @@ def formation_gramians(
             stall_time=stall_time,
         )
     if engine not in ("fused", "numpy"):
-        raise ProblemValueError("simulation.engine", f"must be 'fused' or 'numpy', got {engine!r}")
+        raise ProblemValueError("engine", f"must be 'fused' or 'numpy', got {engine!r}")
     pts, ep = perturbation_batch(th, ep)
     m = b * g * 2
     rep = lambda a: np.repeat(np.asarray(a), 2 * g, axis=0)  # noqa: E731 - candidate → its 2G runs

@@ -19,7 +19,9 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["forward_sensitivities", "circle_rankine_rhs", "circle_rankine_output"]
+from trajopt.flows.rankine import rankine_components
+
+__all__ = ["forward_sensitivities", "circle_rankine_rhs", "circle_rankine_output", "CasadiNamespace"]
 
 
 def _rk4(f, x, p, dt):
@@ -80,14 +82,23 @@ def _inner(ax, ay, bx, by):
     return ax * bx + ay * by
 
 
-def _rankine(x, y, p):
-    r_max, v_max, mu = p[0], p[1], p[2]
-    rho2 = x * x + y * y
-    rho = ca.sqrt(rho2)
-    outside = rho > r_max
-    g = ca.if_else(outside, (v_max / r_max) * (rho / r_max) ** (-1 - mu), v_max / r_max)
-    m = ca.if_else(outside, (1 + mu) / rho2, 0)
-    return -g * y, g * x, g * m * x * y, -g * (1 - m * y * y), g * (1 - m * x * x), -g * m * x * y
+class CasadiNamespace:
+    """The array namespace of the shared model functions over CasADi symbols.
+
+    :func:`trajopt.flows.rankine.rankine_components` needs ``where`` (CasADi's ``if_else``)
+    and ``sqrt``.
+    """
+
+    sqrt = staticmethod(ca.sqrt)
+
+    @staticmethod
+    def where(condition: ca.SX, a: ca.SX | float, b: ca.SX | float) -> ca.SX:
+        return ca.if_else(condition, a, b)
+
+
+def _rankine(x: ca.SX, y: ca.SX, p: ca.SX) -> tuple[ca.SX, ...]:
+    """Rankine flow (3.34) and its Jacobian at ``(x, y)``: the library's profile over CasADi."""
+    return rankine_components(x, y, p[0], p[1], p[2], xp=CasadiNamespace)
 
 
 def circle_rankine_rhs(radius: float, distance: float, *, direction: int = 1, gain: float = 0.1,

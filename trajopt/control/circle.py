@@ -70,17 +70,17 @@ class CircleFormation:
 
     def __post_init__(self) -> None:
         if np.any(~(np.asarray(self.radius, dtype=float) > 0)):
-            raise ProblemValueError("decision.radius", "must be > 0")
+            raise ProblemValueError("radius", "must be > 0")
         if self.center is not None and self.distance is not None:
             raise ProblemValueError("steering", "give either a centre or a centre distance, not both")
         if self.distance is not None and np.any(np.asarray(self.distance, dtype=float) < 0):
-            raise ProblemValueError("decision.center_distance", "must be >= 0")
+            raise ProblemValueError("distance", "must be >= 0")
         if self.direction not in (1, -1):
-            raise ProblemValueError("steering.direction", f"must be +1 or -1, got {self.direction}")
-        if not self.gain >= 0:
-            raise ProblemValueError("steering.gain", f"must be >= 0, got {self.gain}")
+            raise ProblemValueError("direction", f"must be +1 or -1, got {self.direction}")
+        if not (np.isfinite(self.gain) and self.gain >= 0):
+            raise ProblemValueError("gain", f"must be finite and >= 0, got {self.gain}")
         if not self.nu_max > 0:
-            raise ProblemValueError("steering.nu_max", f"must be > 0, got {self.nu_max}")
+            raise ProblemValueError("nu_max", f"must be > 0, got {self.nu_max}")
 
     @property
     def omega0(self) -> NDArray:

@@ -79,16 +79,16 @@ class PolarRose:
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.lobe) and self.lobe > 0):
-            raise ProblemValueError("formation.lobe", f"must be > 0, got {self.lobe}")
+            raise ProblemValueError("lobe", f"must be > 0, got {self.lobe}")
         b = self.petals
         if not (isinstance(b, (int, np.integer)) and b >= 3 and (b % 2 == 1 or b % 4 == 0)):
-            raise ProblemValueError("formation.petals", f"must be an odd integer >= 3 or a multiple of 4, got {b}")
+            raise ProblemValueError("petals", f"must be an odd integer >= 3 or a multiple of 4, got {b}")
         if self.direction not in (1, -1):
-            raise ProblemValueError("formation.direction", f"must be +1 or -1, got {self.direction}")
+            raise ProblemValueError("direction", f"must be +1 or -1, got {self.direction}")
         if not np.isfinite(self.orientation):
-            raise ProblemValueError("formation.orientation", "must be finite")
+            raise ProblemValueError("orientation", "must be finite")
         if not (isinstance(self.table_size, (int, np.integer)) and self.table_size >= 16):
-            raise ProblemValueError("formation.table_size", f"must be an integer >= 16, got {self.table_size}")
+            raise ProblemValueError("table_size", f"must be an integer >= 16, got {self.table_size}")
 
     @property
     def k(self) -> int:
@@ -248,15 +248,15 @@ class FoliumFormation:
         if self.center is not None and self.distance is not None:
             raise ProblemValueError("steering", "give either a centre or a centre distance, not both")
         if self.center is not None and not np.all(np.isfinite(np.asarray(self.center, dtype=complex))):
-            raise ProblemValueError("steering.center", "must be finite")
+            raise ProblemValueError("center", "must be finite")
         if self.distance is not None:
             d = np.asarray(self.distance, dtype=float)
             if not np.all(np.isfinite(d) & (d >= 0)):
-                raise ProblemValueError("steering.distance", f"must be finite and >= 0, got {self.distance}")
+                raise ProblemValueError("distance", f"must be finite and >= 0, got {self.distance}")
         if not (np.isfinite(self.gain) and self.gain >= 0):
-            raise ProblemValueError("steering.gain", f"must be >= 0, got {self.gain}")
+            raise ProblemValueError("gain", f"must be finite and >= 0, got {self.gain}")
         if not self.nu_max > 0:
-            raise ProblemValueError("steering.nu_max", f"must be > 0, got {self.nu_max}")
+            raise ProblemValueError("nu_max", f"must be > 0, got {self.nu_max}")
 
     def centers(self, r: NDArray, course: NDArray) -> NDArray:
         """Centres ``c_k = r_k - ρ(Γ_k)`` (3.46) for unwrapped courses ``Γ_k``."""
@@ -269,7 +269,7 @@ class FoliumFormation:
         n = r.shape[-1]
         a = np.ones(n) if self.informed is None else np.asarray(self.informed, dtype=float)
         if a.shape != (n,):
-            raise ProblemValueError("steering.informed", f"must have one entry per vehicle ({n}), got shape {a.shape}")
+            raise ProblemValueError("informed", f"must have one entry per vehicle ({n}), got shape {a.shape}")
         lc = c - c.mean(axis=-1, keepdims=True) if n > 1 else np.zeros_like(c)
         term = inner(e_gamma, lc)
         if self.center is not None:

@@ -52,11 +52,11 @@ class ParallelFormation:
 
     def __post_init__(self) -> None:
         if self.course is not None and not np.isfinite(self.course):
-            raise ProblemValueError("steering.course", "must be finite")
+            raise ProblemValueError("course", "must be finite")
         if not (np.isfinite(self.gain) and self.gain > 0):
-            raise ProblemValueError("steering.gain", f"must be > 0, got {self.gain}")
+            raise ProblemValueError("gain", f"must be finite and > 0, got {self.gain}")
         if not self.nu_max > 0:
-            raise ProblemValueError("steering.nu_max", f"must be > 0, got {self.nu_max}")
+            raise ProblemValueError("nu_max", f"must be > 0, got {self.nu_max}")
 
     def potential(self, e_gamma: NDArray) -> NDArray:
         """``U`` (3.54) over the last axis."""
@@ -71,7 +71,7 @@ class ParallelFormation:
     def _informed(self, n: int) -> NDArray:
         a = np.ones(n) if self.informed is None else np.asarray(self.informed, dtype=float)
         if a.shape != (n,):
-            raise ProblemValueError("steering.informed", f"must have one entry per vehicle ({n}), got shape {a.shape}")
+            raise ProblemValueError("informed", f"must have one entry per vehicle ({n}), got shape {a.shape}")
         return a
 
     def __call__(self, r: NDArray, e_gamma: NDArray, s: NDArray) -> NDArray:

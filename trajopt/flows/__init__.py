@@ -29,5 +29,5 @@ def make_flow(model: str, **fields) -> Flow:
     try:
         cls = FLOW_MODELS[model]
     except KeyError:
-        raise ProblemValueError("flow.model", f"unknown model {model!r}; accepted: {', '.join(FLOW_MODELS)}") from None
+        raise ProblemValueError("model", f"unknown model {model!r}; accepted: {', '.join(FLOW_MODELS)}") from None
     return cls(**fields)

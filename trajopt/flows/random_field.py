@@ -89,13 +89,13 @@ class RandomField(Flow):
 
     def __post_init__(self) -> None:
         if not self.extent > 0:
-            raise ProblemValueError("flow.extent", f"must be > 0, got {self.extent}")
+            raise ProblemValueError("extent", f"must be > 0, got {self.extent}")
         if not (isinstance(self.nodes, (int, np.integer)) and self.nodes >= 8):
-            raise ProblemValueError("flow.nodes", f"must be an integer >= 8, got {self.nodes}")
+            raise ProblemValueError("nodes", f"must be an integer >= 8, got {self.nodes}")
         if not 0 < self.correlation <= 1:
-            raise ProblemValueError("flow.correlation", f"must be in (0, 1], got {self.correlation}")
+            raise ProblemValueError("correlation", f"must be in (0, 1], got {self.correlation}")
         if not self.max_speed > 0:
-            raise ProblemValueError("flow.max_speed", f"must be > 0, got {self.max_speed}")
+            raise ProblemValueError("max_speed", f"must be > 0, got {self.max_speed}")
 
     @cached_property
     def grid(self) -> NDArray:

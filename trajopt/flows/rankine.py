@@ -1,9 +1,19 @@
-"""Rankine vortex (3.34), the idealised hurricane of Chapters 3 and 5."""
+"""Rankine vortex (3.34), the idealised hurricane of Chapters 3 and 5.
+
+The profile is written once, over an array namespace ``xp`` (numpy, or a namespace whose
+``where`` is CasADi's ``if_else``): :func:`rankine_profile` gives the radial shape and the
+Jacobian coefficient, :func:`rankine_components` the flow and its Jacobian in real components.
+:class:`RankineVortex`, the grid filter's predictions (through :meth:`Flow.evaluate`) and the
+CasADi sensitivity model (:mod:`trajopt.sensitivity`) all use them; the compiled kernel
+:mod:`trajopt.kernels.planar_circle` keeps a numba copy that ``tests/test_model_copies.py`` pins
+against :func:`rankine_components`.
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar
+from types import ModuleType
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -11,7 +21,66 @@ from numpy.typing import NDArray
 from trajopt.errors import ProblemValueError
 from trajopt.flows.base import Flow
 
-__all__ = ["RankineVortex"]
+__all__ = ["RankineVortex", "rankine_profile", "rankine_components"]
+
+
+def rankine_profile(rho: Any, r_max: Any, v_max: Any, mu: Any, xp: ModuleType | Any = np) -> tuple[Any, Any]:
+    """Radial gain ``g`` and Jacobian exponent ``m`` of the Rankine vortex (3.34).
+
+    Parameters
+    ----------
+    rho : array
+        Distance ``|r|`` from the vortex centre.
+    r_max, v_max, mu : array
+        Radius of maximum wind (> 0), maximum flow speed and decay exponent, broadcastable
+        against ``rho``.
+    xp : namespace
+        Provides ``where(condition, a, b)``: ``numpy``, or a CasADi namespace (``if_else``).
+
+    Returns
+    -------
+    (g, m) : arrays of the broadcast shape of the arguments
+        The flow is ``f = i r g`` and its directional derivative is
+        ``Df·dz = i g (dz − m r <r, dz>/|r|²)`` (``<a, b> = Re(conj(a) b)``).
+
+    Notes
+    -----
+    (3.34): ``|f| = v_max |r|/r_max`` for ``|r| ≤ r_max`` and ``v_max (|r|/r_max)^(-μ)``
+    outside, so ``g = (v_max/r_max) (|r|/r_max)^(-1-μ)`` outside and ``v_max/r_max`` inside
+    (including ``r = 0``, where the power's base is set to exactly 1); ``m = 1 + μ`` outside
+    and 0 inside. The profile has a kink at ``|r| = r_max``, where both branches give
+    ``g = v_max/r_max``.
+    """
+    outside = rho > r_max
+    ratio = xp.where(outside, rho / r_max, 1.0)
+    g = (v_max / r_max) * ratio ** (-1.0 - mu)
+    m = xp.where(outside, 1.0 + mu, 0.0)
+    return g, m
+
+
+def rankine_components(x: Any, y: Any, r_max: Any, v_max: Any, mu: Any,
+                       xp: ModuleType | Any = np) -> tuple[Any, Any, Any, Any, Any, Any]:
+    """Rankine flow (3.34) and its spatial Jacobian in real components.
+
+    Parameters
+    ----------
+    x, y : array
+        Position components.
+    r_max, v_max, mu : array
+        Vortex parameters, broadcastable against ``x``.
+    xp : namespace
+        Provides ``where`` and ``sqrt`` (numpy, or a CasADi namespace).
+
+    Returns
+    -------
+    (u, v, u_x, u_y, v_x, v_y) : arrays
+        ``f = u + i v = i r g`` (:func:`rankine_profile`) and its partial derivatives.
+    """
+    rho2 = x * x + y * y
+    g, m = rankine_profile(xp.sqrt(rho2), r_max, v_max, mu, xp)
+    w = xp.where(rho2 > 0, m / xp.where(rho2 > 0, rho2, 1.0), 0.0)
+    gw = g * w
+    return -g * y, g * x, gw * x * y, -g * (1.0 - w * y * y), g * (1.0 - w * x * x), -gw * x * y
 
 
 @dataclass(frozen=True)
@@ -29,11 +98,8 @@ class RankineVortex(Flow):
 
     Notes
     -----
-    (3.34): ``arg f = arg(i r)`` and ``|f| = v_max |r|/r_max`` for ``|r| ≤ r_max``,
-    ``v_max (|r|/r_max)^(-mu)`` outside. Written as ``f = i r g(|r|)`` with
-    ``g = v_max/r_max`` inside and ``g = v_max r_max^mu |r|^(-1-mu)`` outside, the directional
-    derivative is ``Df·dz = i g (dz - m r <r, dz>/|r|^2)`` with ``m = 0`` inside and
-    ``m = 1 + mu`` outside (``<a, b> = Re(conj(a) b)``). The profile has a kink at ``r_max``.
+    (3.34), evaluated by :func:`rankine_profile`: ``f = i r g(|r|)`` and
+    ``Df·dz = i g (dz − m r <r, dz>/|r|²)``.
     """
 
     r_max: float = 30.0
@@ -43,35 +109,19 @@ class RankineVortex(Flow):
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.r_max) and self.r_max > 0):
-            raise ProblemValueError("flow.r_max", f"must be > 0, got {self.r_max}")
+            raise ProblemValueError("r_max", f"must be finite and > 0, got {self.r_max}")
         if not (np.isfinite(self.v_max) and self.v_max >= 0):
-            raise ProblemValueError("flow.v_max", f"must be >= 0, got {self.v_max}")
+            raise ProblemValueError("v_max", f"must be finite and >= 0, got {self.v_max}")
         if not (np.isfinite(self.mu) and self.mu >= 0):
-            raise ProblemValueError("flow.mu", f"must be >= 0, got {self.mu}")
-
-    @staticmethod
-    def _gain(rho: NDArray, r_max: NDArray, v_max: NDArray, mu: NDArray) -> tuple[NDArray, NDArray]:
-        outside = rho > r_max
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ratio = np.where(outside, rho / r_max, 1.0)
-            g_out = (v_max / r_max) * ratio ** (-1.0 - mu)
-        g = np.where(outside, g_out, v_max / r_max)
-        m = np.where(outside, 1.0 + mu, 0.0)
-        return g, m
+            raise ProblemValueError("mu", f"must be finite and >= 0, got {self.mu}")
 
     def _velocity(self, z: NDArray, r_max: NDArray, v_max: NDArray, mu: NDArray) -> NDArray:
-        g, _ = self._gain(np.abs(z), r_max, v_max, mu)
+        g, _ = rankine_profile(np.abs(z), r_max, v_max, mu)
         return 1j * z * g
 
     def _jacobian(self, z: NDArray, r_max: NDArray, v_max: NDArray, mu: NDArray) -> tuple[NDArray, NDArray]:
-        rho2 = z.real**2 + z.imag**2
-        g, m = self._gain(np.sqrt(rho2), r_max, v_max, mu)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            w = np.where(rho2 > 0, m / np.where(rho2 > 0, rho2, 1.0), 0.0)
-        # d/dx: dz = 1, <r, 1> = x ; d/dy: dz = i, <r, i> = y
-        fx = 1j * g * (1.0 - w * z * z.real)
-        fy = 1j * g * (1j - w * z * z.imag)
-        return fx, fy
+        _, _, ux, uy, vx, vy = rankine_components(z.real, z.imag, r_max, v_max, mu)
+        return ux + 1j * vx, uy + 1j * vy
 
     def max_speed_radius(self) -> float:
         """Radius at which the flow speed peaks (``r_max``)."""

@@ -61,9 +61,9 @@ class LogShearFlow(Flow):
 
     def __post_init__(self) -> None:
         if not self.h0 > 0:
-            raise ProblemValueError("flow.h0", f"must be > 0, got {self.h0}")
+            raise ProblemValueError("h0", f"must be > 0, got {self.h0}")
         if not self.h_ref > self.h0:
-            raise ProblemValueError("flow.h_ref", f"must be > h0 = {self.h0}, got {self.h_ref}")
+            raise ProblemValueError("h_ref", f"must be > h0 = {self.h0}, got {self.h_ref}")
 
     @property
     def all_param_names(self) -> tuple[str, ...]:

@@ -37,9 +37,9 @@ class UniformFlow(Flow):
 
     def __post_init__(self) -> None:
         if not np.isfinite(self.psi):
-            raise ProblemValueError("flow.psi", "must be finite")
+            raise ProblemValueError("psi", "must be finite")
         if not np.isfinite(self.heading):
-            raise ProblemValueError("flow.heading", "must be finite")
+            raise ProblemValueError("heading", "must be finite")
 
     def _velocity(self, z: NDArray, psi: NDArray, heading: NDArray) -> NDArray:
         return np.broadcast_to(psi * np.exp(1j * heading), np.broadcast_shapes(z.shape, np.shape(psi))).copy()

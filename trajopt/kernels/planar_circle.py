@@ -9,7 +9,10 @@ The kernel is the compiled twin of :class:`trajopt.vehicles.PlanarParticles` wit
 :class:`trajopt.control.CircleFormation` (same equations: (3.6), (3.12)–(3.13), (3.49), (3.57),
 (3.62), (3.71), (3.77)); the heading is carried as a unit vector ``h = e^{iθ}`` with
 ``ḣ = i u h`` (renormalised after every step), which keeps the inner loop free of
-trigonometric functions. ``tests/test_gramian_fused.py`` checks the two against each other.
+trigonometric functions. ``tests/test_formation_selection.py`` checks the kernel's Gramians against
+the numpy engine's; ``tests/test_model_copies.py`` pins its compiled Rankine flow (``_flow``) against
+:func:`trajopt.flows.rankine.rankine_components` and its closed loop (``fly_circle``) against
+:class:`~trajopt.vehicles.PlanarParticles`.
 """
 
 from __future__ import annotations
@@ -19,11 +22,17 @@ import math
 import numba as nb
 import numpy as np
 
+from trajopt.simulate import TrajectoryStatus
+
 __all__ = ["FLOW_IDS", "circle_gramians", "fly_circle", "STATUS_OK", "STATUS_NONFINITE", "STATUS_STALLED"]
 
-#: Flow models the kernel evaluates natively, with their parameter layout.
-FLOW_IDS = {"rankine": 0, "uniform": 1}
-STATUS_OK, STATUS_NONFINITE, STATUS_STALLED = 0, 1, 3
+#: Flow models the kernel evaluates natively (ids read by the compiled code as constants).
+FLOW_RANKINE, FLOW_UNIFORM = 0, 1
+FLOW_IDS = {"rankine": FLOW_RANKINE, "uniform": FLOW_UNIFORM}
+#: :class:`trajopt.simulate.TrajectoryStatus` values as plain module constants numba can read.
+STATUS_OK = int(TrajectoryStatus.OK)
+STATUS_NONFINITE = int(TrajectoryStatus.NONFINITE)
+STATUS_STALLED = int(TrajectoryStatus.STALLED)
 MODE_FREE, MODE_CENTER, MODE_DISTANCE = 0, 1, 2
 
 
@@ -31,7 +40,7 @@ MODE_FREE, MODE_CENTER, MODE_DISTANCE = 0, 1, 2
 def _prepare(flow_id, P, Q):
     """Per-trajectory constants of the flow, so the inner loop does no parameter arithmetic."""
     for j in range(P.shape[0]):
-        if flow_id == 0:  # Rankine: r_max², v_max/r_max, -(1+mu)/2, 1+mu, 1/r_max²
+        if flow_id == FLOW_RANKINE:  # r_max², v_max/r_max, -(1+mu)/2, 1+mu, 1/r_max²
             r_max, v_max, mu = P[j, 0], P[j, 1], P[j, 2]
             Q[j, 0] = r_max * r_max
             Q[j, 1] = v_max / r_max
@@ -46,7 +55,7 @@ def _prepare(flow_id, P, Q):
 @nb.njit(cache=True, inline="always", error_model="numpy")
 def _flow(flow_id, x, y, Q, j):
     """Flow (u, v) and Jacobian (u_x, u_y, v_x, v_y) at (x, y) for the constants ``Q[j]``."""
-    if flow_id == 0:  # Rankine (3.34): f = i g r, see RankineVortex
+    if flow_id == FLOW_RANKINE:  # (3.34): the compiled copy of trajopt.flows.rankine.rankine_components
         rho2 = x * x + y * y
         g = Q[j, 1]
         m = 0.0
@@ -108,9 +117,9 @@ def _derivs(flow_id, P, j, Pd, jd, same, x, y, hx, hy, n, inv_omega0, mode, c0x,
         term = 0.0
         if n > 1:
             term = e1 * (cx[k] - mcx) + e2 * (cy[k] - mcy)
-        if mode == 1:
+        if mode == MODE_CENTER:
             term += informed[k] * (e1 * (cx[k] - c0x) + e2 * (cy[k] - c0y))
-        elif mode == 2:
+        elif mode == MODE_DISTANCE:
             absc = math.sqrt(cx[k] * cx[k] + cy[k] * cy[k])
             if absc > 0.0:
                 term += informed[k] * (x[k] * e1 + y[k] * e2) * (1.0 - dist / absc)
@@ -139,7 +148,7 @@ def _circle_gramians(flow_id, theta, eps, x0, y0, hx0, hy0, radius, direction, m
     n = x0.shape[1]
     J = 2 * G
     W = np.zeros((B, G, G))
-    status = np.zeros(B, np.int8)
+    status = np.full(B, STATUS_OK, np.int8)
     for b in nb.prange(B):
         inv_omega0 = direction * radius[b]
         P = np.empty((J, G))
@@ -179,7 +188,7 @@ def _circle_gramians(flow_id, theta, eps, x0, y0, hx0, hy0, radius, direction, m
                         any_slow = True
                 slow[j] = slow[j] + 1 if any_slow else 0
                 if slow[j] >= stall_steps:
-                    status[b] = 3
+                    status[b] = STATUS_STALLED
                     failed = True
                 if step == nsteps:
                     continue
@@ -200,7 +209,7 @@ def _circle_gramians(flow_id, theta, eps, x0, y0, hx0, hy0, radius, direction, m
                     HX[j, k] = a / nrm
                     HY[j, k] = c / nrm
                     if not (math.isfinite(X[j, k]) and math.isfinite(Y[j, k]) and math.isfinite(nrm)):
-                        status[b] = 1
+                        status[b] = STATUS_NONFINITE
                         failed = True
             # Gramian contribution of this grid point
             for i in range(G):

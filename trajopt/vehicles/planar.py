@@ -126,7 +126,7 @@ class PlanarParticles:
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.u_max) and self.u_max > 0):
-            raise ProblemValueError("vehicle.u_max", f"must be > 0, got {self.u_max}")
+            raise ProblemValueError("u_max", f"must be > 0, got {self.u_max}")
         object.__setattr__(self, "_ctrl", controller_flow(self.flow, self.theta_true, self.control_flow,
                                                           self.theta_control))
 

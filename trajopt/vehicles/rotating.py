@@ -298,13 +298,13 @@ class RotatingParticles:
 
     def __post_init__(self) -> None:
         if not np.isfinite(self.omega):
-            raise ProblemValueError("vehicle.omega", f"must be finite, got {self.omega}")
+            raise ProblemValueError("omega", f"must be finite, got {self.omega}")
         if not np.isfinite(self.alpha0):
-            raise ProblemValueError("vehicle.alpha0", f"must be finite, got {self.alpha0}")
+            raise ProblemValueError("alpha0", f"must be finite, got {self.alpha0}")
         if not (np.isfinite(self.u_max) and self.u_max > 0):
-            raise ProblemValueError("vehicle.u_max", f"must be > 0, got {self.u_max}")
+            raise ProblemValueError("u_max", f"must be > 0, got {self.u_max}")
         if not self.stall_speed >= 0:
-            raise ProblemValueError("vehicle.stall_speed", f"must be >= 0, got {self.stall_speed}")
+            raise ProblemValueError("stall_speed", f"must be >= 0, got {self.stall_speed}")
         object.__setattr__(self, "_ctrl", controller_flow(self.flow, self.theta_true, self.control_flow,
                                                           self.theta_control))
 
