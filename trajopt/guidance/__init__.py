@@ -1,0 +1,34 @@
+"""Guidance on a cost map: a receding-horizon planner solved by IPOPT through CasADi.
+
+Library parts with no study in them (§6.4.1): :mod:`~trajopt.guidance.costmap` turns a gridded
+cost (e.g. log xi over the relative-position plane) into a smooth B-spline,
+:mod:`~trajopt.guidance.horizon` builds the fixed-horizon NLP (2.6)/(6.14) once and solves it
+warm, :mod:`~trajopt.guidance.receding` runs the receding-horizon loop around caller-supplied
+truth and estimator callbacks, and :mod:`~trajopt.guidance.bench` times it. Importing this
+package imports CasADi; ``import trajopt`` does not.
+"""
+
+from trajopt.guidance.costmap import CostMap, gaussian_sum_map
+from trajopt.guidance.horizon import (
+    EXCEPTION_STATUS,
+    PRECHECK_STATUS,
+    SUCCESS_STATUSES,
+    HorizonOptions,
+    HorizonPlanner,
+    Plan,
+    minimum_horizon,
+    straight_path,
+)
+
+__all__ = [
+    "CostMap",
+    "gaussian_sum_map",
+    "HorizonOptions",
+    "HorizonPlanner",
+    "Plan",
+    "SUCCESS_STATUSES",
+    "PRECHECK_STATUS",
+    "EXCEPTION_STATUS",
+    "minimum_horizon",
+    "straight_path",
+]
