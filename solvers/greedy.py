@@ -13,15 +13,17 @@ at the design itself (a weaker bound than at the relaxed optimum of ``solvers.co
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
+from solvers.options import Options, positive_float
+from solvers.protocols import SubsetProblem
 from solvers.result import Result, Status
-from solvers.subset import RELAXABLE_METRICS, Polytope, certificate_stats, design_of, linearisation_bound
-from trajopt.errors import ProblemValueError, check_options
+from solvers.subset import Polytope, certificate_stats, design_of, flag, linearisation_bound, non_negative_int
 from trajopt.lateral_line import DesignGramians
 
-__all__ = ["solve_greedy", "greedy_indices", "swap_refine", "STATUS_MAP"]
+__all__ = ["solve_greedy", "GreedyOptions", "greedy_indices", "swap_refine", "certify", "STATUS_MAP"]
 
 #: Outcomes of the greedy back-end → trajopt statuses.
 STATUS_MAP = {
@@ -31,7 +33,38 @@ STATUS_MAP = {
     "no_finite": Status.INFEASIBLE,
 }
 
-_OPTIONS = {"swaps": True, "max_swaps": 10_000, "regularisation": 1e-9, "certify": True, "gap_tol": 1e-6}
+
+@dataclass(frozen=True)
+class GreedyOptions(Options):
+    """Options of ``method="greedy"``.
+
+    Attributes
+    ----------
+    swaps : bool
+        Refine the greedy design by exchanges.
+    max_swaps : int
+        At most this many exchanges (>= 0).
+    regularisation : float
+        Ridge (> 0, relative to the typical Gramian size) that ranks moves while the Gramian is
+        singular (:func:`greedy_indices`).
+    certify : bool
+        Attach the tangent-plane bound (metrics concave in the Gramian only).
+    gap_tol : float
+        Relative certified gap (>= 0) below which the design counts as certified optimal.
+    """
+
+    swaps: bool = True
+    max_swaps: int = 10_000
+    regularisation: float = 1e-9
+    certify: bool = True
+    gap_tol: float = 1e-6
+
+    def __post_init__(self) -> None:
+        flag(self, "swaps")
+        non_negative_int(self, "max_swaps")
+        positive_float(self, "regularisation")
+        flag(self, "certify")
+        positive_float(self, "gap_tol", allow_zero=True)
 
 
 class _State:
@@ -211,18 +244,14 @@ def certify(design: DesignGramians, points: list[np.ndarray], objective: float, 
     return stats, ok
 
 
-def solve_greedy(problem, **options) -> Result:
+def solve_greedy(problem: SubsetProblem | DesignGramians, **options) -> Result:
     """Greedy selection plus swap refinement.
 
     Parameters
     ----------
-    problem : a subset-selection study
+    problem : SubsetProblem or DesignGramians
     **options
-        ``swaps`` (bool, True) — refine by exchanges; ``max_swaps`` (int, 10 000);
-        ``regularisation`` (float, 1e-9) — ridge that ranks moves while the Gramian is
-        singular; ``certify`` (bool, True) — attach the tangent-plane bound (metrics
-        concave in the Gramian only); ``gap_tol`` (float, 1e-6) — relative gap below which
-        the design counts as certified optimal. Unknown options are rejected.
+        Fields of :class:`GreedyOptions`; unknown options are rejected.
 
     Returns
     -------
@@ -230,39 +259,35 @@ def solve_greedy(problem, **options) -> Result:
         ``x`` = chosen polar angles per group (degrees); ``stats`` with ``evaluations``,
         ``swaps``, and ``bound`` / ``certified_gap`` where a certificate applies.
     """
-    check_options("solve(method='greedy')", options, tuple(_OPTIONS))
-    opts = {**_OPTIONS, **options}
-    if int(opts["max_swaps"]) < 0 or not float(opts["regularisation"]) > 0 or not float(opts["gap_tol"]) >= 0:
-        raise ProblemValueError("max_swaps", "need max_swaps >= 0, regularisation > 0, gap_tol >= 0")
+    opts = GreedyOptions.parse("solve(method='greedy')", options)
     t0 = time.perf_counter()
     design = design_of(problem)
-    idx, evals = greedy_indices(design, regularisation=float(opts["regularisation"]))
+    idx, evals = greedy_indices(design, regularisation=opts.regularisation)
     swaps, converged = 0, True
-    if opts["swaps"]:
-        idx, swaps, ev2, converged = swap_refine(design, idx, max_swaps=int(opts["max_swaps"]),
-                                                 regularisation=float(opts["regularisation"]))
+    if opts.swaps:
+        idx, swaps, ev2, converged = swap_refine(design, idx, max_swaps=opts.max_swaps,
+                                                 regularisation=opts.regularisation)
         evals += ev2
     w = design.gramian_of_indices(idx)
     obj = float(design.objective(w))
-    stats = {"method": "greedy" + (" + swap refinement" if opts["swaps"] else ""), "evaluations": evals,
+    stats = {"method": "greedy" + (" + swap refinement" if opts.swaps else ""), "evaluations": evals,
              "swaps": swaps, "indices": [i.tolist() for i in idx]}
     if not np.isfinite(obj):
         stats["wall_time"] = time.perf_counter() - t0
         return Result(STATUS_MAP["no_finite"], f"greedy found no configuration with a finite {design.metric}",
                       x=design.decision(idx), stats=stats, problem=problem)
     certified = False
-    relaxable = design.metric in RELAXABLE_METRICS or design.metric.startswith("diag_")
     if len(design.groups) == 1 and design.groups[0].n_select == 1:
         # choosing one sensor: the first greedy step scored every candidate, the choice is exact
         certified = True
         stats.update({"bound": obj, "certified_gap": 0.0, "relative_gap": 0.0,
                       "certificate": "single choice: every candidate scored"})
-    elif opts["certify"] and relaxable:
-        cert, certified = certify(design, lambda poly: [poly.lift(idx)], obj, float(opts["gap_tol"]))
+    elif opts.certify and design.metric.relaxable:
+        cert, certified = certify(design, lambda poly: [poly.lift(idx)], obj, opts.gap_tol)
         stats.update(cert)
     stats["wall_time"] = time.perf_counter() - t0
     if not converged:
-        key, msg = "swap_limit", f"stopped after max_swaps = {opts['max_swaps']} exchanges"
+        key, msg = "swap_limit", f"stopped after max_swaps = {opts.max_swaps} exchanges"
     elif certified:
         key, msg = "certified", "greedy + swaps; the tangent-plane certificate closes the gap"
     else:

@@ -18,20 +18,30 @@ cuts re-solve warm), evaluates the true utility at the MILP's point, and stops w
 MILP's bound — an upper bound on every configuration, since every cut majorises the utility —
 meets the best true utility found. Cuts at an integer point make that point exact, so the
 loop ends after finitely many rounds with a certified optimum.
+
+The parts: :mod:`solvers.milp_model` (the Pyomo model and its HiGHS solver),
+:mod:`solvers.milp_cuts` (the cuts of each metric's concave form), and here the loop with its
+state (:class:`LoopState`), the status table and the result.
 """
 
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
 from solvers.greedy import greedy_indices, swap_refine
+from solvers.milp_cuts import CutGenerator
+from solvers.milp_model import CutModel, MilpRound
+from solvers.options import Options, positive_float, positive_int
+from solvers.protocols import SubsetProblem
 from solvers.result import Result, Status
-from solvers.subset import aggregate, point_utilities, prepare_relaxation, supergradients, utility_scaling
-from trajopt.errors import ProblemValueError, check_options
+from solvers.subset import Polytope, certificate_stats, flag, prepare_relaxation
+from trajopt.lateral_line import DesignGramians
+from trajopt.metrics import Metric
 
-__all__ = ["solve_milp", "STATUS_MAP"]
+__all__ = ["solve_milp", "MilpOptions", "LoopState", "STATUS_MAP", "termination_status"]
 
 
 def _status_map() -> dict:
@@ -57,34 +67,160 @@ def _status_map() -> dict:
 #: Filled on first use (importing Pyomo is slow): HiGHS termination condition → Status.
 STATUS_MAP: dict = {}
 
-_OPTIONS = {"time_limit": 60.0, "max_rounds": 200, "gap_tol": 1e-7, "directions": 16, "mip_gap": 1e-9,
-            "verbose": False}
+
+def termination_status(termination) -> Status:
+    """The trajopt status of a HiGHS termination condition (``None``: HiGHS raised)."""
+    if not STATUS_MAP:
+        STATUS_MAP.update(_status_map())
+    return STATUS_MAP.get(termination, Status.SOLVER_ERROR)
 
 
-def _direction_fan(g: int, n: int) -> np.ndarray:
-    """Unit directions: for G = 2 a fan of n angles in [0, π); otherwise axes and ± pair sums."""
-    if g == 2:
-        a = np.pi * np.arange(n) / n
-        return np.stack([np.cos(a), np.sin(a)], axis=-1)
-    eye = np.eye(g)
-    out = [eye[i] for i in range(g)]
-    for i in range(g):
-        for j in range(i + 1, g):
-            out += [(eye[i] + eye[j]) / np.sqrt(2), (eye[i] - eye[j]) / np.sqrt(2)]
-    return np.array(out)
+@dataclass(frozen=True)
+class MilpOptions(Options):
+    """Options of ``method="milp"``.
+
+    Attributes
+    ----------
+    time_limit : float
+        Seconds (> 0) over all rounds.
+    max_rounds : int
+        MILP solves (>= 1).
+    gap_tol : float
+        Relative gap (>= 0): stop when the MILP bound is within it of the best design.
+    directions : int
+        Initial E-optimal (λ_min) cut directions per operating point (>= 1).
+    mip_gap : float
+        HiGHS's relative MIP gap per round (>= 0).
+    verbose : bool
+        Stream HiGHS's log.
+    """
+
+    time_limit: float = 60.0
+    max_rounds: int = 200
+    gap_tol: float = 1e-7
+    directions: int = 16
+    mip_gap: float = 1e-9
+    verbose: bool = False
+
+    def __post_init__(self) -> None:
+        positive_float(self, "time_limit")
+        positive_int(self, "max_rounds")
+        positive_float(self, "gap_tol", allow_zero=True)
+        positive_int(self, "directions")
+        positive_float(self, "mip_gap", allow_zero=True)
+        flag(self, "verbose")
 
 
-def solve_milp(problem, **options) -> Result:
+@dataclass
+class LoopState:
+    """The state of the cutting-plane loop.
+
+    Attributes
+    ----------
+    best_indices : list of ndarray
+        The incumbent configuration (the greedy design to start with).
+    best_utility : float
+        Its utility in the cut model's metric (scaled design).
+    rounds : int
+        MILP solves that returned.
+    bound : float
+        The tightest MILP bound so far: an upper bound on every configuration's utility.
+    highs_status : str
+        HiGHS's last termination condition.
+    status : Status or None
+        Why the loop stopped (None while it runs).
+    """
+
+    best_indices: list
+    best_utility: float
+    rounds: int = 0
+    bound: float = float("inf")
+    highs_status: str = "not run"
+    status: Status | None = None
+
+    def offer(self, indices: list, utility: float) -> None:
+        """Keep ``indices`` if it beats the incumbent."""
+        if utility > self.best_utility:
+            self.best_indices, self.best_utility = indices, utility
+
+    def tighten(self, bound: float | None) -> None:
+        if bound is not None:
+            self.bound = min(self.bound, bound)
+
+    def gap_closed(self, gap_tol: float) -> bool:
+        return self.bound - self.best_utility <= gap_tol * max(1.0, abs(self.best_utility))
+
+
+def _limit(state: LoopState, opts: MilpOptions, t0: float) -> tuple[Status | None, float]:
+    """The limit reached before another round (or None), and the time left."""
+    remaining = opts.time_limit - (time.perf_counter() - t0)
+    if remaining <= 0:
+        return Status.TIME_LIMIT, remaining
+    if state.rounds >= opts.max_rounds:
+        return Status.ITERATION_LIMIT, remaining
+    return None, remaining
+
+
+def _after_round(rnd: MilpRound, state: LoopState, cuts: CutGenerator, poly: Polytope, gap_tol: float) -> Status | None:
+    """Update the state from one round and add its cuts; the status if the loop ends here."""
+    state.highs_status = rnd.highs_status
+    if rnd.termination is None:  # HiGHS raised: keep the incumbent
+        return Status.SOLVER_ERROR
+    state.rounds += 1
+    state.tighten(rnd.bound)
+    status = termination_status(rnd.termination)
+    if status is not Status.OPTIMAL:
+        return status
+    idx = poly.indices(rnd.x)
+    state.offer(idx, cuts.utility(idx))
+    if state.gap_closed(gap_tol) or cuts.exact:  # a linear metric's model is exact: its optimum is the optimum
+        return Status.OPTIMAL
+    if not cuts.refine(idx, rnd.t, state.best_utility):
+        return Status.SOLVER_ERROR
+    return None
+
+
+def cutting_planes(model: CutModel, cuts: CutGenerator, state: LoopState, opts: MilpOptions, t0: float) -> LoopState:
+    """Solve, cut, repeat — until the bound meets the incumbent or a limit is reached."""
+    while state.status is None:
+        limit, remaining = _limit(state, opts, t0)
+        if limit is not None:
+            state.status = limit
+            break
+        state.status = _after_round(model.solve(remaining), state, cuts, model.poly, opts.gap_tol)
+    return state
+
+
+def _message(state: LoopState, n_cuts: int, gap: float) -> str:
+    if state.status is Status.OPTIMAL:
+        return f"certified optimal after {state.rounds} MILP round(s), {n_cuts} cuts (gap {gap:.2g})"
+    if state.status in (Status.TIME_LIMIT, Status.ITERATION_LIMIT):
+        return f"stopped ({state.status.value}) after {state.rounds} round(s); best design with certified gap {gap:.3g}"
+    return f"HiGHS ended with {state.highs_status}; best design found so far (greedy or an earlier round)"
+
+
+def _result(problem, design: DesignGramians, scale: float, cut_metric: Metric, state: LoopState, n_cuts: int,
+            opts: MilpOptions, t0: float) -> Result:
+    """The Result in the metric's own units, with the MILP bound as the certificate."""
+    obj = float(design.objective(design.gramian_of_indices(state.best_indices)))
+    stats = {"method": "MILP cutting planes (Pyomo appsi + HiGHS)", "rounds": state.rounds, "cuts": n_cuts,
+             "highs_status": state.highs_status, "scale": scale, "candidates": [grp.size for grp in design.groups],
+             "indices": [i.tolist() for i in state.best_indices]}
+    cert, _ = certificate_stats(design, obj, state.bound, scale, opts.gap_tol, on=cut_metric)
+    stats.update(cert)
+    stats["wall_time"] = time.perf_counter() - t0
+    return Result(state.status, _message(state, n_cuts, stats["certified_gap"]), x=design.decision(state.best_indices),
+                  objective=obj, stats=stats, problem=problem)
+
+
+def solve_milp(problem: SubsetProblem | DesignGramians, **options) -> Result:
     """Exact selection by MILP with tangent-plane (cutting-plane) outer approximation.
 
     Parameters
     ----------
-    problem : a subset-selection study
+    problem : SubsetProblem or DesignGramians
     **options
-        ``time_limit`` (s, 60) over all rounds; ``max_rounds`` (200); ``gap_tol`` (1e-7,
-        relative) — stop when the MILP bound is within it of the best design; ``directions``
-        (16) — initial E-optimal cut directions per operating point; ``mip_gap`` (1e-9) —
-        HiGHS's relative MIP gap per round; ``verbose``. Unknown options are rejected.
+        Fields of :class:`MilpOptions`; unknown options are rejected.
 
     Returns
     -------
@@ -94,191 +230,14 @@ def solve_milp(problem, **options) -> Result:
         ``cuts``, ``highs_status``. ``optimal`` when the gap closes; ``time_limit`` /
         ``iteration_limit`` with the incumbent and its gap otherwise.
     """
-    import pyomo.environ as pe
-    from pyomo.contrib.appsi.solvers import Highs
-
-    if not STATUS_MAP:
-        STATUS_MAP.update(_status_map())
-    check_options("solve(method='milp')", options, tuple(_OPTIONS))
-    opts = {**_OPTIONS, **options}
-    if not float(opts["time_limit"]) > 0 or int(opts["max_rounds"]) < 1 or int(opts["directions"]) < 1:
-        raise ProblemValueError("time_limit", "need time_limit > 0, max_rounds >= 1 and directions >= 1")
+    opts = MilpOptions.parse("solve(method='milp')", options)
     t0 = time.perf_counter()
     design, scale, sd, poly = prepare_relaxation(problem, "method 'milp'")
-    k, g = sd.n_points, sd.n_params
-    m = sd.metric
-    e_opt = m == "sigma_min" or (m == "unobservability_index" and sd.aggregate != "sum")
-    worst = sd.aggregate == "worst"
-
-    # the model: binaries z, continuous pair products y, epigraph t_k
-    model = pe.ConcreteModel()
-    nv = poly.n_var
-    is_bin = np.zeros(nv, dtype=bool)
-    for zsl in poly.z_slices:
-        is_bin[zsl] = True
-    model.V = pe.RangeSet(0, nv - 1)
-    model.x = pe.Var(model.V, bounds=(0.0, 1.0))
-    for v in range(nv):
-        if is_bin[v]:
-            model.x[v].domain = pe.Binary
-    model.K = pe.RangeSet(0, k - 1)
-    model.t = pe.Var(model.K)
-    model.lin = pe.ConstraintList()
-
-    def add_rows(mat, rhs, sense):
-        mat = mat.tocsr()
-        for r in range(mat.shape[0]):
-            cols = mat.indices[mat.indptr[r]:mat.indptr[r + 1]]
-            vals = mat.data[mat.indptr[r]:mat.indptr[r + 1]]
-            expr = sum(float(c) * model.x[int(v)] for v, c in zip(cols, vals))
-            model.lin.add(expr == float(rhs[r]) if sense == "eq" else expr <= float(rhs[r]))
-
-    add_rows(poly.a_eq, poly.b_eq, "eq")
-    if poly.a_ub is not None:
-        add_rows(poly.a_ub, poly.b_ub, "ub")
-    if worst:
-        model.s = pe.Var()
-        model.worst = pe.Constraint(model.K, rule=lambda mm, kk: mm.s <= mm.t[kk])
-        model.obj = pe.Objective(expr=model.s, sense=pe.maximize)
-    else:
-        model.obj = pe.Objective(expr=sum(model.t[kk] for kk in model.K), sense=pe.maximize)
-    model.cuts = pe.ConstraintList()
-    n_cuts = 0
-
-    def add_plane(kk: int, const: float, coef: np.ndarray) -> None:
-        nonlocal n_cuts
-        nz = np.flatnonzero(np.abs(coef) > 0)
-        model.cuts.add(model.t[kk] <= float(const) + sum(float(coef[v]) * model.x[int(v)] for v in nz))
-        n_cuts += 1
-
-    def e_cuts(vecs: np.ndarray, kk: int) -> None:
-        for v in vecs:
-            c = np.einsum("vij,i,j->v", poly.coeff[:, kk], v, v)
-            add_plane(kk, 0.0, c)
-
-    def tangent_cuts(x: np.ndarray, only: np.ndarray | None = None) -> bool:
-        w = poly.gramian(x)
-        if e_opt:
-            lam, vec = np.linalg.eigh(0.5 * (w + np.swapaxes(w, -1, -2)))
-            for kk in (range(k) if only is None else only):
-                e_cuts(vec[kk, :, :1].T, int(kk))
-            return True
-        u = point_utilities(sd, w)
-        gk = supergradients(sd, w)
-        if gk is None or not np.all(np.isfinite(u)):
-            return False
-        c = np.einsum("vkij,kij->vk", poly.coeff, gk)
-        const = u - c.T @ x
-        for kk in (range(k) if only is None else only):
-            add_plane(int(kk), const[kk], c[:, kk])
-        return True
-
-    linear_metric = m == "trace" or m.startswith("diag_")
-    # starting cuts
+    cut_design = sd.with_metric(sd.metric.relaxed(sd.aggregate))
+    model = CutModel(poly, sd.n_points, sd.aggregate == "worst", mip_gap=opts.mip_gap, verbose=opts.verbose)
+    cuts = CutGenerator(cut_design, poly, model)
     g_idx, _ = greedy_indices(sd)
     g_idx, _, _, _ = swap_refine(sd, g_idx)
-    x_greedy = poly.lift(g_idx)
-    if linear_metric:
-        tangent_cuts(x_greedy)  # a linear utility's tangent plane is the utility itself
-    elif e_opt:
-        fan = _direction_fan(g, int(opts["directions"]))
-        for kk in range(k):
-            e_cuts(fan, kk)
-        tangent_cuts(x_greedy)
-    else:
-        x_mid = np.zeros(nv)
-        for grp, zsl, ysl in zip(sd.groups, poly.z_slices, poly.y_slices):
-            x_mid[zsl] = grp.n_select / grp.size
-            if ysl is not None:
-                x_mid[ysl] = (grp.n_select / grp.size) * ((grp.n_select - 1) / max(grp.size - 1, 1))
-        tangent_cuts(x_mid)
-        tangent_cuts(x_greedy)
-
-    def true_utility(idx) -> float:
-        w = sd.gramian_of_indices(idx)
-        if e_opt:  # the cut model's utility: λ_min aggregated
-            lam = np.linalg.eigvalsh(0.5 * (w + np.swapaxes(w, -1, -2)))[:, 0]
-            return float(lam.min() if worst else lam.sum())
-        return float(aggregate(sd, point_utilities(sd, w)))
-
-    best_idx, best_u = g_idx, true_utility(g_idx)
-    opt = Highs()
-    opt.config.mip_gap = float(opts["mip_gap"])
-    opt.config.stream_solver = bool(opts["verbose"])
-    opt.config.load_solution = False
-    rounds, bound, highs_status, status = 0, float("inf"), "not run", None
-    while True:
-        remaining = float(opts["time_limit"]) - (time.perf_counter() - t0)
-        if remaining <= 0:
-            status = Status.TIME_LIMIT
-            break
-        if rounds >= int(opts["max_rounds"]):
-            status = Status.ITERATION_LIMIT
-            break
-        opt.config.time_limit = remaining
-        try:
-            res = opt.solve(model)
-        except RuntimeError as exc:  # HiGHS failed outright: keep the incumbent
-            highs_status, status = f"error: {exc}", Status.SOLVER_ERROR
-            break
-        rounds += 1
-        highs_status = str(res.termination_condition.name)
-        st = STATUS_MAP.get(res.termination_condition, Status.SOLVER_ERROR)
-        if res.best_objective_bound is not None and np.isfinite(res.best_objective_bound):
-            bound = min(bound, float(res.best_objective_bound))
-        if st is not Status.OPTIMAL:
-            status = st
-            break
-        res.solution_loader.load_vars()
-        xv = np.array([pe.value(model.x[v]) for v in range(nv)])
-        idx = [np.sort(np.flatnonzero(xv[zsl] > 0.5)).astype(np.intp) for zsl in poly.z_slices]
-        u = true_utility(idx)
-        if u > best_u:
-            best_idx, best_u = idx, u
-        if bound - best_u <= float(opts["gap_tol"]) * max(1.0, abs(best_u)):
-            status = Status.OPTIMAL
-            break
-        if linear_metric:  # the model is exact: its optimum is the optimum
-            status = Status.OPTIMAL
-            break
-        w = sd.gramian_of_indices(idx)
-        if e_opt:
-            lam = np.linalg.eigvalsh(0.5 * (w + np.swapaxes(w, -1, -2)))[:, 0]
-            tv = np.array([pe.value(model.t[kk]) for kk in range(k)])
-            only = np.flatnonzero(lam < tv - 1e-12 * max(1.0, abs(best_u)))
-        else:
-            only = None
-        if not tangent_cuts(poly.lift(idx), only if only is None or only.size else None):
-            status = Status.SOLVER_ERROR
-            break
-    # report in the metric's own units
-    obj = float(design.objective(design.gramian_of_indices(best_idx)))
-    stats = {"method": "MILP cutting planes (Pyomo appsi + HiGHS)", "rounds": rounds, "cuts": n_cuts,
-             "highs_status": highs_status, "scale": scale, "candidates": [grp.size for grp in design.groups],
-             "indices": [i.tolist() for i in best_idx]}
-    if np.isfinite(bound):
-        if e_opt:
-            b_lam = bound * scale  # λ_min aggregated, unscaled
-            if m == "sigma_min":
-                b_obj = b_lam
-                gap = max(b_obj - obj, 0.0)
-            else:  # ξ = 1/λ_min: a lower bound on the best ξ
-                b_obj = 1.0 / b_lam if b_lam > 0 else 0.0
-                gap = max(obj - b_obj, 0.0)
-        else:
-            a, b = utility_scaling(design, 1.0 / scale)
-            u_b = (bound - b) / a
-            b_obj = design.objective_from_utility(u_b)
-            gap = max(abs(b_obj - obj), 0.0)
-        stats.update({"bound": float(b_obj), "certified_gap": float(gap), "relative_gap": float(gap / max(abs(obj), 1e-300))})
-    else:
-        stats.update({"bound": float("inf") if design.sense == "max" else float("-inf"), "certified_gap": float("inf")})
-    stats["wall_time"] = time.perf_counter() - t0
-    x = design.decision(best_idx)
-    if status is Status.OPTIMAL:
-        msg = f"certified optimal after {rounds} MILP round(s), {n_cuts} cuts (gap {stats['certified_gap']:.2g})"
-    elif status in (Status.TIME_LIMIT, Status.ITERATION_LIMIT):
-        msg = f"stopped ({status.value}) after {rounds} round(s); best design with certified gap {stats['certified_gap']:.3g}"
-    else:
-        msg = f"HiGHS ended with {highs_status}; best design found so far (greedy or an earlier round)"
-    return Result(status, msg, x=x, objective=obj, stats=stats, problem=problem)
+    cuts.start(poly.lift(g_idx), opts.directions)
+    state = cutting_planes(model, cuts, LoopState(g_idx, cuts.utility(g_idx)), opts, t0)
+    return _result(problem, design, scale, cut_design.metric, state, model.n_cuts, opts, t0)

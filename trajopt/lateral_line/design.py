@@ -9,14 +9,14 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from math import comb
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from trajopt.errors import ProblemValueError
-from trajopt.gramian import metric, metric_sense
+from trajopt.metrics import Metric, parse_metric
 
 __all__ = ["AGGREGATES", "Angles", "SensorGroup", "DesignGramians"]
 
@@ -64,7 +64,8 @@ class SensorGroup:
     def __post_init__(self) -> None:
         s = len(self.labels)
         if not 1 <= self.n_select <= s:
-            raise ProblemValueError(f"{self.name}.n", f"must be in [1, {s}] (the number of candidates), got {self.n_select}")
+            raise ProblemValueError("n_select", f"{self.name}: must be in [1, {s}] (the number of candidates), "
+                                                f"got {self.n_select}")
         if self.linear is None and self.pairwise is None:
             raise ProblemValueError(self.name, "a group needs linear or pairwise information")
         if self.linear is not None and self.linear.shape[1] != s:
@@ -125,9 +126,10 @@ class DesignGramians:
     ----------
     groups : tuple of SensorGroup
         One group per sensor kind (flow, pressure), each with its own count.
-    metric : str
-        A metric of :func:`trajopt.gramian.metric` (``log_det``, ``sigma_min``,
-        ``unobservability_index``, ``trace``, ``trace_inverse``, ``diag_<i>``, ...).
+    metric : str or Metric
+        A metric name of :func:`trajopt.metrics.parse_metric` (``log_det``, ``sigma_min``,
+        ``unobservability_index``, ``trace``, ``trace_inverse``, ``diag_<i>``, ...); stored as
+        the parsed :class:`~trajopt.metrics.Metric`, checked against the number of parameters.
     aggregate : {"nominal", "worst", "sum"}
         Over the K operating points: the single one, the worst case, or the sum.
     operating_points : ndarray, shape (K, G)
@@ -139,32 +141,34 @@ class DesignGramians:
     Notes
     -----
     A configuration's Gramian is ``W_k(z) = Σ_i z_i F_ki + Σ_{i<j} z_i z_j D_kij`` (7.18);
-    the *utility* is the aggregated metric with its sign chosen so that larger is better.
+    the *utility* is the aggregated metric with its sign chosen so that larger is better: the
+    per-point utilities ``u_k`` are summed (``sum``) or their minimum taken (``worst``,
+    ``nominal``), so the objective is the worst (or summed) metric in its own units.
     """
 
     groups: tuple
-    metric: str
+    metric: Metric
     aggregate: str = "nominal"
     operating_points: NDArray | None = None
     parameter_names: tuple = ("ln_U", "alpha")
     rtol: float = 1e-10
 
     def __post_init__(self) -> None:
-        metric(np.eye(2), self.metric)  # validates the name
         if self.aggregate not in AGGREGATES:
-            raise ProblemValueError("objective.robust", f"must be one of {', '.join(AGGREGATES)}, got {self.aggregate!r}")
+            raise ProblemValueError("aggregate", f"must be one of {', '.join(AGGREGATES)}, got {self.aggregate!r}")
         if not self.groups:
             raise ProblemValueError("groups", "a design needs at least one sensor group")
         shapes = {g.shape() for g in self.groups}
         if len(shapes) != 1:
             raise ProblemValueError("groups", f"every group must share (operating points, parameters), got {shapes}")
-        k, _ = shapes.pop()
+        k, g = shapes.pop()
         if self.aggregate == "nominal" and k != 1:
-            raise ProblemValueError("objective.robust", f"'nominal' needs one operating point, got {k}")
+            raise ProblemValueError("aggregate", f"'nominal' needs one operating point, got {k}")
+        object.__setattr__(self, "metric", parse_metric(self.metric, g))
 
     @property
     def sense(self) -> str:
-        return metric_sense(self.metric)
+        return self.metric.sense
 
     @property
     def n_points(self) -> int:
@@ -181,6 +185,10 @@ class DesignGramians:
             out *= g.n_configurations
         return out
 
+    def with_metric(self, metric: str | Metric) -> DesignGramians:
+        """The same information scored by another metric."""
+        return replace(self, metric=metric)
+
     def gramian_of_indices(self, indices: list | tuple) -> NDArray:
         """Gramians ``(..., K, G, G)`` of index sets, one array ``(..., n_g)`` per group."""
         out = 0.0
@@ -190,27 +198,26 @@ class DesignGramians:
 
     def metric_values(self, w: NDArray) -> NDArray:
         """The metric at every operating point, shape (..., K)."""
-        return np.asarray(metric(w, self.metric, self.rtol), dtype=float)
+        return np.asarray(self.metric.value(w, self.rtol), dtype=float)
 
-    def aggregate_values(self, values: NDArray) -> NDArray:
-        """Aggregate metric values over the operating points (in the metric's own units)."""
-        if self.aggregate == "sum":
-            return values.sum(axis=-1)
-        if self.sense == "max":
-            return values.min(axis=-1)
-        return values.max(axis=-1)
+    def point_utilities(self, w: NDArray) -> NDArray:
+        """The utility (metric signed so larger is better) at every operating point, shape (..., K)."""
+        return self.metric.signed(self.metric_values(w))
 
-    def objective(self, w: NDArray) -> NDArray:
-        """Aggregated metric of Gramians ``(..., K, G, G)``, shape (...)."""
-        return self.aggregate_values(self.metric_values(w))
+    def aggregate_utilities(self, u: NDArray) -> NDArray:
+        """Per-point utilities aggregated: the sum for ``sum``, else the minimum (the worst point)."""
+        return u.sum(axis=-1) if self.aggregate == "sum" else u.min(axis=-1)
 
     def utility(self, w: NDArray) -> NDArray:
-        """Objective with the sign that makes larger better, shape (...)."""
-        v = self.objective(w)
-        return v if self.sense == "max" else -v
+        """Aggregated utility of Gramians ``(..., K, G, G)``, shape (...): larger is better."""
+        return self.aggregate_utilities(self.point_utilities(w))
+
+    def objective(self, w: NDArray) -> NDArray:
+        """Aggregated metric of Gramians ``(..., K, G, G)`` in its own units, shape (...)."""
+        return self.metric.signed(self.utility(w))
 
     def objective_from_utility(self, u: float) -> float:
-        return float(u) if self.sense == "max" else float(-u)
+        return float(self.metric.signed(u))
 
     def decision(self, indices: list | tuple) -> dict[str, Angles]:
         """``{group name: sorted chosen polar angles (deg)}`` of one configuration."""
@@ -219,8 +226,7 @@ class DesignGramians:
 
     def scaled(self, factor: float) -> DesignGramians:
         """The same design with every Gramian multiplied by ``factor`` (> 0)."""
-        return DesignGramians(tuple(g.scaled(factor) for g in self.groups), self.metric, self.aggregate,
-                              self.operating_points, self.parameter_names, self.rtol)
+        return replace(self, groups=tuple(g.scaled(factor) for g in self.groups))
 
     def reference_scale(self) -> float:
         """A typical Gramian size: ``trace/G`` of the uniform fractional design.

@@ -58,13 +58,13 @@ class LateralLine:
     rho: float = 1000.0
 
     def __post_init__(self) -> None:
-        _check_measurement(self.measurement, "lateral_line.measurement")
-        _angles(self.flow_angles_deg, "lateral_line.flow_angles_deg")
-        _angles(self.pressure_angles_deg, "lateral_line.pressure_angles_deg")
+        _check_measurement(self.measurement, "measurement")
+        _angles(self.flow_angles_deg, "flow_angles_deg")
+        _angles(self.pressure_angles_deg, "pressure_angles_deg")
         if not (np.isfinite(self.length) and self.length >= 0):
-            raise ProblemValueError("lateral_line.length", f"must be >= 0 cm, got {self.length}")
+            raise ProblemValueError("length", f"must be >= 0 cm, got {self.length}")
         if not (np.isfinite(self.rho) and self.rho > 0):
-            raise ProblemValueError("lateral_line.rho", f"must be > 0 kg/m³, got {self.rho}")
+            raise ProblemValueError("rho", f"must be > 0 kg/m³, got {self.rho}")
 
     @property
     def n_flow(self) -> int:
