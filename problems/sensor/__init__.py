@@ -1,17 +1,19 @@
-"""Study: sensor placement on a Joukowski foil (Chapter 7)."""
+"""Study: observability-based placement of flow and pressure sensors on a foil (Chapter 7).
+
+* :mod:`problems.sensor.problem` — the frozen, self-validating problem dataclasses;
+* :mod:`problems.sensor.analysis` — one-shot posteriors, modality maps, envelope optima, the
+  §7.3.2 heuristic and the random-configuration Monte Carlo;
+* :mod:`problems.sensor.validate` — recomputation, certificate, posterior and rheotaxis checks;
+* :mod:`problems.sensor.figures` — the report figures (Figs 7.3–7.9), from the validation.
+"""
 
 from problems.registry import Study
+from problems.sensor.figures import figures
 from problems.sensor.problem import SensorPlacement
-from problems.sensor.report import figures, validate as _closed_loop
-from trajopt.verdict import Validation, Verdict, holds
+from problems.sensor.validate import validate
 
 __all__ = ["SensorPlacement", "STUDY"]
 
-
-def validate(result):  # transitional: replaced by problems/sensor/validate.py
-    r = _closed_loop(result)
-    return Validation(Verdict((holds("evaluated", True),)), summary=r.extra.get("closed_loop", {}))
-
-
 STUDY = Study(name="sensor_placement", problem=SensorPlacement, validate=validate, figures=figures,
-              methods=("grid", "convex", "greedy", "milp"), summary="flow and pressure sensor placement on a foil")
+              methods=("grid", "convex", "greedy", "milp"),
+              summary="where flow and pressure sensors on a foil make the flow most observable (Figs 7.3-7.9)")

@@ -8,25 +8,29 @@ Gramian ``D_ij`` (exact (2.17), noise-weighted (2.19)), computed once; a configu
 Gramian is their sum (7.18), scored by a metric of §2.3.2 at one operating point or robustly
 over an envelope of them (worst case or sum).
 
-The decision is a subset; ``kind = "subset_selection"`` routes ``method="grid"`` to
-exhaustive enumeration, and ``convex`` (relaxation + rounding + certificate), ``greedy``
-(greedy + swaps) and ``milp`` (exact, cutting planes) apply as well.
+The decision is a subset: the problem satisfies :class:`solvers.protocols.SubsetProblem`, so
+``grid`` (exhaustive enumeration), ``convex`` (relaxation + rounding + certificate),
+``greedy`` (greedy + swaps) and ``milp`` (exact, cutting planes) apply.
+
+Every dataclass here is frozen and checks its fields on construction; an error names the field
+as a problem file spells it (``flow_sensors.sigma``, ``validation.rheotaxis_gain``, ...).
 
 Problem files: ``single_sensor_metrics.toml`` (Figs 7.3–7.4), ``sensor_config_montecarlo.toml``
-(Figs 7.5–7.6), ``prototype_slots.toml`` (slot selection on the §7.5.1 prototype, Figs 7.7–7.8).
+(Figs 7.5–7.6), ``prototype_slots.toml`` (slot selection on the §7.5.1 prototype, Figs 7.7–7.9).
 """
 
 from __future__ import annotations
 
 import functools
-import math
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
 
 from problems.spec import GridSpec, decision_values
-from trajopt.errors import ProblemValueError
+from trajopt.errors import ProblemTypeError, ProblemValueError
 from trajopt.flows.foil import FoilUniformFlow, JoukowskiFoil
 from trajopt.gramian import METRICS, metric, metric_sense
 from trajopt.lateral_line import (
@@ -37,15 +41,13 @@ from trajopt.lateral_line import (
     SensorGroup,
     empirical_flow_sensor_information,
     flow_sensor_information,
-    half_chi2_table,
-    one_shot_kl,
     pressure_pair_information,
     uniform_flow_table,
 )
 
 __all__ = ["FoilSpec", "Candidates", "FlowSensors", "PressureSensors", "OperatingPoint", "Envelope",
            "Objective", "ValidationSpec", "SolverSpec", "SensorPlacement", "PROTOTYPE_FLOW_SLOTS_DEG",
-           "PROTOTYPE_PRESSURE_SLOTS_DEG", "PROTOTYPE_FLOW_DEG", "PROTOTYPE_PRESSURE_DEG"]
+           "PROTOTYPE_PRESSURE_SLOTS_DEG", "PROTOTYPE_FLOW_DEG", "PROTOTYPE_PRESSURE_DEG", "ALPHA_RANGE_DEG"]
 
 #: §7.5.2: the eight IPMC sensors and four pressure sensors of the prototype, degrees.
 PROTOTYPE_FLOW_DEG = (84.9, 105.6, 130.7, 161.0, -84.9, -105.6, -130.7, -161.0)
@@ -59,19 +61,85 @@ PROTOTYPE_FLOW_SLOTS_DEG = tuple(s * a for a in (45.0, 65.0, 84.9, 105.6, 118.2,
 #: are 1.96 cm apart along the surface, and the two unused pairs continue that spacing
 #: (5.11 cm and 7.08 cm of arc from the nose: ±141.9°, ±122.3°) — a choice.
 PROTOTYPE_PRESSURE_SLOTS_DEG = (180.0, 170.7, -170.7, 156.3, -156.3, 141.9, -141.9, 122.3, -122.3)
+#: Angles of attack the attached potential flow (7.2) is used for, degrees.
+ALPHA_RANGE_DEG = (-15.0, 15.0)
 
 _CUSP_CLEARANCE_DEG = 1.0
+_FLOW_PARAMETERS = ("log_speed", "raw")
+_GRAMIANS = ("analytic", "empirical")
+_METHODS = ("grid", "convex", "greedy", "milp")
 
 
+# ---------------------------------------------------------------------- field checks
+@contextmanager
+def _named(path: str) -> Iterator[None]:
+    """Re-raise a library's value error under the problem file's field name ``path``."""
+    try:
+        yield
+    except ProblemValueError as exc:
+        raise ProblemValueError(path, str(exc).split(": ", 1)[-1]) from None
+
+
+def _real(path: str, value: object) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ProblemTypeError(path, f"expected a number, got {value!r}")
+    if not np.isfinite(value):
+        raise ProblemValueError(path, f"must be finite, got {value}")
+    return float(value)
+
+
+def _positive(path: str, value: object, unit: str = "") -> float:
+    v = _real(path, value)
+    if not v > 0:
+        raise ProblemValueError(path, f"must be > 0{' ' + unit if unit else ''}, got {v}")
+    return v
+
+
+def _count(path: str, value: object, low: int = 0) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise ProblemTypeError(path, f"expected an integer, got {value!r}")
+    if value < low:
+        raise ProblemValueError(path, f"must be >= {low}, got {value}")
+    return int(value)
+
+
+def _choice(path: str, value: object, accepted: tuple[str, ...]) -> str:
+    if value not in accepted:
+        raise ProblemValueError(path, f"must be one of {', '.join(map(repr, accepted))}, got {value!r}")
+    return str(value)
+
+
+def _flag(path: str, value: object) -> bool:
+    if not isinstance(value, (bool, np.bool_)):
+        raise ProblemTypeError(path, f"expected true or false, got {value!r}")
+    return bool(value)
+
+
+def _within(path: str, values: np.ndarray, low: float, high: float, unit: str) -> None:
+    if np.any(values < low - 1e-9) or np.any(values > high + 1e-9):
+        raise ProblemValueError(path, f"must lie in [{low:g}, {high:g}] {unit}, got [{values.min():g}, {values.max():g}]")
+
+
+def _kind(path: str, value: object, cls: type) -> None:
+    if not isinstance(value, cls):
+        raise ProblemTypeError(path, f"expected a {cls.__name__}, got {type(value).__name__}")
+
+
+# ---------------------------------------------------------------------- the problem's parts
 @dataclass(frozen=True)
 class FoilSpec:
-    """Joukowski foil (7.1): disk radius ``R`` and offset ``xi0``, cm."""
+    """Joukowski foil (7.1): disk radius ``R`` and offset ``xi0``, cm (``−R < xi0 < 0``)."""
 
     R: float = 4.35
     xi0: float = -1.5
 
     def __post_init__(self) -> None:
-        self.build()
+        r = _positive("foil.R", self.R, "cm")
+        x = _real("foil.xi0", self.xi0)
+        if not -r < x < 0:
+            raise ProblemValueError("foil.xi0", f"must be in (−R, 0) = ({-r:g}, 0) cm for a symmetric foil, got {x}")
+        with _named("foil"):
+            self.build()
 
     def build(self) -> JoukowskiFoil:
         return JoukowskiFoil(R=self.R, xi0=self.xi0)
@@ -82,25 +150,30 @@ class Candidates:
     """Candidate mount points: a discretised arc of polar angles or a list of slots (degrees).
 
     Give exactly one of ``arc`` (``{start, stop, num}``, e.g. the [π/6, 11π/6] arc of §7.3.1 as
-    ``{start = 30, stop = 330, num = 601}``) and ``slots_deg``.
+    ``{start = 30, stop = 330, num = 601}``) and ``slots_deg``. No candidate may sit within 1°
+    of the trailing-edge cusp (0°), and no two may coincide modulo 360°.
     """
 
     arc: GridSpec | None = None
     slots_deg: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
+        if self.arc is not None:
+            _kind("arc", self.arc, GridSpec)
         if (self.arc is None) == (len(self.slots_deg) == 0):
-            raise ProblemValueError("candidates", "give exactly one of arc = {start, stop, num} and slots_deg = [...]")
+            raise ProblemValueError("slots_deg", "give exactly one of candidates.arc = {start, stop, num} and "
+                                                 "candidates.slots_deg = [...]")
+        name = "arc" if self.arc is not None else "slots_deg"
+        for v in self.slots_deg:
+            _real("slots_deg", v)
         a = self.angles()
-        if not np.all(np.isfinite(a)):
-            raise ProblemValueError("candidates", "every polar angle must be finite (degrees)")
         near = np.abs(np.angle(np.exp(1j * np.deg2rad(a)), deg=True)) < _CUSP_CLEARANCE_DEG
         if near.any():
-            raise ProblemValueError("candidates", f"polar angles within {_CUSP_CLEARANCE_DEG}° of the trailing-edge cusp "
-                                                  f"(0°) are not allowed, got {a[near].tolist()}")
+            raise ProblemValueError(name, f"candidates within {_CUSP_CLEARANCE_DEG}° of the trailing-edge cusp "
+                                          f"(0°) are not allowed, got {a[near].tolist()}")
         wrapped = np.round(np.mod(a, 360.0), 9)
         if np.unique(wrapped).size != a.size:
-            raise ProblemValueError("candidates", "candidate polar angles must be distinct (modulo 360°)")
+            raise ProblemValueError(name, "candidate polar angles must be distinct (modulo 360°)")
 
     def angles(self) -> np.ndarray:
         """Candidate polar angles, degrees, shape (S,)."""
@@ -125,21 +198,21 @@ class FlowSensors:
     candidates: Candidates = field(default_factory=lambda: Candidates(arc=GridSpec(30.0, 330.0, 601)))
 
     def __post_init__(self) -> None:
-        if self.n < 0:
-            raise ProblemValueError("flow_sensors.n", f"must be >= 0, got {self.n}")
-        if self.n > self.candidates.angles().size:
-            raise ProblemValueError("flow_sensors.n", f"must be <= the {self.candidates.angles().size} candidates, got {self.n}")
-        if self.measurement not in MEASUREMENTS:
-            raise ProblemValueError("flow_sensors.measurement", f"accepted: {', '.join(MEASUREMENTS)}")
-        if not (np.isfinite(self.length) and self.length >= 0):
+        _kind("flow_sensors.candidates", self.candidates, Candidates)
+        n = _count("flow_sensors.n", self.n)
+        size = self.candidates.angles().size
+        if n > size:
+            raise ProblemValueError("flow_sensors.n", f"must be <= the {size} candidates, got {n}")
+        _choice("flow_sensors.measurement", self.measurement, MEASUREMENTS)
+        if _real("flow_sensors.length", self.length) < 0:
             raise ProblemValueError("flow_sensors.length", f"must be >= 0 cm, got {self.length}")
-        for name in ("sigma", "sigma_v"):
-            v = getattr(self, name)
-            if v is not None and not (np.isfinite(v) and v > 0):
-                raise ProblemValueError(f"flow_sensors.{name}", f"must be > 0, got {v}")
+        _positive("flow_sensors.sigma", self.sigma)
+        if self.sigma_v is not None:
+            _positive("flow_sensors.sigma_v", self.sigma_v)
 
     @property
     def noise(self) -> float | tuple[float, float]:
+        """The noise of one sensor's measurement: ``(σ_u, σ_v)`` for ``total``, else ``σ``."""
         if self.measurement == "total":
             return (self.sigma, self.sigma if self.sigma_v is None else self.sigma_v)
         return self.sigma
@@ -159,14 +232,15 @@ class PressureSensors:
     candidates: Candidates = field(default_factory=lambda: Candidates(slots_deg=PROTOTYPE_PRESSURE_SLOTS_DEG))
 
     def __post_init__(self) -> None:
-        if self.n < 0 or self.n == 1:
-            raise ProblemValueError("pressure_sensors.n", f"must be 0 or >= 2 (a difference needs a pair), got {self.n}")
-        if self.n > self.candidates.angles().size:
-            raise ProblemValueError("pressure_sensors.n", f"must be <= the {self.candidates.angles().size} candidates, got {self.n}")
-        if not (np.isfinite(self.sigma) and self.sigma > 0):
-            raise ProblemValueError("pressure_sensors.sigma", f"must be > 0 kPa, got {self.sigma}")
-        if not (np.isfinite(self.rho) and self.rho > 0):
-            raise ProblemValueError("pressure_sensors.rho", f"must be > 0 kg/m³, got {self.rho}")
+        _kind("pressure_sensors.candidates", self.candidates, Candidates)
+        n = _count("pressure_sensors.n", self.n)
+        if n == 1:
+            raise ProblemValueError("pressure_sensors.n", "must be 0 or >= 2 (a difference needs a pair), got 1")
+        size = self.candidates.angles().size
+        if n > size:
+            raise ProblemValueError("pressure_sensors.n", f"must be <= the {size} candidates, got {n}")
+        _positive("pressure_sensors.sigma", self.sigma, "kPa")
+        _positive("pressure_sensors.rho", self.rho, "kg/m³")
 
 
 @dataclass(frozen=True)
@@ -177,10 +251,11 @@ class OperatingPoint:
     alpha_deg: float = 10.0
 
     def __post_init__(self) -> None:
-        if not (np.isfinite(self.U) and self.U > 0):
-            raise ProblemValueError("operating_point.U", f"must be > 0 m/s, got {self.U}")
-        if not (np.isfinite(self.alpha_deg) and -15.0 <= self.alpha_deg <= 15.0):
-            raise ProblemValueError("operating_point.alpha_deg", f"must be in [-15, 15] degrees (the potential-flow range), got {self.alpha_deg}")
+        _positive("operating_point.U", self.U, "m/s")
+        a = _real("operating_point.alpha_deg", self.alpha_deg)
+        if not ALPHA_RANGE_DEG[0] <= a <= ALPHA_RANGE_DEG[1]:
+            raise ProblemValueError("operating_point.alpha_deg", f"must be in [-15, 15] degrees (the potential-flow "
+                                                                 f"range), got {a}")
 
 
 @dataclass(frozen=True)
@@ -191,11 +266,13 @@ class Envelope:
     alpha_deg: float | GridSpec = field(default_factory=lambda: GridSpec(-15.0, 15.0, 7))
 
     def __post_init__(self) -> None:
-        u, a = decision_values(self.U), decision_values(self.alpha_deg)
-        if np.any(u <= 0):
+        for name in ("U", "alpha_deg"):
+            v = getattr(self, name)
+            if not isinstance(v, GridSpec):
+                _real(f"envelope.{name}", v)
+        if np.any(decision_values(self.U) <= 0):
             raise ProblemValueError("envelope.U", "every speed must be > 0 m/s")
-        if np.any(np.abs(a) > 15.0):
-            raise ProblemValueError("envelope.alpha_deg", "angles of attack must lie in [-15, 15] degrees")
+        _within("envelope.alpha_deg", decision_values(self.alpha_deg), *ALPHA_RANGE_DEG, "degrees")
 
     def points(self) -> np.ndarray:
         """``(U, α)`` of every envelope point (m/s, rad), shape (K, 2)."""
@@ -212,7 +289,8 @@ class Objective:
     ``robust`` — ``nominal`` (the operating point), ``worst`` or ``sum`` over the envelope;
     ``parameterisation`` — ``log_speed`` (Gramian in (ln U, α): relative speed perturbations,
     every element ∝ U²) or ``raw`` ((U, α)); ``gramian`` — ``analytic`` (exact (2.17)) or
-    ``empirical`` ((2.15) with perturbations ``eps`` in the chosen parameterisation).
+    ``empirical`` ((2.15) with perturbations ``eps`` in the chosen parameterisation);
+    ``rtol`` — the rank tolerance of the metrics.
     """
 
     metric: str = "log_det"
@@ -223,29 +301,38 @@ class Objective:
     rtol: float = 1e-10
 
     def __post_init__(self) -> None:
-        metric(np.eye(2), self.metric)  # raises naming objective.metric
-        if self.robust not in AGGREGATES:
-            raise ProblemValueError("objective.robust", f"accepted: {', '.join(AGGREGATES)}")
-        if len(self.eps) != 2 or not all(np.isfinite(e) and e > 0 for e in self.eps):
+        if not isinstance(self.metric, str):
+            raise ProblemTypeError("objective.metric", f"expected a string, got {self.metric!r}")
+        with _named("objective.metric"):
+            metric(np.eye(2), self.metric)
+        _choice("objective.robust", self.robust, AGGREGATES)
+        _choice("objective.parameterisation", self.parameterisation, _FLOW_PARAMETERS)
+        _choice("objective.gramian", self.gramian, _GRAMIANS)
+        if len(self.eps) != 2:
             raise ProblemValueError("objective.eps", f"must be two perturbations > 0 (ln U, α rad), got {self.eps}")
-        if not 0 < self.rtol < 1:
+        for e in self.eps:
+            _positive("objective.eps", e)
+        if not 0 < _real("objective.rtol", self.rtol) < 1:
             raise ProblemValueError("objective.rtol", f"must be in (0, 1), got {self.rtol}")
 
 
 @dataclass(frozen=True)
 class ValidationSpec:
-    """How a design is re-evaluated.
+    """How a design is re-evaluated (``problems/sensor/validate.py``).
 
-    A one-shot grid-Bayes posterior (uniform prior) at the operating point from noise-free
-    measurements of the chosen sensors on the ``(U, alpha_deg)`` grid below (the truth must be
-    a grid node), its KL divergence from a Kronecker delta at the truth (7.23); with
-    ``n_random > 0`` the same for random configurations of the flow sensors (angles drawn
-    without repetition from a ``random_lattice_deg`` lattice over the candidate arc, seeded)
-    and for the heuristic placement of §7.3.2 (Fig 7.5); ``modalities`` adds the flow /
-    pressure / fused likelihoods and their symmetrised KL over the ``kl_map`` grid (Figs
-    7.7–7.8); ``rheotaxis`` runs the closed loop (7.28) with the grid filter at step
-    ``rheotaxis_dt`` s, gain ``K_α``, noise levels of Fig 7.9 and process-noise variance rates
-    ``Σ_p`` (the per-step variance is ``Σ_p dt``).
+    The one-shot grid-Bayes posterior (uniform prior) of the chosen sensors at the operating
+    point on the ``(U, alpha_deg)`` grid below (the truth must be a grid node); with
+    ``n_random > 0`` the KL divergence (7.23) of seeded random configurations of the flow
+    sensors (angles drawn without repetition from a ``random_lattice_deg`` lattice over the
+    candidate arc) and of the heuristic placement of §7.3.2 (Figs 7.5–7.6); ``modalities``
+    adds the flow / pressure / fused likelihoods and their symmetrised KL (7.27) over the
+    ``kl_map_*`` grid (Figs 7.7–7.8); ``rheotaxis`` runs the closed loop (7.28) with the grid
+    filter (Fig 7.9): ``rheotaxis_steps`` steps of ``rheotaxis_dt`` s, gain ``K_α`` (1/s) with
+    ``K_α dt < 2`` (the stability limit of the first-order discretisation), from
+    ``rheotaxis_alpha0_deg`` toward ``rheotaxis_alpha_des_deg``, measurement noise
+    ``rheotaxis_sigma_flow`` (flow-measurement units) and ``rheotaxis_sigma_pressure`` (kPa),
+    and process-noise variance rates ``Σ_p`` ((m/s)²/s, rad²/s; the per-step variance is
+    ``Σ_p dt``). ``seed`` seeds the random configurations and the rheotaxis noise.
     """
 
     U: GridSpec = field(default_factory=lambda: GridSpec(0.01, 0.6, 60))
@@ -261,23 +348,53 @@ class ValidationSpec:
     rheotaxis_dt: float = 0.1
     rheotaxis_gain: float = 1.0
     rheotaxis_alpha0_deg: float = 10.0
+    rheotaxis_alpha_des_deg: float = 0.0
     rheotaxis_sigma_flow: float = 0.02
     rheotaxis_sigma_pressure: float = 0.08
     rheotaxis_process_var: tuple[float, ...] = (0.025, 0.05)
 
     def __post_init__(self) -> None:
-        if self.U.num < 2 or self.alpha_deg.num < 2:
-            raise ProblemValueError("validation.U", "the validation grid needs at least 2 nodes per axis")
+        self._check_grids()
+        _count("validation.n_random", self.n_random)
+        lat = _positive("validation.random_lattice_deg", self.random_lattice_deg, "degrees")
+        if lat > 10:
+            raise ProblemValueError("validation.random_lattice_deg", f"must be in (0, 10] degrees, got {lat}")
+        _count("validation.seed", self.seed)
+        _flag("validation.modalities", self.modalities)
+        _flag("validation.rheotaxis", self.rheotaxis)
+        self._check_rheotaxis()
+
+    def _check_grids(self) -> None:
+        for name in ("U", "alpha_deg", "kl_map_U", "kl_map_alpha_deg"):
+            _kind(f"validation.{name}", getattr(self, name), GridSpec)
+        for name in ("U", "alpha_deg"):
+            if getattr(self, name).num < 2:
+                raise ProblemValueError(f"validation.{name}", "the validation grid needs at least 2 nodes per axis")
         if self.U.start <= 0:
             raise ProblemValueError("validation.U", f"speeds must be > 0 m/s, got start = {self.U.start}")
-        if self.n_random < 0:
-            raise ProblemValueError("validation.n_random", f"must be >= 0, got {self.n_random}")
-        if not (np.isfinite(self.random_lattice_deg) and 0 < self.random_lattice_deg <= 10):
-            raise ProblemValueError("validation.random_lattice_deg", f"must be in (0, 10] degrees, got {self.random_lattice_deg}")
-        if self.rheotaxis_steps < 1 or not self.rheotaxis_dt > 0 or not self.rheotaxis_gain > 0:
-            raise ProblemValueError("validation.rheotaxis_steps", "rheotaxis needs steps >= 1, dt > 0 and gain > 0")
-        if len(self.rheotaxis_process_var) != 2 or any(not v >= 0 for v in self.rheotaxis_process_var):
+        _within("validation.alpha_deg", self.alpha_deg.values(), *ALPHA_RANGE_DEG, "degrees")
+        _within("validation.kl_map_U", self.kl_map_U.values(), self.U.start, self.U.stop, "m/s (the validation grid)")
+        _within("validation.kl_map_alpha_deg", self.kl_map_alpha_deg.values(), self.alpha_deg.start,
+                self.alpha_deg.stop, "degrees (the validation grid)")
+
+    def _check_rheotaxis(self) -> None:
+        _count("validation.rheotaxis_steps", self.rheotaxis_steps, low=2)
+        dt = _positive("validation.rheotaxis_dt", self.rheotaxis_dt, "s")
+        gain = _positive("validation.rheotaxis_gain", self.rheotaxis_gain, "1/s")
+        if not gain * dt < 2:
+            raise ProblemValueError("validation.rheotaxis_gain", f"K_α dt must be < 2 for the discrete loop to converge, "
+                                                                 f"got {gain} × {dt} = {gain * dt:g}")
+        lo, hi = self.alpha_deg.start, self.alpha_deg.stop
+        for name in ("rheotaxis_alpha0_deg", "rheotaxis_alpha_des_deg"):
+            _within(f"validation.{name}", np.array([_real(f"validation.{name}", getattr(self, name))]), lo, hi,
+                    "degrees (the validation grid)")
+        _positive("validation.rheotaxis_sigma_flow", self.rheotaxis_sigma_flow)
+        _positive("validation.rheotaxis_sigma_pressure", self.rheotaxis_sigma_pressure, "kPa")
+        if len(self.rheotaxis_process_var) != 2:
             raise ProblemValueError("validation.rheotaxis_process_var", "give two variance rates >= 0 ((m/s)²/s, rad²/s)")
+        for v in self.rheotaxis_process_var:
+            if _real("validation.rheotaxis_process_var", v) < 0:
+                raise ProblemValueError("validation.rheotaxis_process_var", f"variance rates must be >= 0, got {v}")
 
 
 @dataclass(frozen=True)
@@ -285,6 +402,14 @@ class SolverSpec:
     """Default method of ``trajopt run``."""
 
     method: Literal["grid", "convex", "greedy", "milp"] = "convex"
+
+    def __post_init__(self) -> None:
+        _choice("solver.method", self.method, _METHODS)
+
+
+_PARTS = {"foil": FoilSpec, "flow_sensors": FlowSensors, "pressure_sensors": PressureSensors,
+          "operating_point": OperatingPoint, "envelope": Envelope, "objective": Objective,
+          "validation": ValidationSpec, "solver": SolverSpec}
 
 
 @dataclass(frozen=True)
@@ -311,17 +436,20 @@ class SensorPlacement:
     validation: ValidationSpec = field(default_factory=ValidationSpec)
     solver: SolverSpec = field(default_factory=SolverSpec)
 
+    #: read by the subset back-ends (``solvers.subset.design_of``)
     kind = "subset_selection"
-    methods = ("grid", "convex", "greedy", "milp")
 
     def __post_init__(self) -> None:
+        _choice("study", self.study, ("sensor_placement",))
+        if not isinstance(self.title, str):
+            raise ProblemTypeError("title", f"expected a string, got {self.title!r}")
+        for name, cls in _PARTS.items():
+            _kind(name, getattr(self, name), cls)
         if self.flow_sensors.n + self.pressure_sensors.n == 0:
             raise ProblemValueError("flow_sensors.n", "place at least one sensor (flow_sensors.n or pressure_sensors.n)")
         if self.objective.gramian == "empirical" and self.pressure_sensors.n > 0:
             raise ProblemValueError("objective.gramian", "the empirical Gramian is offered for flow sensors only; use 'analytic'")
-        if self.objective.robust == "nominal":
-            pass
-        elif self.envelope.points().shape[0] < 2:
+        if self.objective.robust != "nominal" and self.envelope.points().shape[0] < 2:
             raise ProblemValueError("envelope", f"robust = {self.objective.robust!r} needs an envelope of two or more points")
         self.truth_index()  # the operating point must be a validation-grid node
 
@@ -348,7 +476,7 @@ class SensorPlacement:
                            pressure_angles_deg=tuple(x.get("pressure_sensors_deg", ())), length=self.flow_sensors.length,
                            measurement=self.flow_sensors.measurement, rho=self.pressure_sensors.rho)
 
-    # --- the problem protocol of the subset solvers ----------------------------------------
+    # --- the subset-problem protocol -------------------------------------------------------
     @property
     def objective_metric(self) -> str:
         return self.objective.metric
@@ -393,8 +521,13 @@ class SensorPlacement:
             a = self.pressure_sensors.candidates.angles()
             groups.append(SensorGroup("pressure_sensors_deg", a, self.pressure_sensors.n,
                                       pairwise=self.pressure_information(a, pts)))
-        names = ("ln_U", "alpha") if self.objective.parameterisation == "log_speed" else ("U", "alpha")
-        return DesignGramians(tuple(groups), metric_name, self.objective.robust, pts, names, self.objective.rtol)
+        return DesignGramians(tuple(groups), metric_name, self.objective.robust, pts, self.parameter_names,
+                              self.objective.rtol)
+
+    @property
+    def parameter_names(self) -> tuple[str, str]:
+        """Names of the Gramian's parameters in the objective's parameterisation."""
+        return ("ln_U", "alpha") if self.objective.parameterisation == "log_speed" else ("U", "alpha")
 
     def evaluate_design(self, x: dict, metric_name: str | None = None) -> float:
         """Objective of a decision, recomputed from the lateral line (not from the candidate cache)."""
@@ -405,52 +538,7 @@ class SensorPlacement:
                            parameterisation=self.objective.parameterisation)
         return float(d.objective(w))
 
-    # --- the heuristic of §7.3.2 and the validation grid ------------------------------------
-    def max_speed_angle(self, alpha_deg: float, *, upper: bool = True, U: float | None = None) -> float:
-        """Polar angle (deg) of the fastest flow a sensor length from the surface, on one side.
-
-        The maximiser of ``|f|`` at the sensor tips over the candidate arc's side (upper:
-        0°–180°), on a 0.05° lattice refined by a bounded scalar search.
-        """
-        from scipy.optimize import minimize_scalar
-
-        foil = self.build_foil()
-        flow = self.flow_model(U=U, alpha_deg=alpha_deg)
-        length = self.flow_sensors.length
-
-        def neg_speed(phi):
-            return -float(np.abs(flow.velocity(foil.offset_point(np.atleast_1d(phi), length)))[0])
-
-        lo, hi = (1.0, 179.95) if upper else (180.05, 359.0)
-        lattice = np.arange(lo, hi, 0.05)
-        sp = np.abs(flow.velocity(foil.offset_point(lattice, length)))
-        i = int(np.argmax(sp))
-        a, b = lattice[max(i - 1, 0)], lattice[min(i + 1, lattice.size - 1)]
-        res = minimize_scalar(neg_speed, bounds=(a, b), method="bounded", options={"xatol": 1e-6})
-        return float(res.x)
-
-    def heuristic_configuration(self, n: int | None = None, alpha_step_deg: float | None = None) -> tuple[float, ...]:
-        """The §7.3.2 placement (Fig 7.5): one sensor at the nose and ``n − 1`` in symmetric pairs.
-
-        Pair ``k = 1 … (n−1)/2`` sits at ``±φ*(k Δα)``, ``φ*`` the maximum-flowspeed angle at
-        angle of attack ``k Δα`` with ``Δα = 15°/n`` ("angles of attack in 15°/N_f intervals");
-        its mirror image serves ``−k Δα``.
-
-        Returns
-        -------
-        tuple of float
-            Polar angles in degrees, the nose first (180°), then upper/lower pairs.
-        """
-        n = self.flow_sensors.n if n is None else int(n)
-        if n < 1 or n % 2 == 0:
-            raise ProblemValueError("flow_sensors.n", f"the heuristic of §7.3.2 needs an odd number of sensors, got {n}")
-        step = 15.0 / n if alpha_step_deg is None else float(alpha_step_deg)
-        out = [180.0]
-        for k in range(1, (n - 1) // 2 + 1):
-            phi = self.max_speed_angle(k * step, upper=True)
-            out += [phi, 360.0 - phi]
-        return tuple(out)
-
+    # --- the validation grid ----------------------------------------------------------------
     def validation_axes(self) -> tuple[np.ndarray, np.ndarray]:
         """Grid axes of the one-shot posteriors: U (m/s) and α (degrees)."""
         return self.validation.U.values(), self.validation.alpha_deg.values()
@@ -477,49 +565,37 @@ class SensorPlacement:
         return uniform_flow_table(self.build_foil(), angles, u, np.deg2rad(a), kind=kind,
                                   length=self.flow_sensors.length, rho=self.pressure_sensors.rho)
 
-    def one_shot_kl(self, configurations: list | np.ndarray, angles: np.ndarray | None = None) -> np.ndarray:
-        """KL(δ_truth || posterior) of flow-sensor configurations (Fig 7.6), nats.
+    # --- the analyses of problems/sensor/analysis.py, for this problem ------------------------
+    def max_speed_angle(self, alpha_deg: float, *, upper: bool = True, U: float | None = None) -> float:
+        """Polar angle (deg) of the fastest flow at the sensor tips on one side (§7.3.2)."""
+        from problems.sensor.analysis import max_speed_angle
 
-        Parameters
-        ----------
-        configurations : array of int, shape (C, n), or list of angle tuples when ``angles`` is None
-        angles : ndarray, shape (S,), optional
-            The candidate angles the indices refer to.
-        """
-        if angles is None:
-            cfg = [np.asarray(c, dtype=float) for c in configurations]
-            angles = np.unique(np.concatenate(cfg))
-            idx = np.array([[int(np.searchsorted(angles, v)) for v in c] for c in cfg])
-        else:
-            idx = np.asarray(configurations, dtype=np.int64)
-        table = half_chi2_table(self.flow_table(np.asarray(angles)), self.truth_index(), self.flow_sensors.noise)
-        u, a = self.validation_axes()
-        truth = int(np.ravel_multi_index(self.truth_index(), (u.size, a.size)))
-        return one_shot_kl(table, idx, truth)
+        return max_speed_angle(self, alpha_deg, upper=upper, U=U)
+
+    def heuristic_configuration(self, n: int | None = None, alpha_step_deg: float | None = None) -> tuple[float, ...]:
+        """The §7.3.2 placement (Fig 7.5); see :func:`problems.sensor.analysis.heuristic_configuration`."""
+        from problems.sensor.analysis import heuristic_configuration
+
+        return heuristic_configuration(self, n, alpha_step_deg)
+
+    def one_shot_kl(self, configurations: list | np.ndarray, angles: np.ndarray | None = None) -> np.ndarray:
+        """KL(δ_truth ‖ posterior) of flow-sensor configurations (Fig 7.6), nats; see
+        :func:`problems.sensor.analysis.one_shot_kl`."""
+        from problems.sensor.analysis import one_shot_kl
+
+        return one_shot_kl(self, configurations, angles)
 
     def random_lattice(self) -> np.ndarray:
         """The lattice random configurations are drawn from, degrees."""
-        c = self.flow_sensors.candidates
-        a = c.angles()
-        if c.arc is None:
-            return a
-        step = self.validation.random_lattice_deg
-        n = int(math.floor((c.arc.stop - c.arc.start) / step + 1e-9)) + 1
-        return c.arc.start + step * np.arange(n)
+        from problems.sensor.analysis import random_lattice
+
+        return random_lattice(self)
 
     def random_configurations(self, n_configs: int | None = None, seed: int | None = None) -> np.ndarray:
         """Indices into :meth:`random_lattice` of seeded random configurations, shape (C, N_f)."""
-        n_configs = self.validation.n_random if n_configs is None else int(n_configs)
-        rng = np.random.default_rng(self.validation.seed if seed is None else seed)
-        size = self.random_lattice().size
-        k = self.flow_sensors.n
-        if not 1 <= k <= size:
-            raise ProblemValueError("flow_sensors.n", f"random configurations need 1 <= n <= {size} lattice angles")
-        idx = rng.integers(0, size, size=(n_configs, k))
-        srt = np.sort(idx, axis=1)
-        for row in np.flatnonzero((np.diff(srt, axis=1) == 0).any(axis=1)):  # rows with a repeated angle
-            idx[row] = rng.choice(size, k, replace=False)
-        return idx
+        from problems.sensor.analysis import random_configurations
+
+        return random_configurations(self, n_configs, seed)
 
     def describe(self) -> dict:
         """Fields a report states next to the results."""
