@@ -1,0 +1,327 @@
+"""A robust path follower: integrate the closed loop ``ṙ = σ u`` down a cost-to-go field.
+
+:func:`follow_path` steps ``r ← r + Δt σ u(r)`` with the feedback law (2.8)/(6.15) from a
+start to the target and returns a :class:`FollowResult` with a status. Plain gradient descent
+on a fast-marched field stalls on cut loci and saddles (where central differences of the two
+sides cancel) and may slide into an obstacle, so every step is guarded:
+
+* a step that would leave the grid is clamped onto its edge (the path slides along it);
+* a step is taken only if it crosses no cell of an unreachable or masked
+  node (checked exactly, cell by cell, along the segment), and lowers the interpolated ``J``;
+* where ``|∇J|`` is below ``grad_tol`` × the local cost (the eikonal equation gives
+  ``|∇J| = l``), where the step would be shorter than ``min_step_fraction`` of a cell, or
+  where a step is refused, the follower falls back to a discrete step: to the node of lowest
+  ``J`` among the nearest node and its 8 neighbours that is lower than the current ``J`` and
+  reachable along a clear segment;
+* it stops as ``"reached"`` within ``handoff_radius`` (default one cell) of the target, as
+  ``"stalled"`` when no step lowers ``J``, as ``"max_steps"`` after ``max_steps`` steps, and
+  returns ``"unreachable"`` at once for a start in a masked or cut-off cell.
+
+Every accepted step lowers ``J`` strictly, so the follower cannot cycle.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from dataclasses import dataclass
+from enum import Enum
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from trajopt.errors import ProblemTypeError, ProblemValueError
+from trajopt.estimation._checks import fraction, positive_float
+from trajopt.levelset.feedback import LevelSetFeedback
+from trajopt.levelset.field import CostToGo
+from trajopt.levelset.kernels import PACK_GRAD_X, interpolate
+
+__all__ = ["FollowStatus", "FollowResult", "follow_path", "segment_is_clear"]
+
+#: the 3 × 3 neighbourhood of a node, itself included
+_NEIGHBOURS = tuple((di, dj) for di in (-1, 0, 1) for dj in (-1, 0, 1))
+#: how close to a cell boundary a point counts as touching both cells (in cells)
+_TOUCH = 1e-9
+
+
+class FollowStatus(str, Enum):
+    """How :func:`follow_path` ended (compares equal to its string value)."""
+
+    REACHED = "reached"
+    UNREACHABLE = "unreachable"
+    STALLED = "stalled"
+    MAX_STEPS = "max_steps"
+
+
+@dataclass(frozen=True, eq=False)
+class FollowResult:
+    """A followed path.
+
+    Attributes
+    ----------
+    status : FollowStatus
+    message : str
+        One line: what happened, where.
+    path : ndarray, shape (N, 2)
+        Positions ``r_0 … r_{N−1}`` (length units); ``path[0]`` is the start.
+    times : ndarray, shape (N,)
+        Time at each position: Euler steps advance it by their ``Δt``, discrete fallback
+        steps by ``|Δr| / u_max`` (as if flown at saturation).
+    controls : ndarray, shape (N − 1, 2)
+        The control ``u`` applied on each step (``ṙ = σ u``); on a fallback step the
+        saturated control along the step.
+    values : ndarray, shape (N,)
+        ``J`` at each position (strictly decreasing).
+    fallbacks : int
+        How many steps were discrete fallback steps.
+    """
+
+    status: FollowStatus
+    message: str
+    path: NDArray[np.float64]
+    times: NDArray[np.float64]
+    controls: NDArray[np.float64]
+    values: NDArray[np.float64]
+    fallbacks: int
+
+    @property
+    def reached(self) -> bool:
+        """Whether the target was reached."""
+        return self.status is FollowStatus.REACHED
+
+    @property
+    def steps(self) -> int:
+        """Number of steps taken."""
+        return len(self.path) - 1
+
+    @property
+    def length(self) -> float:
+        """Arc length of the path (length units)."""
+        return float(np.hypot(*np.diff(self.path, axis=0).T).sum())
+
+
+def follow_path(
+    field: CostToGo,
+    start: ArrayLike,
+    *,
+    gain: float = 1.0,
+    u_max: float = 1.0,
+    motion_sign: int = 1,
+    dt: float | None = None,
+    max_steps: int | None = None,
+    handoff_radius: float | None = None,
+    step_fraction: float = 0.5,
+    grad_tol: float = 1e-3,
+    min_step_fraction: float = 1e-3,
+) -> FollowResult:
+    """Follow ``ṙ = σ u``, ``u = −σ K ∇J(r)`` saturated at ``u_max`` (2.8)/(6.15), from ``start``.
+
+    Parameters
+    ----------
+    field : CostToGo
+        The cost-to-go to follow.
+    start : array_like, shape (2,)
+        ``r_0``, inside the grid (length units).
+    gain, u_max, motion_sign
+        The feedback law, as :class:`~trajopt.levelset.feedback.LevelSetFeedback`: ``ṙ = σ u``
+        (σ = −1 for the leader-relative position of (6.13), which moves by ``−u``).
+    dt : float, optional
+        Euler time step; default ``step_fraction × min(dx, dy) / u_max``. A step longer than
+        ``step_fraction × min(dx, dy)`` is shortened to that length (and its ``Δt`` with it).
+    max_steps : int, optional
+        Step budget; default ``20 (nx + ny) / step_fraction``.
+    handoff_radius : float, optional
+        Stop as ``"reached"`` within this distance of the target; default ``max(dx, dy)``
+        (one cell), inside the target disc. At most the disc radius.
+    step_fraction : float
+        Longest step, in cells, in ``(0, 1]``.
+    grad_tol : float
+        Near-zero-gradient guard: fall back where ``|∇J| < grad_tol · l`` (≥ 0).
+    min_step_fraction : float
+        No-progress guard: fall back where an Euler step would be shorter than this many cells.
+
+    Returns
+    -------
+    FollowResult
+        Status ``"reached"``, ``"unreachable"`` (the start's cell is masked or cut off from
+        the target), ``"stalled"`` or ``"max_steps"``, with a one-line message.
+
+    Raises
+    ------
+    ProblemValueError
+        ``"start"`` outside the grid or not finite, or an option out of range (named).
+    """
+    law = LevelSetFeedback(field, gain, u_max, motion_sign)
+    r0 = _check_start(start, field)
+    cell_min, cell_max = min(field.spacing), max(field.spacing)
+    step_fraction = fraction(step_fraction, "step_fraction", low_open=True)
+    longest = step_fraction * cell_min
+    dt = longest / law.u_max if dt is None else positive_float(dt, "dt")
+    budget = int(20 * sum(field.shape) / step_fraction) if max_steps is None else _positive_int(max_steps, "max_steps")
+    handoff = cell_max if handoff_radius is None else positive_float(handoff_radius, "handoff_radius")
+    if handoff > field.target_radius:
+        raise ProblemValueError("handoff_radius", f"must be at most the target radius {field.target_radius:.6g}, got {handoff:.6g}")
+    guard = _Guards(positive_float(grad_tol, "grad_tol", allow_zero=True), positive_float(min_step_fraction, "min_step_fraction") * cell_min, longest)
+    if not field.is_valid_at(r0):
+        why = "it lies in a masked cell" if field.masked[field.node_of(r0)] else "its cell is cut off from the target"
+        return _result(FollowStatus.UNREACHABLE, f"the target is unreachable from r0=({r0[0]:.6g}, {r0[1]:.6g}): {why}", [r0], [0.0], [], [field.value_at(r0)], 0)
+    return _trace(field, law, r0, dt, budget, handoff, guard)
+
+
+@dataclass(frozen=True)
+class _Guards:
+    """The follower's thresholds: gradient tolerance (× l), shortest and longest step (length)."""
+
+    grad_tol: float
+    shortest: float
+    longest: float
+
+
+def _trace(field: CostToGo, law: LevelSetFeedback, r0: NDArray, dt: float, budget: int, handoff: float, guard: _Guards) -> FollowResult:
+    """The guarded stepping loop of :func:`follow_path`."""
+    r, value, t = r0, field.value_at(r0), 0.0
+    path, times, controls, values, fallbacks = [r0], [0.0], [], [value], 0
+    target = field.target
+    while True:
+        distance = math.hypot(r[0] - target[0], r[1] - target[1])
+        if distance <= handoff:
+            status, msg = FollowStatus.REACHED, f"reached within {distance:.3g} of the target in {len(controls)} steps ({fallbacks} discrete fallbacks)"
+            break
+        if len(controls) >= budget:
+            status, msg = FollowStatus.MAX_STEPS, f"not reached within max_steps={budget}: stopped {distance:.3g} from the target at ({r[0]:.6g}, {r[1]:.6g})"
+            break
+        move = _euler_step(field, law, r, value, dt, guard)
+        if move is None:
+            move = _fallback_step(field, law, r, value)
+            fallbacks += move is not None
+        if move is None:
+            status, msg = FollowStatus.STALLED, f"stalled at ({r[0]:.6g}, {r[1]:.6g}), {distance:.3g} from the target: no step lowers J = {value:.6g}"
+            break
+        r, value, u, step_dt = move
+        t += step_dt
+        path.append(r)
+        times.append(t)
+        controls.append(u)
+        values.append(value)
+    return _result(status, msg, path, times, controls, values, fallbacks)
+
+
+def _euler_step(field: CostToGo, law: LevelSetFeedback, r: NDArray, value: float, dt: float, guard: _Guards):
+    """One guarded Euler step ``r + Δt σ u(r)``: ``(r_new, J_new, u, Δt)`` or None if refused."""
+    gx, gy, _ = interpolate(field.packed, *field.lattice, r[0], r[1], PACK_GRAD_X)
+    if math.hypot(gx, gy) <= guard.grad_tol * field.cost[field.node_of(r)]:
+        return None
+    ux, uy = law.control(r[0], r[1])
+    vx, vy = law.motion_sign * ux * dt, law.motion_sign * uy * dt
+    length = math.hypot(vx, vy)
+    if length < guard.shortest:
+        return None
+    shrink = min(1.0, guard.longest / length)
+    new = field.clamp((r[0] + shrink * vx, r[1] + shrink * vy))
+    if not segment_is_clear(field, r, new):
+        return None
+    new_value = field.value_at(new)
+    if not new_value < value:
+        return None
+    return new, new_value, (ux, uy), shrink * dt
+
+
+def _fallback_step(field: CostToGo, law: LevelSetFeedback, r: NDArray, value: float):
+    """Discrete step to the lowest-``J`` node of the 3 × 3 block around ``r``'s nearest node
+    that is below ``value`` and reachable along a clear segment, or None."""
+    i0, j0 = field.node_of(r)
+    nx, ny = field.shape
+    best = None
+    for di, dj in _NEIGHBOURS:
+        i, j = i0 + di, j0 + dj
+        if not (0 <= i < nx and 0 <= j < ny and field.reachable[i, j]):
+            continue
+        candidate = float(field.J[i, j])
+        if candidate >= value or (best is not None and candidate >= best[1]):
+            continue
+        node = np.array([field.x[i], field.y[j]])
+        if segment_is_clear(field, r, node):
+            best = (node, candidate)
+    if best is None:
+        return None
+    node, candidate = best
+    length = math.hypot(node[0] - r[0], node[1] - r[1])
+    u = (law.motion_sign * law.u_max * (node[0] - r[0]) / length, law.motion_sign * law.u_max * (node[1] - r[1]) / length)
+    return node, candidate, u, length / law.u_max
+
+
+def segment_is_clear(field: CostToGo, a: ArrayLike, b: ArrayLike) -> bool:
+    """Whether the segment ``a → b`` stays within cells of reachable nodes.
+
+    The cell of node ``(i, j)`` is the rectangle of half a spacing around it. The segment is
+    cut where it crosses cell boundaries; the cell of every piece, and every cell touching a
+    crossing point (both cells when the point is on a shared edge, all four at a corner, so a
+    diagonal step cannot slip between two masked cells), must belong to a reachable node.
+    """
+    x0, y0, dx, dy = field.lattice
+    ax, ay = (float(a[0]) - x0) / dx, (float(a[1]) - y0) / dy
+    bx, by = (float(b[0]) - x0) / dx, (float(b[1]) - y0) / dy
+    cuts = sorted({0.0, 1.0, *_crossings(ax, bx), *_crossings(ay, by)})
+    probes = [0.5 * (s + t) for s, t in zip(cuts, cuts[1:])] + cuts
+    reachable = field.reachable
+    nx, ny = field.shape
+    for s in probes:
+        for i in _touching(ax + s * (bx - ax), nx):
+            for j in _touching(ay + s * (by - ay), ny):
+                if not reachable[i, j]:
+                    return False
+    return True
+
+
+def _crossings(fa: float, fb: float) -> list[float]:
+    """Parameters ``s`` in (0, 1) where ``fa + s (fb − fa)`` crosses a half-integer (a cell edge)."""
+    if fa == fb:
+        return []
+    lo, hi = min(fa, fb), max(fa, fb)
+    first, last = math.ceil(lo - 0.5), math.floor(hi - 0.5)
+    return [((k + 0.5) - fa) / (fb - fa) for k in range(first, last + 1) if 0.0 < ((k + 0.5) - fa) / (fb - fa) < 1.0]
+
+
+def _touching(f: float, n: int) -> tuple[int, ...]:
+    """Node indices whose closed cell holds the fractional coordinate ``f`` (clamped)."""
+    k = int(math.floor(f + 0.5))
+    if abs(f - (k - 0.5)) <= _TOUCH:
+        nodes = (k - 1, k)
+    elif abs(f - (k + 0.5)) <= _TOUCH:
+        nodes = (k, k + 1)
+    else:
+        nodes = (k,)
+    return tuple(sorted({min(max(m, 0), n - 1) for m in nodes}))
+
+
+def _check_start(start: ArrayLike, field: CostToGo) -> NDArray[np.float64]:
+    """The start as a finite (2,) array inside the grid."""
+    try:
+        r0 = np.array(start, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError) as exc:
+        raise ProblemTypeError("start", "expected a point (x, y)") from exc
+    if r0.shape != (2,) or not np.isfinite(r0).all():
+        raise ProblemValueError("start", f"expected a finite point (x, y), got {start!r}")
+    if not field.contains(r0):
+        raise ProblemValueError("start", f"({r0[0]:.6g}, {r0[1]:.6g}) lies outside the grid")
+    return r0
+
+
+def _positive_int(value: object, name: str) -> int:
+    """``value`` as an int ≥ 1."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
+        raise ProblemValueError(name, f"must be an integer >= 1, got {value!r}")
+    return int(value)
+
+
+def _result(status: FollowStatus, message: str, path: list, times: list, controls: list, values: list, fallbacks: int) -> FollowResult:
+    """Pack the traced lists into a :class:`FollowResult`."""
+    return FollowResult(
+        status=status,
+        message=message,
+        path=np.array(path, dtype=np.float64).reshape(-1, 2),
+        times=np.array(times, dtype=np.float64),
+        controls=np.array(controls, dtype=np.float64).reshape(-1, 2),
+        values=np.array(values, dtype=np.float64),
+        fallbacks=fallbacks,
+    )
