@@ -115,6 +115,17 @@ def test_norm_bound(valley: CostMap) -> None:
     assert box.success
 
 
+def test_path_stays_on_an_asymmetric_map(valley: CostMap) -> None:
+    """The spline is 0 off the map, so the nodes are bounded by each axis's own range."""
+    y, z = np.linspace(-2.0, 2.0, 41), np.linspace(-2.0, 0.5, 26)
+    uphill_down = CostMap(y, z, np.tile(-3.0 * z, (y.size, 1)))  # cheaper the higher z
+    planner = HorizonPlanner(uphill_down, HorizonOptions(horizon=8.0, u_max=0.7))
+    plan = planner.solve((1.7, -1.7), (-1.7, -1.7), kappa=5.0)
+    assert plan.success, plan.message
+    assert plan.positions[:, 1].max() == pytest.approx(0.5, abs=1e-5)  # pressed against the edge
+    assert plan.positions[:, 1].max() <= 0.5 + 1e-7
+
+
 # --- kappa > 0 on a map with a valley -----------------------------------------------------------
 
 
@@ -184,12 +195,24 @@ def _noisy_estimator(visited: list, sigma: float, seed: int):
     return lambda t: visited[-1] + (rng.normal(0.0, sigma, 2) if t > 0 else 0.0)
 
 
-def test_warm_start_takes_fewer_iterations_than_cold(planner: HorizonPlanner) -> None:
+def test_warm_start_takes_fewer_iterations_than_cold(planner: HorizonPlanner, monkeypatch) -> None:
     step, visited = exact_truth(FORMATION["r0"])
+    starts = []
+    solve = planner.solve
+
+    def spy(r0, r_des, *, kappa=None, warm=None):
+        starts.append(warm)
+        return solve(r0, r_des, kappa=kappa, warm=warm)
+
+    monkeypatch.setattr(planner, "solve", spy)
     result = run_receding_horizon(
         planner, _noisy_estimator(visited, 0.02, 1), step, target=FORMATION["r_des"], t_final=10.0, kappa=1.0
     )
+    monkeypatch.undo()
     assert result.converged_fraction == 1.0
+    for previous, warm in zip(result.records, starts[1:]):  # the last plan moved on by T_e
+        assert warm.shifted_by == pytest.approx(previous.plan.shifted_by + 1.0)
+        np.testing.assert_allclose(warm.positions[0], previous.plan.positions[10], atol=1e-12)
     warm = [r for r in result.records if r.warm]
     cold = [planner.solve(r.estimate, FORMATION["r_des"], kappa=1.0) for r in warm]
     assert len(warm) == 9 and not result.records[0].warm

@@ -67,6 +67,8 @@ EXCEPTION_STATUS = "Solver_Exception"
 _BOUNDS = ("box", "norm")
 #: Relative slack of the reachability test, below IPOPT's bound relaxation (1e-8).
 _REACH_RTOL = 1e-9
+#: Fraction of the map's size by which the path is kept inside its edges (the spline is 0 off it).
+_MAP_MARGIN = 1e-6
 
 
 def _check_positive(name: str, value: float) -> None:
@@ -400,10 +402,16 @@ class HorizonPlanner:
         return {"print_time": False, "ipopt": ipopt}
 
     def _bounds(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Variable bounds (controls by u_max, interior nodes by the map) and constraint bounds."""
+        """Variable bounds (controls by u_max, interior nodes by the map) and constraint bounds.
+
+        The nodes' box is the map's rectangle shrunk by :data:`_MAP_MARGIN` of its size, so
+        that IPOPT's relaxation of bounds (1e-8) never evaluates the spline off the map.
+        """
         opts = self.options
         n = opts.intervals
         (y0, y1), (z0, z1) = self.cost_map.bounds
+        dy, dz = _MAP_MARGIN * (y1 - y0), _MAP_MARGIN * (z1 - z0)
+        y0, y1, z0, z1 = y0 + dy, y1 - dy, z0 + dz, z1 - dz
         lbx = np.concatenate([np.full(2 * n, -opts.u_max), np.tile([y0, z0], n - 1)])
         ubx = np.concatenate([np.full(2 * n, opts.u_max), np.tile([y1, z1], n - 1)])
         lbg = np.zeros(2 * n)
