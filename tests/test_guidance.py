@@ -19,6 +19,7 @@ import pytest
 
 from trajopt.errors import ProblemValueError
 from trajopt.guidance import (
+    HOLD_STATUS,
     PRECHECK_STATUS,
     CostMap,
     HorizonOptions,
@@ -262,7 +263,7 @@ def test_loop_survives_ipopt_failing_every_cycle(valley: CostMap) -> None:
     step, visited = exact_truth(FORMATION["r0"])
     result = run_receding_horizon(starved, lambda t: visited[-1], step, target=FORMATION["r_des"], t_final=3.0)
     assert result.failures == 3 and result.statuses == ("Maximum_Iterations_Exceeded",) * 3
-    assert all(r.plan.status == "Hold" for r in result.records)  # nothing solved yet: hold
+    assert all(r.plan.status == HOLD_STATUS for r in result.records)  # nothing solved yet: hold
     np.testing.assert_allclose(visited[-1], FORMATION["r0"])
     assert np.all(np.isfinite(result.truths))
 

@@ -19,6 +19,14 @@ from trajopt.guidance.horizon import (
     minimum_horizon,
     straight_path,
 )
+from trajopt.guidance.receding import (
+    HOLD_STATUS,
+    ControlSegment,
+    CycleRecord,
+    RecedingResult,
+    hold_plan,
+    run_receding_horizon,
+)
 
 __all__ = [
     "CostMap",
@@ -31,4 +39,10 @@ __all__ = [
     "EXCEPTION_STATUS",
     "minimum_horizon",
     "straight_path",
+    "HOLD_STATUS",
+    "ControlSegment",
+    "CycleRecord",
+    "RecedingResult",
+    "hold_plan",
+    "run_receding_horizon",
 ]

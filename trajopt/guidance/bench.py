@@ -116,15 +116,20 @@ def rhc_solve_benchmark(
     Returns
     -------
     dict
-        ``build_seconds`` (spline fit + NLP + both solvers), ``first_seconds`` (first cold
+        ``build_seconds`` (spline fit + NLP + both solvers), ``spline_fit_seconds`` (the
+        B-spline fit alone), ``first_seconds`` (first cold
         solve), ``warm_median_seconds`` (median over the warm-started cycles of the loop),
         ``converged_fraction`` (of the loop's solves), ``baseline_seconds`` (median per cycle
-        of building the NLP afresh and solving cold, same estimates), ``ratio``
+        of building the NLP and its solvers afresh on the fitted spline and solving cold,
+        same estimates), ``ratio``
         (baseline / warm), ``cold_median_seconds`` (cold solves of the same estimates on the
         built planner), ``warm_iterations_median``, ``cold_iterations_median``,
         ``intervals``, ``cycles``.
     """
     cost_map = synthetic_log_xi_map(points)
+    start = time.perf_counter()
+    cost_map.spline  # noqa: B018 - fit (and cache) the B-spline, timed on its own
+    fit_seconds = time.perf_counter() - start
     options = HorizonOptions(intervals=intervals, horizon=5.0, u_max=0.7, kappa=kappa)
     planner = HorizonPlanner(cost_map, options)
     first = planner.solve(_START, _TARGET, kappa=kappa)
@@ -134,7 +139,8 @@ def rhc_solve_benchmark(
     baseline = _rebuild_baseline(cost_map, options, result.estimates, kappa)
     warm_median = float(np.median([r.solve_seconds for r in warm])) if warm else float("nan")
     return {
-        "build_seconds": planner.build_seconds,
+        "build_seconds": fit_seconds + planner.build_seconds,
+        "spline_fit_seconds": fit_seconds,
         "first_seconds": first.solve_seconds,
         "warm_median_seconds": warm_median,
         "converged_fraction": result.converged_fraction,

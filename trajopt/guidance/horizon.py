@@ -185,7 +185,8 @@ class Plan:
     kappa : float
         Map-cost weight it was solved with.
     objective : float
-        J of (2.6) for ``positions``/``controls`` under the transcription's quadrature.
+        J of (2.6) for ``positions``/``controls`` under the transcription's quadrature; inf
+        for a problem rejected before IPOPT.
     status : str
         IPOPT's ``return_status`` (or :data:`PRECHECK_STATUS`, :data:`EXCEPTION_STATUS`).
     success : bool
@@ -199,7 +200,8 @@ class Plan:
     warm : bool
         Whether the solve was warm-started.
     shifted_by : float
-        Time the plan has been shifted since it was solved (s); 0 for a fresh solve.
+        Time the plan has been shifted since it was solved (s); 0 for a fresh solve. A
+        shifted plan keeps the report (status, success, ...) of the solve it came from.
     lam_x, lam_g : ndarray
         Multipliers of the variable bounds and constraints, in the NLP's layout (see the
         module docstring), for warm starts.
@@ -341,6 +343,7 @@ class HorizonPlanner:
         self.cost_map = cost_map
         self.options = options if options is not None else HorizonOptions()
         self.times = np.linspace(0.0, self.options.horizon, self.options.intervals + 1)
+        self.times.setflags(write=False)
         nlp, self._objective = self._transcribe(cost_map.spline)
         self._cold = ca.nlpsol("horizon_cold", "ipopt", nlp, self._ipopt_options(warm=False))
         self._warm = ca.nlpsol("horizon_warm", "ipopt", nlp, self._ipopt_options(warm=True))
@@ -571,7 +574,8 @@ class HorizonPlanner:
     def _check_warm(self, plan: Plan) -> None:
         """Raise unless ``plan`` has this planner's shapes."""
         n = self.options.intervals
-        if plan.positions.shape != (n + 1, 2) or plan.controls.shape != (n, 2) or plan.lam_x.size != self._lbx.size:
+        shapes = (plan.positions.shape, plan.controls.shape, plan.lam_x.size, plan.lam_g.size)
+        if shapes != ((n + 1, 2), (n, 2), self._lbx.size, self._lbg.size):
             raise ProblemValueError("warm", f"plan does not match this planner's layout (N = {n})")
 
     def _shift_lam_x(self, lam_x: np.ndarray, dt: float, rate: float) -> np.ndarray:

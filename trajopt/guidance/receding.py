@@ -26,7 +26,10 @@ import numpy as np
 from trajopt.errors import ProblemValueError
 from trajopt.guidance.horizon import HorizonPlanner, Plan
 
-__all__ = ["ControlSegment", "CycleRecord", "RecedingResult", "run_receding_horizon", "hold_plan"]
+__all__ = ["ControlSegment", "CycleRecord", "RecedingResult", "run_receding_horizon", "hold_plan", "HOLD_STATUS"]
+
+#: Status of the stay-put plan flown when a solve fails before any plan exists.
+HOLD_STATUS = "Hold"
 
 
 @dataclass(frozen=True, eq=False)
@@ -91,7 +94,9 @@ class CycleRecord:
         True when the solve failed and the shifted previous plan was flown instead.
     plan : Plan
         The plan flown this cycle (the fresh solution, or the fallback); ``plan.positions``
-        is the planned path, ``plan.times`` relative to ``t_start``.
+        is the planned path, ``plan.times`` relative to ``t_start``. A fallback carries the
+        report of the earlier solve it was shifted from (``plan.shifted_by > 0``); this
+        record's ``status``/``success`` are this cycle's solve.
     segment : ControlSegment
         The commands actually applied.
     truth : ndarray
@@ -191,7 +196,7 @@ def hold_plan(planner: HorizonPlanner, r0: np.ndarray, r_des: np.ndarray, kappa:
     Returns
     -------
     Plan
-        Marked ``success=False`` with status ``"Hold"``.
+        Marked ``success=False`` with status :data:`HOLD_STATUS`.
     """
     n = planner.options.intervals
     positions = np.tile(np.asarray(r0, dtype=float), (n + 1, 1))
@@ -203,7 +208,7 @@ def hold_plan(planner: HorizonPlanner, r0: np.ndarray, r_des: np.ndarray, kappa:
         target=np.asarray(r_des, dtype=float),
         kappa=kappa,
         objective=planner.objective(positions, controls, kappa),
-        status="Hold",
+        status=HOLD_STATUS,
         success=False,
         iterations=0,
         solve_seconds=0.0,
@@ -313,7 +318,7 @@ def run_receding_horizon(
                 segment=segment, truth=truth,
             )
         )
-        previous = flown if flown.status != "Hold" else None
+        previous = flown if flown.status != HOLD_STATUS else None
     return RecedingResult(tuple(records))
 
 
