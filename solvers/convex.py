@@ -178,10 +178,12 @@ def relax(design: DesignGramians, poly: Polytope, *, solver: str = "CLARABEL",
 
     installed = cp.installed_solvers()
     if solver not in installed:
-        raise ProblemValueError("solver", f"{solver!r} is not an installed cvxpy solver; installed: {', '.join(installed)}")
+        raise ProblemValueError("solver", f"{solver!r} is not an installed cvxpy solver; "
+                                          f"installed: {', '.join(installed)}")
     prob, x = _relaxation(design, poly)
     t0 = time.perf_counter()
-    info = _solve_first_success(prob, x, [solver] + [s for s in FALLBACK_SOLVERS if s != solver and s in installed], verbose)
+    names = [solver] + [s for s in FALLBACK_SOLVERS if s != solver and s in installed]
+    info = _solve_first_success(prob, x, names, verbose)
     info["relaxation_time"] = time.perf_counter() - t0
     ok = STATUS_MAP.get(info.get("relaxation_status"), Status.SOLVER_ERROR).success and x.value is not None
     return (poly.clip(x.value) if ok else None), info

@@ -257,7 +257,8 @@ class Polytope:
         return np.clip(np.asarray(x, dtype=float), 0.0, 1.0)
 
 
-def _tangent_planes(design: DesignGramians, poly: Polytope, points: list[np.ndarray]) -> list[tuple[int, float, np.ndarray]]:
+def _tangent_planes(design: DesignGramians, poly: Polytope,
+                    points: list[np.ndarray]) -> list[tuple[int, float, np.ndarray]]:
     """``(k, a, c)``: ``u_k(W(x)) ≤ a + c·x`` on the polytope, from the tangent planes at ``points``."""
     planes = []
     for x in points:
@@ -374,7 +375,7 @@ def certificate_stats(design: DesignGramians, objective: float, bound_utility: f
     on = on or metric
     a, b = utility_scaling(design, 1.0 / scale, on)
     u_bound = metric.utility_bound((bound_utility - b) / a, on) if np.isfinite(bound_utility) else float("inf")
-    bound = design.objective_from_utility(u_bound) if np.isfinite(u_bound) else (float("inf") if design.sense == "max" else float("-inf"))
+    bound = design.objective_from_utility(u_bound)  # ±inf without a finite bound
     u_obj = design.objective_from_utility(objective)
     gap = float(max(u_bound - u_obj, 0.0)) if np.isfinite(u_bound) else float("inf")
     rel = float(gap / max(abs(objective), 1e-300)) if np.isfinite(gap) else float("inf")

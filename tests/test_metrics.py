@@ -146,7 +146,8 @@ def test_surrogate_of_xi_is_lambda_min_except_for_sums():
     xi = parse_metric("unobservability_index")
     assert xi.relaxed("worst").name == "sigma_min" and xi.relaxed("nominal").name == "sigma_min"
     assert xi.relaxed("sum") is xi and parse_metric("log_det").relaxed("worst").name == "log_det"
-    # a bound λ_min ≤ 0.25 bounds ξ ≥ 4, i.e. the utility −ξ ≤ −4; a useless λ bound still bounds −ξ ≤ 0
+    # a bound λ_min ≤ 0.25 bounds ξ ≥ 4, i.e. the utility −ξ ≤ −4;
+    # a useless λ bound still bounds −ξ ≤ 0
     assert xi.utility_bound(0.25, parse_metric("sigma_min")) == pytest.approx(-4.0)
     assert xi.utility_bound(-1.0, parse_metric("sigma_min")) == 0.0
     with pytest.raises(ProblemValueError):

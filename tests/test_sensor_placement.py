@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-from problems import load_problem, problem_from_table
+from problems import STUDIES, load_problem, problem_from_table
 from problems.sensor.problem import (
     PROTOTYPE_FLOW_SLOTS_DEG,
     PROTOTYPE_PRESSURE_SLOTS_DEG,
@@ -18,8 +18,9 @@ from problems.sensor.problem import (
 )
 from problems.spec import GridSpec
 from solvers import Status, solve
+from solvers.protocols import SubsetProblem
 from solvers.subset import Polytope, design_of, linearisation_bound
-from trajopt.errors import ProblemValueError, UnknownOptionError
+from trajopt.errors import ProblemTypeError, ProblemValueError, UnknownOptionError
 from trajopt.lateral_line import flow_sensor_information, pressure_pair_information
 
 
@@ -70,8 +71,8 @@ def test_polytope_contains_every_configuration_and_its_gramian_is_linear():
 @pytest.mark.parametrize("name", ["single_sensor_metrics", "sensor_config_montecarlo", "prototype_slots"])
 def test_problem_files_build(name):
     p = load_problem(name)
-    assert p.study == "sensor_placement" and p.kind == "subset_selection"
-    assert set(p.methods) == {"grid", "convex", "greedy", "milp"}
+    assert p.study == "sensor_placement" and isinstance(p, SubsetProblem)
+    assert set(STUDIES["sensor_placement"].methods) == {"grid", "convex", "greedy", "milp"}
     assert hash(p) == hash(load_problem(name))  # frozen
 
 
@@ -196,6 +197,36 @@ def test_enumeration_refuses_too_many_configurations_with_the_count():
 def test_unknown_options_are_rejected(method):
     with pytest.raises(UnknownOptionError, match="accepted"):
         solve(arc_problem(n=1, num=7), method, nonsense=1)
+
+
+@pytest.mark.parametrize("method, options, field", [
+    ("grid", {"max_configurations": 0}, "max_configurations"),
+    ("grid", {"chunk": -5}, "chunk"),
+    ("convex", {"gap_tol": -1.0}, "gap_tol"),
+    ("convex", {"max_swaps": -1}, "max_swaps"),
+    ("convex", {"regularisation": 0.0}, "regularisation"),
+    ("convex", {"solver": "NO_SUCH_SOLVER"}, "solver"),
+    ("greedy", {"max_swaps": -1}, "max_swaps"),
+    ("greedy", {"regularisation": -1e-9}, "regularisation"),
+    ("greedy", {"gap_tol": float("inf")}, "gap_tol"),
+    ("milp", {"time_limit": 0.0}, "time_limit"),
+    ("milp", {"max_rounds": 0}, "max_rounds"),
+    ("milp", {"directions": 0}, "directions"),
+    ("milp", {"mip_gap": -1.0}, "mip_gap"),
+])
+def test_bad_option_values_name_their_own_field(method, options, field):
+    with pytest.raises(ProblemValueError) as info:
+        solve(arc_problem(n=1, num=7), method, **options)
+    assert info.value.field == field
+
+
+@pytest.mark.parametrize("method, options, field", [
+    ("greedy", {"swaps": "yes"}, "swaps"), ("milp", {"verbose": 1}, "verbose"), ("grid", {"chunk": 1.5}, "chunk"),
+])
+def test_bad_option_types_name_their_own_field(method, options, field):
+    with pytest.raises(ProblemTypeError) as info:
+        solve(arc_problem(n=1, num=7), method, **options)
+    assert info.value.field == field
 
 
 def test_convex_and_milp_refuse_non_concave_metrics():

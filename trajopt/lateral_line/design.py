@@ -67,11 +67,11 @@ class SensorGroup:
             raise ProblemValueError("n_select", f"{self.name}: must be in [1, {s}] (the number of candidates), "
                                                 f"got {self.n_select}")
         if self.linear is None and self.pairwise is None:
-            raise ProblemValueError(self.name, "a group needs linear or pairwise information")
+            raise ProblemValueError("linear", f"{self.name}: a group needs linear or pairwise information")
         if self.linear is not None and self.linear.shape[1] != s:
-            raise ProblemValueError(self.name, f"linear information must have {s} candidates, got shape {self.linear.shape}")
+            raise ProblemValueError("linear", f"{self.name}: must have {s} candidates, got shape {self.linear.shape}")
         if self.pairwise is not None and self.pairwise.shape[1:3] != (s, s):
-            raise ProblemValueError(self.name, f"pairwise information must be ({s}, {s}) per point, got {self.pairwise.shape}")
+            raise ProblemValueError("pairwise", f"{self.name}: must be ({s}, {s}) per point, got {self.pairwise.shape}")
 
     @property
     def size(self) -> int:
@@ -217,7 +217,8 @@ class DesignGramians:
         return self.metric.signed(self.utility(w))
 
     def objective_from_utility(self, u: float) -> float:
-        return float(self.metric.signed(u))
+        """The objective (in the metric's units) of an aggregated utility."""
+        return float(self.metric.signed(u)) + 0.0  # + 0.0: no −0.0 in reports
 
     def decision(self, indices: list | tuple) -> dict[str, Angles]:
         """``{group name: sorted chosen polar angles (deg)}`` of one configuration."""

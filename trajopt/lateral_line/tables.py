@@ -7,7 +7,15 @@ from numpy.typing import ArrayLike, NDArray
 
 from trajopt.errors import ProblemValueError
 from trajopt.flows.foil import JoukowskiFoil
-from trajopt.lateral_line.sensors import _angles, _batched, _check_measurement, _direction, _measure, sensor_tips, surface_pressure
+from trajopt.lateral_line.sensors import (
+    _angles,
+    _batched,
+    _check_measurement,
+    _direction,
+    _measure,
+    sensor_tips,
+    surface_pressure,
+)
 
 __all__ = ["uniform_flow_table", "half_chi2_table", "one_shot_kl"]
 
