@@ -177,7 +177,9 @@ class RecedingResult:
             "failures": self.failures,
             "converged_fraction": self.converged_fraction,
             "statuses": list(self.statuses),
-            "failure_messages": [f"cycle {r.index} (t = {r.t_start:g} s): {r.message}" for r in self.records if not r.success],
+            "failure_messages": [
+                f"cycle {r.index} (t = {r.t_start:g} s): {r.message}" for r in self.records if not r.success
+            ],
             "control_effort": self.control_effort,
             "median_solve_seconds": float(np.median(seconds)) if seconds.size else 0.0,
             "max_solve_seconds": float(seconds.max()) if seconds.size else 0.0,
@@ -238,9 +240,8 @@ def _check_loop(planner: HorizonPlanner, t_final: float, t_execute: float) -> No
     if not (math.isfinite(t_execute) and t_execute > 0):
         raise ProblemValueError("t_execute", f"must be finite and > 0, got {t_execute}")
     if t_execute > planner.options.horizon:
-        raise ProblemValueError(
-            "t_execute", f"planning cycle {t_execute:g} s is longer than the horizon T_f = {planner.options.horizon:g} s"
-        )
+        horizon = planner.options.horizon
+        raise ProblemValueError("t_execute", f"planning cycle {t_execute:g} s is longer than the horizon T_f = {horizon:g} s")
 
 
 def _estimate(estimate_fn: Callable[[float], np.ndarray], t: float) -> np.ndarray:
