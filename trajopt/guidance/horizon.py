@@ -335,7 +335,8 @@ class HorizonPlanner:
     --------
     >>> planner = HorizonPlanner(cost_map, HorizonOptions(horizon=5.0, u_max=0.7))
     >>> plan = planner.solve([-0.8, 1.4], [0.785, 0.0], kappa=2.0)
-    >>> nxt = planner.solve(estimate, [0.785, 0.0], kappa=2.0, warm=planner.shift(plan, 1.0))
+    >>> warm = planner.shift(plan, 1.0, retime=True)  # the rest of the plan over a full horizon
+    >>> nxt = planner.solve(estimate, [0.785, 0.0], kappa=2.0, warm=warm)
     """
 
     def __init__(self, cost_map: CostMap, options: HorizonOptions | None = None) -> None:
