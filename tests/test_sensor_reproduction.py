@@ -12,7 +12,7 @@ import pytest
 
 from problems import load_problem
 from problems.sensor.problem import PROTOTYPE_FLOW_DEG, PROTOTYPE_PRESSURE_DEG, FoilSpec
-from problems.sensor.report import crossover_speed, envelope_optima, modality_map, montecarlo, one_shot_posteriors
+from problems.sensor.analysis import crossover_speed, envelope_optima, modality_map, montecarlo, one_shot_posteriors
 from solvers import solve
 
 # targets.md, Chapter 7

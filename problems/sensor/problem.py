@@ -436,9 +436,6 @@ class SensorPlacement:
     validation: ValidationSpec = field(default_factory=ValidationSpec)
     solver: SolverSpec = field(default_factory=SolverSpec)
 
-    #: read by the subset back-ends (``solvers.subset.design_of``)
-    kind = "subset_selection"
-
     def __post_init__(self) -> None:
         _choice("study", self.study, ("sensor_placement",))
         if not isinstance(self.title, str):

@@ -191,8 +191,8 @@ def _certificate_checks(result, recomputed: float) -> list[Check]:
         return []
     s = 1.0 if result.problem.sense == "max" else -1.0
     scale = max(abs(recomputed), abs(result.objective), 1e-300)
-    beyond = s * (bound - recomputed) / scale
-    expected_gap = max(s * (bound - result.objective), 0.0)
+    beyond = s * (bound - recomputed) / scale + 0.0  # + 0.0: no negative zero in the report
+    expected_gap = max(s * (bound - result.objective), 0.0) + 0.0
     return [
         at_least("certificate_bound", beyond, -BOUND_RTOL,
                  f"bound {bound:.10g} against the recomputed objective {recomputed:.10g} "

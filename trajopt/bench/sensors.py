@@ -110,19 +110,6 @@ def bench_montecarlo() -> dict:
             "goal_seconds": 5.0}
 
 
-class _DesignProblem:
-    """A bare subset-selection problem around a DesignGramians (for timing the solvers)."""
-
-    kind = "subset_selection"
-    study = "benchmark"
-
-    def __init__(self, design: DesignGramians) -> None:
-        self._design = design
-
-    def design(self) -> DesignGramians:
-        return self._design
-
-
 @benchmark("sensor_relaxation")
 def bench_relaxation() -> dict:
     from solvers.convex import solve_convex
@@ -134,13 +121,12 @@ def bench_relaxation() -> dict:
                                    parameterisation="log_speed")
     design = DesignGramians((SensorGroup("flow_sensors_deg", cand, _N_SENSORS, linear=info),), "log_det", "nominal",
                             flow.params[None, :])
-    prob = _DesignProblem(design)
     holder = {}
 
     def run():
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            holder["r"] = solve_convex(prob)
+            holder["r"] = solve_convex(design)  # the subset back-ends take the design Gramians directly
 
     run()  # warm-up (imports, cvxpy canonicalisation caches)
     seconds = best_time(run, repeat=3)
