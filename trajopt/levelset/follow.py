@@ -12,12 +12,14 @@ sides cancel) and may slide into an obstacle, so every step is guarded:
   ``|∇J| = l``), where the step would be shorter than ``min_step_fraction`` of a cell, or
   where a step is refused, the follower falls back to a discrete step: to the node of lowest
   ``J`` among the nearest node and its 8 neighbours that is lower than the current ``J`` and
-  reachable along a clear segment;
+  reachable along a clear segment, or, wedged in a masked corner, a short detour over nodes
+  (onto the nearest node, then down node by node);
 * it stops as ``"reached"`` within ``handoff_radius`` (default one cell) of the target, as
   ``"stalled"`` when no step lowers ``J``, as ``"max_steps"`` after ``max_steps`` steps, and
   returns ``"unreachable"`` at once for a start in a masked or cut-off cell.
 
-Every accepted step lowers ``J`` strictly, so the follower cannot cycle.
+Every Euler step and every fallback ends strictly lower in ``J`` than it started, so the
+follower cannot cycle.
 """
 
 from __future__ import annotations
@@ -40,6 +42,8 @@ __all__ = ["FollowStatus", "FollowResult", "follow_path", "segment_is_clear"]
 
 #: the 3 × 3 neighbourhood of a node, itself included
 _NEIGHBOURS = tuple((di, dj) for di in (-1, 0, 1) for dj in (-1, 0, 1))
+#: most nodes a fallback detour visits
+_DETOUR_NODES = 4
 #: how close to a cell boundary a point counts as touching both cells (in cells)
 _TOUCH = 1e-9
 
@@ -71,9 +75,11 @@ class FollowResult:
         The control ``u`` applied on each step (``ṙ = σ u``); on a fallback step the
         saturated control along the step.
     values : ndarray, shape (N,)
-        ``J`` at each position (strictly decreasing).
+        ``J`` at each position: decreasing at every step except the snap onto a node that
+        starts a fallback detour (by less than one cell's cost), and lower at the end of
+        every Euler step or fallback than before it.
     fallbacks : int
-        How many steps were discrete fallback steps.
+        How many times the discrete fallback replaced an Euler step.
     """
 
     status: FollowStatus
@@ -190,19 +196,18 @@ def _trace(field: CostToGo, law: LevelSetFeedback, r0: NDArray, dt: float, budge
         if len(controls) >= budget:
             status, msg = FollowStatus.MAX_STEPS, f"not reached within max_steps={budget}: stopped {distance:.3g} from the target at ({r[0]:.6g}, {r[1]:.6g})"
             break
-        move = _euler_step(field, law, r, value, dt, guard)
-        if move is None:
-            move = _fallback_step(field, law, r, value)
-            fallbacks += move is not None
-        if move is None:
+        step = _euler_step(field, law, r, value, dt, guard)
+        moves = [step] if step is not None else _fallback_moves(field, law, r, value)
+        fallbacks += step is None and bool(moves)
+        if not moves:
             status, msg = FollowStatus.STALLED, f"stalled at ({r[0]:.6g}, {r[1]:.6g}), {distance:.3g} from the target: no step lowers J = {value:.6g}"
             break
-        r, value, u, step_dt = move
-        t += step_dt
-        path.append(r)
-        times.append(t)
-        controls.append(u)
-        values.append(value)
+        for r, value, u, step_dt in moves:
+            t += step_dt
+            path.append(r)
+            times.append(t)
+            controls.append(u)
+            values.append(value)
     return _result(status, msg, path, times, controls, values, fallbacks)
 
 
@@ -226,9 +231,38 @@ def _euler_step(field: CostToGo, law: LevelSetFeedback, r: NDArray, value: float
     return new, new_value, (ux, uy), shrink * dt
 
 
-def _fallback_step(field: CostToGo, law: LevelSetFeedback, r: NDArray, value: float):
-    """Discrete step to the lowest-``J`` node of the 3 × 3 block around ``r``'s nearest node
-    that is below ``value`` and reachable along a clear segment, or None."""
+def _fallback_moves(field: CostToGo, law: LevelSetFeedback, r: NDArray, value: float) -> list:
+    """Discrete moves from ``r`` that end below ``J = value`` (empty when there are none).
+
+    First a single move to the lowest node of the 3 × 3 block around ``r``'s nearest node
+    that is below ``value`` along a clear segment. Failing that (``r`` wedged against a
+    masked corner, lower than every node it can see), a detour: onto the nearest node, then
+    node to lowest clear neighbour until ``J`` is below ``value`` (at most
+    :data:`_DETOUR_NODES` nodes). A fast-marched node always has a lower upwind neighbour,
+    so the detour only fails where the march left a local minimum.
+    """
+    lower = _lowest_clear_neighbour(field, r, value)
+    if lower is not None:
+        return [_discrete_move(law, r, lower)]
+    i, j = field.node_of(r)
+    here = (np.array([field.x[i], field.y[j]]), float(field.J[i, j]))
+    if not segment_is_clear(field, r, here[0]):
+        return []
+    moves = [_discrete_move(law, r, here)] if math.dist(r, here[0]) > 0.0 else []
+    for _ in range(_DETOUR_NODES):
+        lower = _lowest_clear_neighbour(field, here[0], here[1])
+        if lower is None:
+            return []
+        moves.append(_discrete_move(law, here[0], lower))
+        here = lower
+        if here[1] < value:
+            return moves
+    return []
+
+
+def _lowest_clear_neighbour(field: CostToGo, r: NDArray, below: float) -> tuple[NDArray, float] | None:
+    """``(node, J)`` of the lowest reachable node of the 3 × 3 block around ``r``'s nearest
+    node with ``J < below`` and a clear segment from ``r``, or None."""
     i0, j0 = field.node_of(r)
     nx, ny = field.shape
     best = None
@@ -237,17 +271,20 @@ def _fallback_step(field: CostToGo, law: LevelSetFeedback, r: NDArray, value: fl
         if not (0 <= i < nx and 0 <= j < ny and field.reachable[i, j]):
             continue
         candidate = float(field.J[i, j])
-        if candidate >= value or (best is not None and candidate >= best[1]):
+        if candidate >= below or (best is not None and candidate >= best[1]):
             continue
         node = np.array([field.x[i], field.y[j]])
         if segment_is_clear(field, r, node):
             best = (node, candidate)
-    if best is None:
-        return None
-    node, candidate = best
+    return best
+
+
+def _discrete_move(law: LevelSetFeedback, r: NDArray, to: tuple[NDArray, float]):
+    """The move ``(node, J, u, Δt)`` from ``r`` to a node, flown at saturation."""
+    node, value = to
     length = math.hypot(node[0] - r[0], node[1] - r[1])
-    u = (law.motion_sign * law.u_max * (node[0] - r[0]) / length, law.motion_sign * law.u_max * (node[1] - r[1]) / length)
-    return node, candidate, u, length / law.u_max
+    scale = law.motion_sign * law.u_max / length
+    return node, value, (scale * (node[0] - r[0]), scale * (node[1] - r[1])), length / law.u_max
 
 
 def segment_is_clear(field: CostToGo, a: ArrayLike, b: ArrayLike) -> bool:
