@@ -7,9 +7,11 @@ import numpy as np
 import pytest
 
 from problems import load_problem
+from problems.adaptive import validate
+from problems.adaptive.summary import montecarlo_statistics, settling_iteration
 from solvers import solve
 from solvers.mission import mission_summary
-from trajopt.adaptive import MissionSettings, run_mission, search_formation
+from trajopt.adaptive import run_mission, search_formation
 from trajopt.errors import ProblemValueError
 
 # targets.md, Chapter 5, Fig 5.8: n = 5, radius 10, T_opt = 150, nine optimisations
@@ -23,22 +25,23 @@ FIG_5_8 = {
 
 @pytest.fixture(scope="module")
 def moderate():
-    return solve(load_problem("problems/adaptive_moderate.toml"))
+    r = solve(load_problem("problems/adaptive_moderate.toml"))
+    return r.with_validation(validate(r))
 
 
 def test_fig_5_8_reproduction(moderate):
-    from problems.adaptive.report import settling_iteration
-
     r = moderate
-    ratio = np.array([i["center_distance_over_r_max"] for i in r.extra["iterations"]])
+    its = r.validation.summary["iterations"]
+    ratio = np.array([i["center_distance_over_r_max"] for i in its])
     assert len(ratio) == 9
     assert abs(ratio[-1] - FIG_5_8["settled_ratio"]) <= FIG_5_8["ratio_tolerance"]
     assert settling_iteration(ratio, band=FIG_5_8["ratio_tolerance"]) <= FIG_5_8["settled_within"]
-    assert max(r.extra["estimate_error_cells"].values()) <= FIG_5_8["map_error_cells"]
-    assert r.x == {"center_distance": r.extra["iterations"][-1]["center_distance"], "radius": 10.0}
+    assert max(r.validation.summary["estimate_error_cells"].values()) <= FIG_5_8["map_error_cells"]
+    assert r.x == {"center_distance": its[-1]["center_distance"], "radius": 10.0}
     doc = r.to_dict()
-    assert set(doc["estimate"]) == {"r_max", "v_max", "mu"}
-    assert doc["iterations"][0]["iteration"] == 1
+    assert doc["status"] == "feasible" and doc["validation"]["passed"]
+    assert set(doc["validation"]["estimate"]) == {"r_max", "v_max", "mu"}
+    assert doc["validation"]["iterations"][0]["iteration"] == 1
 
 
 def test_posterior_concentrates_on_the_truth(moderate):
@@ -53,16 +56,16 @@ def test_posterior_concentrates_on_the_truth(moderate):
 def test_refined_search_finds_the_exhaustive_optimum():
     """The coarse-plus-window search used by the missions agrees with the exhaustive map on a
     sample of mission states (here: the states at the iterations of a short mission)."""
-    s = MissionSettings(t_final=450.0, scoring="steady")
-    res = run_mission(s, seed=3)
+    m = load_problem("problems/adaptive_moderate.toml", ["algorithm.duration=450.0"]).mission()
+    res = run_mission(m, seed=3)
     rng = np.random.default_rng(0)
     r = res.trajectory[-1][None, :]
-    th = rng.uniform(-np.pi, np.pi, (1, s.n))
+    th = rng.uniform(-np.pi, np.pi, (1, m.fleet.n))
     for est in res.estimates[1:]:
-        for scoring in ("steady", "transient"):
-            ss = dataclasses.replace(s, scoring=scoring)
-            full, vfull, _ = search_formation(ss, est, r, th, search="grid")
-            ref, vref, n = search_formation(ss, est, r, th, search="refine")
+        for mode in ("steady", "transient"):
+            mm = dataclasses.replace(m, scoring=dataclasses.replace(m.scoring, mode=mode))
+            full, vfull, _ = search_formation(mm, est, r, th, search="grid")
+            ref, vref, n = search_formation(mm, est, r, th, search="refine")
             assert n < vfull.size
             # same formation, or one whose ξ is within 2 % of the exhaustive optimum
             assert ref == full or vfull[ref] <= 1.02 * vfull[full]
@@ -70,81 +73,84 @@ def test_refined_search_finds_the_exhaustive_optimum():
 
 def test_transient_scoring_estimates_the_flow():
     """Table 1 as written (transient scoring): the estimate still converges to the truth."""
-    p = load_problem("problems/adaptive_moderate.toml", ["mission.scoring=\"transient\"", "mission.duration=450.0"])
-    r = solve(p)
-    assert max(r.extra["estimate_error_cells"].values()) <= 2
+    p = load_problem("problems/adaptive_moderate.toml", ["algorithm.scoring=\"transient\"", "algorithm.duration=450.0"])
+    v = validate(solve(p))
+    assert max(v.summary["estimate_error_cells"].values()) <= 2
 
 
-def _short(**over):
-    base = load_problem("problems/adaptive_montecarlo.toml",
-                        ["mission.duration=300.0", "decision.center_distance={start=0.0, stop=80.0, num=21}",
-                         "decision.radius={start=4.0, stop=40.0, num=10}", "montecarlo.missions=4",
-                         "montecarlo.cache_dir=\"\""])
-    return dataclasses.replace(base, montecarlo=dataclasses.replace(base.montecarlo, **over))
+def _short(missions: int = 4):
+    return load_problem("problems/adaptive_montecarlo.toml",
+                        ["algorithm.duration=300.0", "decision.center_distance={start=0.0, stop=80.0, num=21}",
+                         "decision.radius={start=4.0, stop=40.0, num=10}", f"montecarlo.missions={missions}",
+                         "solver.cache_dir=\"\""])
 
 
 def test_montecarlo_is_independent_of_workers_and_backend():
     from dask.distributed import Client, LocalCluster
 
-    one = solve(_short(n_jobs=1, backend="sequential"))
-    two = solve(_short(n_jobs=2, backend="loky"))
+    p = _short()
+    one = solve(p, n_jobs=1, backend="sequential")
+    two = solve(p, n_jobs=2, backend="loky")
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None) as cluster, \
             Client(cluster), joblib.parallel_config(backend="dask"):
-        dask = solve(_short(n_jobs=2, backend="dask"))
+        dask = solve(p, n_jobs=2, backend="dask")
+    stats = montecarlo_statistics(p.mission(), one.details)
     for other in (two, dask):
-        assert other.extra["iterations"] == one.extra["iterations"]
+        assert montecarlo_statistics(p.mission(), other.details)["iterations"] == stats["iterations"]
         for a, b in zip(one.details, other.details):
-            np.testing.assert_array_equal(a["chi"], b["chi"])
-            assert a["final_map"] == b["final_map"]
-    assert one.extra["montecarlo"]["missions"] == 4
+            np.testing.assert_array_equal(a.chi, b.chi)
+            np.testing.assert_array_equal(a.estimates, b.estimates)
+    assert stats["missions"] == 4 and [r.seed for r in one.details] == p.seeds()
 
 
 def test_interrupted_montecarlo_resumes_without_repeating(tmp_path):
     cache = str(tmp_path / "cache")
-    first = _short(n_jobs=1, backend="sequential", cache_dir=cache)
-    first = dataclasses.replace(first, montecarlo=dataclasses.replace(first.montecarlo, missions=2))
-    solve(first)
+    first = _short(missions=2)
+    solve(first, n_jobs=1, backend="sequential", cache_dir=cache)
     memo = joblib.Memory(cache, verbose=0).cache(mission_summary)
-    settings = first.settings()
-    assert memo.check_call_in_cache((settings, 0)) and memo.check_call_in_cache((settings, 1))
-    assert not memo.check_call_in_cache((settings, 2))
-    full = solve(_short(n_jobs=1, backend="sequential", cache_dir=cache))
-    assert all(memo.check_call_in_cache((settings, s)) for s in range(4))
-    fresh = solve(_short(n_jobs=1, backend="sequential"))
-    assert full.extra["iterations"] == fresh.extra["iterations"]
+    mission = first.mission()
+    assert memo.check_call_in_cache((mission, 0)) and memo.check_call_in_cache((mission, 1))
+    assert not memo.check_call_in_cache((mission, 2))
+    full_problem = _short()
+    full = solve(full_problem, n_jobs=1, backend="sequential", cache_dir=cache)
+    assert all(memo.check_call_in_cache((full_problem.mission(), s)) for s in range(4))
+    fresh = solve(_short(), n_jobs=1, backend="sequential")
+    for a, b in zip(full.details, fresh.details):
+        np.testing.assert_array_equal(a.chi, b.chi)
 
 
 def test_strong_flow_mission_respects_estimated_feasibility():
-    p = load_problem("problems/adaptive_strong.toml", ["mission.duration=450.0"])
+    p = load_problem("problems/adaptive_strong.toml", ["algorithm.duration=450.0"])
     r = solve(p)
-    its = r.extra["iterations"]
-    assert all(i["feasible_under_estimate"] for i in its)
+    assert r.details.feasible_estimated.all()
 
 
 def test_bad_mission_fields_are_named():
-    with pytest.raises(ProblemValueError, match="mission.duration"):
-        load_problem("problems/adaptive_moderate.toml", ["mission.duration=1000.0"])
+    with pytest.raises(ProblemValueError, match="algorithm.duration"):
+        load_problem("problems/adaptive_moderate.toml", ["algorithm.duration=1000.0"])
     with pytest.raises(ProblemValueError, match="estimator.v_max"):
         load_problem("problems/adaptive_moderate.toml", ["estimator.v_max=[1.0, 0.5]"])
-    with pytest.raises(ProblemValueError, match="mission.scoring"):
-        load_problem("problems/adaptive_moderate.toml", ["mission.scoring=\"best\""])
+    with pytest.raises(ProblemValueError, match="algorithm.scoring"):
+        load_problem("problems/adaptive_moderate.toml", ["algorithm.scoring=\"best\""])
 
 
 @pytest.mark.slow
 def test_fig_5_9_5_11_montecarlo_100_missions():
     """Figs 5.9/5.11 with 100 missions: the mean χ* approaches r_max (the reference reports
     |c0| → r_max and radius → r_max, biased below)."""
-    p = load_problem("problems/adaptive_montecarlo.toml", ["montecarlo.missions=100", "montecarlo.cache_dir=\"\""])
+    p = load_problem("problems/adaptive_montecarlo.toml", ["montecarlo.missions=100", "solver.cache_dir=\"\""])
     r = solve(p)
-    last = r.extra["iterations"][-1]
-    assert abs(last["center_distance_over_r_max"]["mean"] - 1.0) <= 0.25
-    assert r.extra["iterations"][-1]["center_distance_over_r_max"]["std"] <= r.extra["iterations"][0]["center_distance_over_r_max"]["std"]
+    v = validate(r)
+    its = v.summary["iterations"]
+    assert abs(its[-1]["center_distance_over_r_max"]["mean"] - 1.0) <= 0.25
+    assert its[-1]["center_distance_over_r_max"]["std"] <= its[0]["center_distance_over_r_max"]["std"]
+    assert v.passed, v.verdict.reasons()
 
 
 @pytest.mark.slow
 def test_fig_5_13_strong_flow_montecarlo_100_missions():
     """Fig 5.13: in strong flow fewer than 5 % of iterations are infeasible under the true flow."""
-    p = load_problem("problems/adaptive_strong.toml", ["montecarlo.missions=100", "montecarlo.n_jobs=2",
-                                                       "mission.seed=0"])
-    r = solve(p)
-    assert r.extra["montecarlo"]["infeasible_under_truth_fraction"] < 0.05
+    p = load_problem("problems/adaptive_strong.toml", ["montecarlo.missions=100", "solver.n_jobs=2",
+                                                       "algorithm.seed=0"])
+    v = validate(solve(p))
+    assert v.summary["infeasible_under_truth_fraction"] < 0.05

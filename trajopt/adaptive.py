@@ -1,164 +1,400 @@
 """Observability-based adaptive sampling (Table 1, §5.3): estimate the flow, re-optimise the formation.
 
-A fleet of planar vehicles (3.12) flies in a Rankine vortex whose parameters ``Ω`` it does not
-know. A grid-based recursive Bayesian filter (2.22)–(2.25) with the complex Gaussian likelihood
-(4.32) assimilates the noisy flow measured at every vehicle; the controller (3.77) steers with the
-current MAP estimate ``Ω̂(t)`` (2.23). Every ``T_opt`` the formation ``χ* = argmin ξ(χ; Ω̂, T_opt)``
-(5.5) is recomputed from the vehicles' current states (the transient to each candidate formation
-counts in its Gramian, as §5.3 says). In strong flow only candidates feasible under ``Ω̂``
-(Theorem 1) are considered.
+A fleet of planar vehicles (3.12) flies in a Rankine vortex (3.34) whose parameters ``Ω`` it does
+not know. A grid-based recursive Bayesian filter (2.22)–(2.25) with the complex Gaussian
+likelihood (4.32) assimilates the noisy flow measured at every vehicle; the controller (3.77)
+steers with the current MAP estimate ``Ω̂(t)`` (2.23). Every ``T_opt`` the formation
+``χ* = argmin ξ(χ; Ω̂, T_opt)`` (5.5) is recomputed from the vehicles' current states (the
+transient to each candidate formation counts in its Gramian, as §5.3 says). Optionally only
+candidates feasible under ``Ω̂`` (Theorem 1) are considered (strong flow, §5.4.3).
 
-Two departures from the plain algorithm are options, both off by default:
+A mission is built from library objects, each validating its own parameters:
 
-* ``scoring="steady"`` scores each candidate by the Gramian of vehicles already on it (as in
-  Fig 5.4) instead of the transient from the current states; ``"steady+transient"`` adds the
-  two Gramians.
-* ``hysteresis=h`` keeps the current formation unless a candidate improves ξ by more than a
-  fraction ``h``.
+* the true flow, a :class:`~trajopt.flows.RankineVortex`;
+* :class:`GridEstimator` — the filter's grid (axes named as the vortex parameters), the
+  measurement noise and how often the vehicles measure;
+* :class:`Candidates` — the candidate centre distances and radii and how they are searched;
+* :class:`Scoring` — the horizon ``T_opt``, the Gramian perturbation, the metric and how each
+  candidate is scored;
+* :class:`Fleet` and :class:`Steering` — the vehicles and the gains of (3.77);
+* :class:`Mission` — all of the above with the mission's timing.
+
+Two departures from the plain algorithm are options of :class:`Scoring`, both off by default:
+``mode="steady"`` scores each candidate by the Gramian of vehicles already on it (as in Fig 5.4)
+instead of the transient from the current states (``"steady+transient"`` adds the two
+Gramians), and ``hysteresis=h`` keeps the current formation unless a candidate improves ξ by
+more than a fraction ``h``.
 """
 
 from __future__ import annotations
 
+import math
+import time
 from dataclasses import dataclass, field
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
-from trajopt.errors import ProblemValueError
-from trajopt.estimation import GaussianLikelihood, Grid, GridFilter, GridHistory
+from trajopt.errors import ProblemTypeError, ProblemValueError
+from trajopt.estimation import GaussianLikelihood, Grid, GridFilter, GridHistory, as_leading
 from trajopt.feasibility import theorem1
-from trajopt.flows.rankine import RankineVortex
+from trajopt.flows.rankine import RankineVortex, rankine_profile
 from trajopt.formations import formation_gramians, start_on_circle
 from trajopt.gramian import metric
 from trajopt.kernels.planar_circle import fly_circle
 
-__all__ = ["MissionSettings", "MissionResult", "run_mission", "circle_feasible", "search_formation"]
+__all__ = ["Fleet", "Steering", "GridEstimator", "Candidates", "Scoring", "Mission", "MissionResult",
+           "MissionSummary", "run_mission", "circle_feasible", "score_candidates", "search_formation",
+           "PARAMS", "SCORING_MODES", "SEARCHES"]
 
-PARAMS = ("r_max", "v_max", "mu")
+#: the estimated parameters, in the order of :attr:`RankineVortex.param_names`
+PARAMS = RankineVortex.param_names
+SCORING_MODES = ("transient", "steady", "steady+transient")
+SEARCHES = ("grid", "refine")
+_WHOLE = 1e-9  # relative tolerance of "a whole number of steps"
+
+
+def _positive(name: str, value: float) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ProblemTypeError(name, f"expected a number, got {value!r}")
+    if not (math.isfinite(value) and value > 0):
+        raise ProblemValueError(name, f"must be finite and > 0, got {value}")
+
+
+def _count(name: str, value: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise ProblemValueError(name, f"must be an integer >= 1, got {value!r}")
+
+
+def _whole_multiple(total: float, step: float) -> int | None:
+    """``total / step`` when it is a whole number >= 1 (to a relative 1e-9), else None."""
+    k = total / step
+    return round(k) if round(k) >= 1 and abs(k - round(k)) <= _WHOLE * max(1.0, k) else None
 
 
 @dataclass(frozen=True)
-class MissionSettings:
-    """Everything one adaptive mission needs (see :mod:`problems.adaptive.problem` for the study).
+class Fleet:
+    """The sampling vehicles (3.12).
 
-    Attributes
+    Parameters
     ----------
-    truth : tuple of float
-        True ``(r_max, v_max, μ)``.
-    prior_bounds : tuple of (float, float)
-        Bounds of the uniform prior per parameter, split into ``prior_cells`` equal cells
-        (see :meth:`grid`).
-    center_distances, radii : ndarray
-        Candidate grids of ``|c0|`` and radius (a single radius fixes it, as in Fig 5.8).
+    n : int
+        Number of vehicles (>= 1).
+    u_max : float
+        Turn-rate bound (3.13), rad per unit time.
+    init_box : float
+        Initial positions are uniform in ``[-init_box, init_box]²``, headings uniform.
     """
 
-    truth: tuple[float, float, float] = (30.0, 0.6, 0.8)
-    prior_bounds: tuple[tuple[float, float], ...] = ((0.0, 100.0), (0.0, 1.0), (0.0, 1.0))
-    prior_cells: tuple[int, int, int] = (50, 25, 25)
     n: int = 5
-    center_distances: NDArray = field(default_factory=lambda: np.linspace(0.0, 80.0, 81))
-    radii: NDArray = field(default_factory=lambda: np.array([10.0]))
-    t_opt: float = 150.0
-    t_final: float = 1350.0
-    dt: float = 0.1
-    measure_every: float = 1.0
-    noise: float = 0.05
+    u_max: float = math.pi / 2
+    init_box: float = 60.0
+
+    def __post_init__(self) -> None:
+        _count("n", self.n)
+        _positive("u_max", self.u_max)
+        _positive("init_box", self.init_box)
+
+
+@dataclass(frozen=True)
+class Steering:
+    """Gains of the multi-vehicle distance law (3.77).
+
+    Parameters
+    ----------
+    gain : float
+        ``K`` (finite, > 0: with ``K = 0`` the vehicles never reach the prescribed distance).
+    nu_max : float
+        Course-rate saturation (3.56) (> 0; ``inf`` disables it).
+    """
+
     gain: float = 0.1
-    u_max: float = np.pi / 2
-    nu_max: float = np.pi / 2
+    nu_max: float = math.pi / 2
+
+    def __post_init__(self) -> None:
+        _positive("gain", self.gain)
+        if not self.nu_max > 0:
+            raise ProblemValueError("nu_max", f"must be > 0, got {self.nu_max}")
+
+
+@dataclass(frozen=True)
+class GridEstimator:
+    """The grid-based recursive Bayesian filter (2.22)–(2.25) and what it assimilates.
+
+    Parameters
+    ----------
+    grid : Grid
+        Filter grid with axes named ``r_max``, ``v_max``, ``mu`` (in that order) and nodes
+        ``r_max > 0`` (a vortex needs it); the prior is uniform on it.
+    noise : float
+        Standard deviation of each flow-velocity component measured (4.32).
+    measure_every : float
+        Every vehicle measures the flow once per ``measure_every`` time units.
+    """
+
+    grid: Grid
+    noise: float = 0.05
+    measure_every: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.grid, Grid):
+            raise ProblemTypeError("grid", f"expected a trajopt.estimation.Grid, got {type(self.grid).__name__}")
+        if self.grid.names != PARAMS:
+            raise ProblemValueError("grid", f"axes must be {', '.join(PARAMS)} in that order, got {', '.join(self.grid.names)}")
+        if not self.grid.axes[0][0] > 0:
+            raise ProblemValueError("grid", f"r_max nodes must be > 0, got {self.grid.axes[0][0]}")
+        _positive("noise", self.noise)
+        _positive("measure_every", self.measure_every)
+
+    def likelihood(self) -> GaussianLikelihood:
+        """The likelihood (4.32) of the flow measured at positions ``z`` (keyword input)."""
+        return GaussianLikelihood(_vortex_prediction, self.noise)
+
+
+def _vortex_prediction(params: tuple[NDArray, ...], z: NDArray) -> NDArray:
+    """Flow (3.34) at the vehicles ``z`` for every grid cell, shape ``z.shape + grid shape``.
+
+    The profile (:func:`~trajopt.flows.rankine.rankine_profile`) is linear in ``v_max``: it is
+    evaluated on the ``(r_max, μ)`` sub-grid with ``v_max = 1`` and scaled by broadcasting.
+    """
+    r_max, v_max, mu = params
+    zz = as_leading(np.asarray(z, dtype=complex), params)
+    g, _ = rankine_profile(np.abs(zz), r_max, 1.0, mu)
+    return (1j * zz) * g * v_max
+
+
+@dataclass(frozen=True, eq=False)
+class Candidates:
+    """Candidate circle formations ``χ = (|c0|, radius)`` and how (5.5) searches them.
+
+    Parameters
+    ----------
+    center_distances : array_like, shape (D,)
+        Centre distances ``|c0| >= 0`` (centres on the positive imaginary axis).
+    radii : array_like, shape (A,)
+        Radii ``> 0`` (a single radius fixes it, as in Fig 5.8).
+    search : {"grid", "refine"}
+        ``"grid"`` scores every candidate; ``"refine"`` a coarse sub-grid, then a pattern
+        search around the incumbent (:func:`search_formation`).
+    stride : int
+        Spacing of the coarse sub-grid, in candidates (>= 1).
+    feasible_only : bool
+        Score only candidates feasible under the estimate (Theorem 1, §5.4.3).
+    """
+
+    center_distances: Any = field(default_factory=lambda: np.linspace(0.0, 80.0, 81))
+    radii: Any = field(default_factory=lambda: np.array([10.0]))
+    search: Literal["grid", "refine"] = "refine"
+    stride: int = 4
+    feasible_only: bool = False
+
+    def __post_init__(self) -> None:
+        d = _axis("center_distances", self.center_distances)
+        a = _axis("radii", self.radii)
+        if np.any(d < 0):
+            raise ProblemValueError("center_distances", f"must be >= 0, got {d.min()}")
+        if np.any(a <= 0):
+            raise ProblemValueError("radii", f"must be > 0, got {a.min()}")
+        object.__setattr__(self, "center_distances", d)
+        object.__setattr__(self, "radii", a)
+        if self.search not in SEARCHES:
+            raise ProblemValueError("search", f"must be one of {', '.join(SEARCHES)}, got {self.search!r}")
+        _count("stride", self.stride)
+        if not isinstance(self.feasible_only, (bool, np.bool_)):
+            raise ProblemTypeError("feasible_only", f"expected true or false, got {self.feasible_only!r}")
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """``(D, A)``."""
+        return self.center_distances.size, self.radii.size
+
+
+def _axis(name: str, values: Any) -> NDArray:
+    a = np.array(values, dtype=float).ravel()
+    if a.size < 1 or not np.all(np.isfinite(a)):
+        raise ProblemValueError(name, "must be a non-empty array of finite values")
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True)
+class Scoring:
+    """How each candidate formation is scored (5.5).
+
+    Parameters
+    ----------
+    horizon : float
+        ``T_opt``, the horizon of the Gramian and the time between optimisations.
+    perturbation : float
+        Each parameter is perturbed by ± this fraction of its estimate (2.15), in (0, 1).
+    metric : str
+        Gramian metric minimised (:func:`trajopt.gramian.metric`), e.g. the unobservability
+        index ξ.
+    mode : {"transient", "steady", "steady+transient"}
+        Gramian of the transient from the current states (Table 1), of vehicles already on
+        the candidate (Fig 5.4), or the sum of the two.
+    hysteresis : float
+        Keep the current formation unless a candidate improves ξ by more than this fraction
+        (in [0, 1)).
+    """
+
+    horizon: float = 150.0
     perturbation: float = 0.2
     metric: str = "unobservability_index"
-    scoring: str = "transient"
+    mode: Literal["transient", "steady", "steady+transient"] = "transient"
     hysteresis: float = 0.0
-    feasibility: bool = False
-    search: str = "refine"
-    stride: int = 4
-    init_box: float = 60.0
+
+    def __post_init__(self) -> None:
+        _positive("horizon", self.horizon)
+        if not 0 < self.perturbation < 1:
+            raise ProblemValueError("perturbation", f"must be in (0, 1), got {self.perturbation}")
+        try:
+            metric(np.eye(len(PARAMS)), self.metric)
+        except (ProblemValueError, ProblemTypeError) as exc:
+            raise ProblemValueError("metric", str(exc).split(": ", 1)[-1]) from None
+        if self.mode not in SCORING_MODES:
+            raise ProblemValueError("mode", f"must be one of {', '.join(SCORING_MODES)}, got {self.mode!r}")
+        if not 0 <= self.hysteresis < 1:
+            raise ProblemValueError("hysteresis", f"must be in [0, 1), got {self.hysteresis}")
+
+
+@dataclass(frozen=True)
+class Mission:
+    """One adaptive sampling mission (Table 1), built from library objects.
+
+    Parameters
+    ----------
+    truth : RankineVortex
+        The flow the vehicles fly in (unknown to them).
+    estimator : GridEstimator
+    candidates : Candidates
+    scoring : Scoring
+    steering : Steering
+    fleet : Fleet
+    duration : float
+        ``T_final``: a whole number (>= 1) of horizons ``T_opt``.
+    dt : float
+        RK4 step; ``estimator.measure_every`` must be a whole number of steps and divide
+        ``T_opt``.
+    store_every : float
+        Vehicle positions are kept every ``store_every`` time units (rounded to whole
+        measurement intervals) for the figures.
+
+    Examples
+    --------
+    >>> from trajopt.estimation import Grid
+    >>> grid = Grid({"r_max": np.arange(2.0, 101.0, 2.0), "v_max": np.linspace(0.04, 1, 25),
+    ...              "mu": np.linspace(0.04, 1, 25)})
+    >>> m = Mission(RankineVortex(30, 0.6, 0.8), GridEstimator(grid), Candidates(), Scoring(mode="steady"))
+    >>> m.iterations
+    9
+    """
+
+    truth: RankineVortex
+    estimator: GridEstimator
+    candidates: Candidates = field(default_factory=Candidates)
+    scoring: Scoring = field(default_factory=Scoring)
+    steering: Steering = field(default_factory=Steering)
+    fleet: Fleet = field(default_factory=Fleet)
+    duration: float = 1350.0
+    dt: float = 0.1
     store_every: float = 5.0
 
     def __post_init__(self) -> None:
-        if self.n < 1:
-            raise ProblemValueError("vehicles.n", f"must be >= 1, got {self.n}")
-        fields = {"t_opt": "observability.horizon", "t_final": "mission.duration", "dt": "simulation.dt",
-                  "measure_every": "estimator.measure_every", "noise": "estimator.noise"}
-        for name, where in fields.items():
-            if not getattr(self, name) > 0:
-                raise ProblemValueError(where, f"must be > 0, got {getattr(self, name)}")
-        k = self.t_final / self.t_opt
-        if abs(k - round(k)) > 1e-9 or round(k) < 1:
-            raise ProblemValueError("mission.duration", f"must be a whole number (>= 1) of horizons T_opt = {self.t_opt}")
-        m = self.t_opt / self.measure_every
-        s = self.measure_every / self.dt
-        if abs(m - round(m)) > 1e-9 or abs(s - round(s)) > 1e-9:
-            raise ProblemValueError("estimator.measure_every", "must divide the horizon T_opt and be a multiple of simulation.dt")
-        if self.scoring not in ("transient", "steady", "steady+transient"):
-            raise ProblemValueError("mission.scoring", f"must be transient, steady or steady+transient, got {self.scoring!r}")
-        if not 0 <= self.hysteresis < 1:
-            raise ProblemValueError("mission.hysteresis", f"must be in [0, 1), got {self.hysteresis}")
-        if self.search not in ("grid", "refine"):
-            raise ProblemValueError("mission.search", f"must be grid or refine, got {self.search!r}")
-        if self.stride < 1:
-            raise ProblemValueError("mission.stride", f"must be >= 1, got {self.stride}")
-        for (lo, hi), name in zip(self.prior_bounds, PARAMS):
-            if not lo < hi:
-                raise ProblemValueError(f"estimator.bounds.{name}", f"need lower < upper, got ({lo}, {hi})")
+        for name, kind in (("truth", RankineVortex), ("estimator", GridEstimator), ("candidates", Candidates),
+                           ("scoring", Scoring), ("steering", Steering), ("fleet", Fleet)):
+            if not isinstance(getattr(self, name), kind):
+                raise ProblemTypeError(name, f"expected a {kind.__name__}, got {type(getattr(self, name)).__name__}")
+        _positive("duration", self.duration)
+        _positive("dt", self.dt)
+        _positive("store_every", self.store_every)
+        if _whole_multiple(self.duration, self.scoring.horizon) is None:
+            raise ProblemValueError("duration", f"must be a whole number (>= 1) of horizons T_opt = {self.scoring.horizon}")
+        if _whole_multiple(self.scoring.horizon, self.estimator.measure_every) is None:
+            raise ProblemValueError("estimator.measure_every", f"must divide the horizon T_opt = {self.scoring.horizon}")
+        if _whole_multiple(self.estimator.measure_every, self.dt) is None:
+            raise ProblemValueError("dt", f"must divide the measurement interval {self.estimator.measure_every}")
 
     @property
     def iterations(self) -> int:
-        return round(self.t_final / self.t_opt)
+        """Optimisations of the formation, ``T_final / T_opt``."""
+        return round(self.duration / self.scoring.horizon)
 
-    def grid(self) -> Grid:
-        """Filter grid: ``cells`` equal cells per bound, nodes at ``lo + h, lo + 2h, ..., hi``.
+    @property
+    def steps_per_measurement(self) -> int:
+        return round(self.estimator.measure_every / self.dt)
 
-        The lower bound itself is not a node (``r_max = 0`` is a singular vortex), so with the
-        default bounds round parameter values such as (30, 0.6, 0.8) are nodes.
-        """
-        axes = {}
-        for (lo, hi), c, name in zip(self.prior_bounds, self.prior_cells, PARAMS):
-            axes[name] = np.linspace(lo, hi, c + 1)[1:]
-        return Grid(axes)
+    @property
+    def measurements_per_iteration(self) -> int:
+        return round(self.scoring.horizon / self.estimator.measure_every)
 
 
 @dataclass(frozen=True)
-class MissionResult:
-    """Outcome of :func:`run_mission`.
+class MissionSummary:
+    """What a Monte Carlo keeps of one mission (small and picklable).
 
     Attributes
     ----------
+    seed : int
     chi : ndarray, shape (I, 2)
         ``(|c0|, radius)`` chosen at each iteration.
-    xi_maps : list of ndarray
-        Metric over the evaluated candidates of each iteration, shape (len(d), len(radii)) with
-        NaN where not evaluated (refined search) and inf where unobservable or excluded.
+    xi : ndarray, shape (I,)
+        Metric of the chosen formation at each iteration.
     feasible_estimated, feasible_true : ndarray of bool, shape (I,)
-        Whether each chosen formation is feasible under the estimate (always, when the
-        constraint is on) and under the true flow (Theorem 1).
+        Whether each chosen formation is feasible under the estimate and under the truth.
     estimates : ndarray, shape (I + 1, 3)
         MAP estimate at each optimisation and at the end.
-    history : xarray.Dataset
-        Posterior marginals and estimates over time.
-    trajectory : ndarray, complex, shape (K, n)
-        Vehicle positions every ``store_every`` time units.
-    times : ndarray
-        Times of ``trajectory``.
-    final_map, final_error : dict
-        Final MAP estimate and its error against the truth, by parameter.
     evaluations : int
         Candidate Gramians computed.
+    seconds : float
+        Wall time of the mission.
     """
 
+    seed: int
     chi: NDArray
-    xi_maps: list
+    xi: NDArray
     feasible_estimated: NDArray
     feasible_true: NDArray
     estimates: NDArray
-    history: object
-    trajectory: NDArray
-    times: NDArray
-    final_map: dict
-    final_error: dict
     evaluations: int
-    settings: MissionSettings
+    seconds: float
+
+
+@dataclass(frozen=True)
+class MissionResult(MissionSummary):
+    """Outcome of :func:`run_mission`: the :class:`MissionSummary` fields and the traces.
+
+    Attributes
+    ----------
+    xi_maps : ndarray, shape (I, D, A)
+        Metric over the candidates at each iteration: NaN where not scored (refined search),
+        inf where unobservable or excluded.
+    positions, headings : ndarray, shape (I, n)
+        Vehicle states (complex positions, headings) at each optimisation: what the
+        candidates were scored from.
+    history : xarray.Dataset
+        Posterior marginals and estimates over time (:meth:`GridHistory.to_dataset`).
+    trajectory : ndarray of complex, shape (K, n)
+        Vehicle positions every ``store_every`` time units; ``times`` (K,) their times.
+    """
+
+    xi_maps: NDArray = None
+    positions: NDArray = None
+    headings: NDArray = None
+    history: Any = field(default=None, repr=False)
+    trajectory: NDArray = None
+    times: NDArray = None
+
+    @property
+    def final_estimate(self) -> dict[str, float]:
+        """The MAP estimate at the end of the mission, by parameter."""
+        return {p: float(v) for p, v in zip(PARAMS, self.estimates[-1])}
+
+    def summary(self) -> MissionSummary:
+        """The mission without its traces."""
+        return MissionSummary(self.seed, self.chi, self.xi, self.feasible_estimated, self.feasible_true,
+                              self.estimates, self.evaluations, self.seconds)
 
 
 def circle_feasible(flow: RankineVortex, theta: NDArray, center_distance: NDArray, radius: NDArray,
@@ -177,29 +413,111 @@ def circle_feasible(flow: RankineVortex, theta: NDArray, center_distance: NDArra
     return np.all(theorem1(tangent, f), axis=-1)
 
 
-def _score(settings: MissionSettings, est: NDArray, r: NDArray, th: NDArray, d: NDArray, a: NDArray) -> NDArray:
-    """Metric of every candidate ``(d[i], a[i])`` under the estimate, from the current states."""
-    flow = RankineVortex(*est)
-    eps = settings.perturbation * np.maximum(np.abs(est), 1e-6)
-    b = d.size
-    kw = dict(distance=d, gain=settings.gain, u_max=settings.u_max, nu_max=settings.nu_max,
-              horizon=settings.t_opt, dt=settings.dt)
-    total = np.zeros((b, 3, 3))
+def score_candidates(mission: Mission, estimate: NDArray, r: NDArray, heading: NDArray, center_distance: NDArray,
+                     radius: NDArray, *, engine: str = "fused") -> NDArray:
+    """Metric of every candidate ``(center_distance[i], radius[i])`` under the estimate (5.5).
+
+    Parameters
+    ----------
+    mission : Mission
+    estimate : ndarray, shape (3,)
+        ``Ω̂``: the flow the Gramian is computed in, perturbed by ``scoring.perturbation``.
+    r, heading : ndarray, shape (1, n)
+        Current vehicle states (the start of the transient scoring).
+    center_distance, radius : ndarray, shape (B,)
+    engine : {"fused", "numpy"}
+        Gramian engine (:func:`trajopt.formations.formation_gramians`).
+
+    Returns
+    -------
+    ndarray, shape (B,)
+        The metric; inf where a simulation was flagged.
+    """
+    sc = mission.scoring
+    flow = RankineVortex(*estimate)
+    eps = sc.perturbation * np.maximum(np.abs(estimate), 1e-6)
+    b = center_distance.size
+    kw = dict(distance=center_distance, gain=mission.steering.gain, u_max=mission.fleet.u_max,
+              nu_max=mission.steering.nu_max, horizon=sc.horizon, dt=mission.dt, engine=engine)
+    total = np.zeros((b, len(PARAMS), len(PARAMS)))
     bad = np.zeros(b, dtype=bool)
-    if settings.scoring in ("transient", "steady+transient"):
-        w, st = formation_gramians(flow, est, eps, np.repeat(r, b, axis=0), np.repeat(th, b, axis=0), a, **kw)
+    starts = []
+    if sc.mode in ("transient", "steady+transient"):
+        starts.append((np.repeat(r, b, axis=0), np.repeat(heading, b, axis=0)))
+    if sc.mode in ("steady", "steady+transient"):
+        starts.append(start_on_circle(flow, 1j * center_distance, radius, mission.fleet.n)[:2])
+    for r0, h0 in starts:
+        w, status = formation_gramians(flow, estimate, eps, r0, h0, radius, **kw)
         total += w
-        bad |= st != 0
-    if settings.scoring in ("steady", "steady+transient"):
-        r0, h0, _ = start_on_circle(flow, 1j * d, a, settings.n)
-        w, st = formation_gramians(flow, est, eps, r0, h0, a, **kw)
-        total += w
-        bad |= st != 0
-    val = metric(total, settings.metric)
-    return np.where(bad, np.inf, val)
+        bad |= status != 0
+    return np.where(bad, np.inf, metric(total, sc.metric))
 
 
-def search_formation(settings: MissionSettings, est: NDArray, r: NDArray, th: NDArray,
+class _CandidateScores:
+    """The metric over the candidate grid, filled in as candidates are scored.
+
+    Steady scores depend on the estimate and the candidate only, so with ``cache`` (a dict
+    kept across iterations) a candidate already scored under the same estimate is not
+    scored again.
+    """
+
+    def __init__(self, mission: Mission, estimate: NDArray, r: NDArray, heading: NDArray,
+                 allowed: NDArray | None, cache: dict | None) -> None:
+        self.mission, self.estimate, self.r, self.heading = mission, estimate, r, heading
+        shape = mission.candidates.shape
+        self.values = np.full(shape, np.nan)
+        self.allowed = np.ones(shape, dtype=bool) if allowed is None else allowed
+        self.cache = cache if (cache is not None and mission.scoring.mode == "steady") else None
+        self.key = tuple(float(v) for v in estimate)
+        self.computed = 0
+
+    def best(self) -> tuple[int, int]:
+        """Grid index of the best candidate scored so far."""
+        filled = np.where(np.isnan(self.values), np.inf, self.values)
+        i, j = np.unravel_index(np.argmin(filled), filled.shape)
+        return int(i), int(j)
+
+    def evaluate(self, mask: NDArray) -> None:
+        """Score the candidates of ``mask`` not scored yet (excluded ones get inf)."""
+        todo = mask & np.isnan(self.values)
+        self.values[todo & ~self.allowed] = np.inf
+        rows, cols = np.nonzero(todo & self.allowed)
+        if self.cache is not None:
+            hit = np.array([(self.key, i, j) in self.cache for i, j in zip(rows, cols)], dtype=bool)
+            for i, j in zip(rows[hit], cols[hit]):
+                self.values[i, j] = self.cache[(self.key, i, j)]
+            rows, cols = rows[~hit], cols[~hit]
+        if rows.size == 0:
+            return
+        c = self.mission.candidates
+        self.values[rows, cols] = score_candidates(self.mission, self.estimate, self.r, self.heading,
+                                                   c.center_distances[rows], c.radii[cols])
+        self.computed += rows.size
+        if self.cache is not None:
+            for i, j in zip(rows, cols):
+                self.cache[(self.key, i, j)] = self.values[i, j]
+
+
+def _coarse_mask(shape: tuple[int, int], stride: int) -> NDArray[np.bool_]:
+    """Every ``stride``-th candidate along each axis, and the last of each."""
+    mask = np.zeros(shape, dtype=bool)
+    mask[::stride, ::stride] = True
+    mask[-1, ::stride] = True
+    mask[::stride, -1] = True
+    mask[-1, -1] = True
+    return mask
+
+
+def _window_mask(shape: tuple[int, int], centre: tuple[int, int], reach: int, step: int) -> NDArray[np.bool_]:
+    """Nodes ``step`` apart within ``reach`` nodes of ``centre`` (aligned on it)."""
+    mask = np.zeros(shape, dtype=bool)
+    rows = np.arange(max(0, centre[0] - reach), min(shape[0], centre[0] + reach + 1))
+    cols = np.arange(max(0, centre[1] - reach), min(shape[1], centre[1] + reach + 1))
+    mask[np.ix_(rows[(rows - centre[0]) % step == 0], cols[(cols - centre[1]) % step == 0])] = True
+    return mask
+
+
+def search_formation(mission: Mission, estimate: NDArray, r: NDArray, heading: NDArray,
                      allowed: NDArray | None = None, search: str | None = None,
                      cache: dict | None = None) -> tuple[tuple[int, int], NDArray, int]:
     """``argmin`` of the metric over the candidate grid (5.5).
@@ -208,161 +526,134 @@ def search_formation(settings: MissionSettings, est: NDArray, r: NDArray, th: ND
     along each axis, then repeatedly the nodes at half the previous step within one previous
     step of the incumbent, down to a step of one node (a coarse map plus pattern search).
     ``allowed`` (bool, grid-shaped) excludes candidates (infeasible under the estimate).
-
-    ``cache`` (a dict kept across calls) memoises scores that do not depend on the vehicles'
-    states — the ``"steady"`` scoring is a function of the estimate and the candidate only — so
-    a mission whose estimate has settled re-scores nothing.
+    ``cache`` (a dict kept across calls) memoises steady scores (:class:`_CandidateScores`).
 
     Returns
     -------
     (index, values, evaluations) : grid index of the best candidate, the grid of values (NaN
         where not evaluated, inf where unusable or excluded), and the number of Gramians computed.
     """
-    use_cache = cache is not None and settings.scoring == "steady"
-    key0 = tuple(float(v) for v in est)
-    computed = 0
-    dgrid, agrid = settings.center_distances, settings.radii
-    shape = (dgrid.size, agrid.size)
-    values = np.full(shape, np.nan)
-    allowed = np.ones(shape, dtype=bool) if allowed is None else allowed
-    search = search or settings.search
-
-    def evaluate(mask: NDArray) -> None:
-        nonlocal computed
-        todo = mask & np.isnan(values)
-        values[todo & ~allowed] = np.inf
-        idx = np.nonzero(todo & allowed)
-        if use_cache:
-            hit = np.array([(key0, i, j) in cache for i, j in zip(*idx)], dtype=bool)
-            for i, j in zip(idx[0][hit], idx[1][hit]):
-                values[i, j] = cache[(key0, i, j)]
-            idx = (idx[0][~hit], idx[1][~hit])
-        if idx[0].size:
-            values[idx] = _score(settings, est, r, th, dgrid[idx[0]], agrid[idx[1]])
-            computed += idx[0].size
-            if use_cache:
-                for i, j in zip(*idx):
-                    cache[(key0, i, j)] = values[i, j]
-
-    if search == "grid":
-        evaluate(np.ones(shape, dtype=bool))
+    scores = _CandidateScores(mission, estimate, r, heading, allowed, cache)
+    shape = mission.candidates.shape
+    if (search or mission.candidates.search) == "grid":
+        scores.evaluate(np.ones(shape, dtype=bool))
     else:
-        s = settings.stride
-        coarse = np.zeros(shape, dtype=bool)
-        coarse[::s, ::s] = True
-        coarse[-1, ::s] = True
-        coarse[::s, -1] = True
-        coarse[-1, -1] = True
-        evaluate(coarse)
-        # pattern search: halve the step around the incumbent until it is one node
-        while s > 1:
-            best = np.unravel_index(np.argmin(np.where(np.isnan(values), np.inf, values)), shape)
-            h = s
-            s = max(1, s // 2)
-            window = np.zeros(shape, dtype=bool)
-            rows = np.arange(max(0, best[0] - h), min(shape[0], best[0] + h + 1))
-            cols = np.arange(max(0, best[1] - h), min(shape[1], best[1] + h + 1))
-            rows = rows[(rows - best[0]) % s == 0]
-            cols = cols[(cols - best[1]) % s == 0]
-            window[np.ix_(rows, cols)] = True
-            evaluate(window)
-    filled = np.where(np.isnan(values), np.inf, values)
-    best = np.unravel_index(np.argmin(filled), shape)
-    return (int(best[0]), int(best[1])), values, computed
+        step = mission.candidates.stride
+        scores.evaluate(_coarse_mask(shape, step))
+        while step > 1:
+            reach, step = step, max(1, step // 2)
+            scores.evaluate(_window_mask(shape, scores.best(), reach, step))
+    return scores.best(), scores.values, scores.computed
 
 
-def _rankine_predict(params, z):
-    """Flow (3.34) at the vehicles ``z`` for every grid cell, shape ``(n,) + grid shape``.
+def _initial_conditions(mission: Mission, rng: np.random.Generator, grid: Grid) -> tuple[NDArray, NDArray, NDArray]:
+    """Table 1 inputs: a random initial estimate (a grid node), positions and headings."""
+    estimate = np.array([rng.choice(axis) for axis in grid.axes])
+    box, n = mission.fleet.init_box, mission.fleet.n
+    r = (rng.uniform(-box, box, n) + 1j * rng.uniform(-box, box, n))[None, :]
+    heading = rng.uniform(-np.pi, np.pi, n)[None, :]
+    return estimate, r, heading
 
-    The Rankine profile is ``v_max`` times a function of ``(|z|, r_max, μ)``: the power law is
-    evaluated on the ``(r_max, μ)`` sub-grid only and scaled by ``v_max`` by broadcasting.
+
+def _feasible_candidates(mission: Mission, estimate: NDArray) -> NDArray | None:
+    """Candidates feasible under the estimate (None: no constraint, or nothing is feasible)."""
+    if not mission.candidates.feasible_only:
+        return None
+    c = mission.candidates
+    dd, aa = np.meshgrid(c.center_distances, c.radii, indexing="ij")
+    allowed = circle_feasible(RankineVortex(*estimate), estimate, dd, aa)
+    return allowed if allowed.any() else None  # nothing feasible: fall back to all candidates
+
+
+def _choose(mission: Mission, estimate: NDArray, r: NDArray, heading: NDArray, current: tuple[int, int] | None,
+            cache: dict) -> tuple[tuple[int, int], float, NDArray, int]:
+    """One optimisation (Table 1, step 4) with the hysteresis rule.
+
+    Returns
+    -------
+    (index, xi, values, evaluations) : the chosen candidate, its metric, the map, Gramians computed.
     """
-    r_max, v_max, mu = params
-    nd = np.ndim(r_max)
-    zz = np.asarray(z, dtype=complex).reshape((-1,) + (1,) * nd)
-    rho = np.abs(zz)
-    outside = rho > r_max
-    ratio = np.where(outside, rho / r_max, 1.0)
-    shape_fn = np.where(outside, ratio ** (-1.0 - mu), 1.0) / r_max
-    return (1j * zz) * shape_fn * v_max
+    best, values, n_eval = search_formation(mission, estimate, r, heading, _feasible_candidates(mission, estimate),
+                                            cache=cache)
+    h = mission.scoring.hysteresis
+    if current is None or h == 0:
+        return best, float(values[best]), values, n_eval
+    cur = values[current]
+    if np.isnan(cur):
+        c = mission.candidates
+        cur = score_candidates(mission, estimate, r, heading, c.center_distances[[current[0]]],
+                               c.radii[[current[1]]])[0]
+        n_eval += 1
+    if np.isfinite(cur) and not values[best] < (1 - h) * cur:
+        return current, float(cur), values, n_eval
+    return best, float(values[best]), values, n_eval
 
 
-def run_mission(settings: MissionSettings, seed: int) -> MissionResult:
+def run_mission(mission: Mission, seed: int) -> MissionResult:
     """Run one adaptive sampling mission (Table 1).
 
     Parameters
     ----------
-    settings : MissionSettings
+    mission : Mission
     seed : int
         Seeds the initial positions and headings, the initial estimate and the measurement noise.
+
+    Returns
+    -------
+    MissionResult
+
+    Raises
+    ------
+    FloatingPointError
+        If a vehicle state becomes non-finite.
     """
+    t_start = time.perf_counter()
     rng = np.random.default_rng(seed)
-    truth = RankineVortex(*settings.truth)
-    grid = settings.grid()
+    truth = mission.truth
+    grid = mission.estimator.grid
     filt = GridFilter(grid)
-    lik = GaussianLikelihood(_rankine_predict, settings.noise)
+    lik = mission.estimator.likelihood()
     history = GridHistory(grid)
-    lo = np.array([b[0] for b in settings.prior_bounds])
-    hi = np.array([b[1] for b in settings.prior_bounds])
-    # Table 1 input: a random initial estimate within the prior's support (a grid node)
-    est = np.array([rng.choice(axis) for axis in grid.axes])
-    r = (rng.uniform(-settings.init_box, settings.init_box, settings.n)
-         + 1j * rng.uniform(-settings.init_box, settings.init_box, settings.n))[None, :]
-    th = rng.uniform(-np.pi, np.pi, settings.n)[None, :]
-    chis, maps, feas_est, feas_true, ests = [], [], [], [], [est.copy()]
+    est, r, th = _initial_conditions(mission, rng, grid)
+    n = mission.fleet.n
+    c = mission.candidates
+    rec: dict[str, list] = {k: [] for k in ("chi", "xi", "maps", "fe", "ft", "pos", "head")}
+    ests = [est.copy()]
     evaluations = 0
     current = None
-    score_cache: dict = {}
-    steps_per_meas = round(settings.measure_every / settings.dt)
-    meas_per_iter = round(settings.t_opt / settings.measure_every)
-    store_stride = max(1, round(settings.store_every / settings.measure_every))
+    cache: dict = {}
+    store_stride = max(1, round(mission.store_every / mission.estimator.measure_every))
     traj, times = [r[0].copy()], [0.0]
     t = 0.0
     history.record(filt, t)
-    dgrid, agrid = settings.center_distances, settings.radii
-    for it in range(settings.iterations):
-        allowed = None
-        if settings.feasibility:
-            dd, aa = np.meshgrid(dgrid, agrid, indexing="ij")
-            allowed = circle_feasible(RankineVortex(*est), est, dd, aa)
-            if not allowed.any():
-                allowed = None  # nothing feasible under the estimate: fall back to all candidates
-        best, values, n_eval = search_formation(settings, est, r, th, allowed, cache=score_cache)
+    for _ in range(mission.iterations):
+        current, xi, values, n_eval = _choose(mission, est, r, th, current, cache)
         evaluations += n_eval
-        if current is not None and settings.hysteresis > 0:
-            cur = values[current]
-            if np.isnan(cur):
-                cur = _score(settings, est, r, th, dgrid[[current[0]]], agrid[[current[1]]])[0]
-                evaluations += 1
-            if np.isfinite(cur) and not values[best] < (1 - settings.hysteresis) * cur:
-                best = current
-        current = best
-        d, a = float(dgrid[best[0]]), float(agrid[best[1]])
-        chis.append((d, a))
-        maps.append(values)
-        feas_est.append(bool(circle_feasible(RankineVortex(*est), est, d, a)))
-        feas_true.append(bool(circle_feasible(truth, truth.params, d, a)))
-        for k in range(meas_per_iter):
-            r1, th1 = fly_circle("rankine", truth.params, est, r[0], th[0], a, distance=d, gain=settings.gain,
-                                 u_max=settings.u_max, nu_max=settings.nu_max, dt=settings.dt, nsteps=steps_per_meas)
+        d, a = float(c.center_distances[current[0]]), float(c.radii[current[1]])
+        for key, value in (("chi", (d, a)), ("xi", xi), ("maps", values), ("pos", r[0].copy()), ("head", th[0].copy()),
+                           ("fe", bool(circle_feasible(RankineVortex(*est), est, d, a))),
+                           ("ft", bool(circle_feasible(truth, truth.params, d, a)))):
+            rec[key].append(value)
+        for k in range(mission.measurements_per_iteration):
+            r1, th1 = fly_circle("rankine", truth.params, est, r[0], th[0], a, distance=d, gain=mission.steering.gain,
+                                 u_max=mission.fleet.u_max, nu_max=mission.steering.nu_max, dt=mission.dt,
+                                 nsteps=mission.steps_per_measurement)
             if not (np.all(np.isfinite(r1)) and np.all(np.isfinite(th1))):
                 raise FloatingPointError(f"mission seed {seed}: non-finite vehicle state at t = {t:g}")
             r, th = r1[None, :], th1[None, :]
-            t += settings.measure_every
-            noise = settings.noise * (rng.standard_normal(settings.n) + 1j * rng.standard_normal(settings.n))
-            meas = truth.velocity(r[0]) + noise
-            filt.update(lik, meas, z=r[0])
+            t += mission.estimator.measure_every
+            noise = mission.estimator.noise * (rng.standard_normal(n) + 1j * rng.standard_normal(n))
+            filt.update(lik, truth.velocity(r[0]) + noise, z=r[0])
             m = filt.map_estimate()
-            est = np.clip(np.array([m[p] for p in PARAMS]), lo, hi)
+            est = np.array([m[p] for p in PARAMS])  # a grid node (2.23)
             history.record(filt, t)
             if (k + 1) % store_stride == 0:
                 traj.append(r[0].copy())
                 times.append(t)
         ests.append(est.copy())
-    final = {p: float(v) for p, v in zip(PARAMS, est)}
-    err = {p: float(v - tv) for (p, v), tv in zip(final.items(), settings.truth)}
     return MissionResult(
-        chi=np.array(chis), xi_maps=maps, feasible_estimated=np.array(feas_est), feasible_true=np.array(feas_true),
-        estimates=np.array(ests), history=history.to_dataset(), trajectory=np.array(traj), times=np.array(times),
-        final_map=final, final_error=err, evaluations=evaluations, settings=settings,
+        seed=int(seed), chi=np.array(rec["chi"]), xi=np.array(rec["xi"]), feasible_estimated=np.array(rec["fe"]),
+        feasible_true=np.array(rec["ft"]), estimates=np.array(ests), evaluations=evaluations,
+        seconds=time.perf_counter() - t_start, xi_maps=np.stack(rec["maps"]), positions=np.array(rec["pos"]),
+        headings=np.array(rec["head"]), history=history.to_dataset(), trajectory=np.array(traj), times=np.array(times),
     )

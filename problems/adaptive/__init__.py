@@ -1,17 +1,16 @@
-"""Study: adaptive sampling (Table 1; Figs 5.8–5.13)."""
+"""Study: adaptive sampling (Table 1; Figs 5.8–5.13).
 
+``problem.py`` turns a problem file into the library's :class:`trajopt.adaptive.Mission`,
+``validate.py`` holds the verdict on a mission or a Monte Carlo, ``summary.py`` the tables and
+statistics both draw on, and ``figures.py`` the report figures.
+"""
+
+from problems.adaptive.figures import figures
 from problems.adaptive.problem import AdaptiveSampling
-from problems.adaptive.report import figures, validate as _closed_loop
+from problems.adaptive.validate import validate
 from problems.registry import Study
-from trajopt.verdict import Validation, Verdict, holds
 
 __all__ = ["AdaptiveSampling", "STUDY"]
-
-
-def validate(result):  # transitional: replaced by problems/adaptive/validate.py
-    r = _closed_loop(result)
-    return Validation(Verdict((holds("mission_completed", True),)), summary=r.extra.get("closed_loop", {}))
-
 
 STUDY = Study(name="adaptive_sampling", problem=AdaptiveSampling, validate=validate, figures=figures,
               methods=("mission",), summary="adaptive sampling with a grid Bayes filter in the loop (Table 1)")

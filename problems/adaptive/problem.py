@@ -4,8 +4,11 @@ Vehicles estimate the vortex ``Ω = (r_max, v_max, μ)`` with a grid-based Bayes
 flying circular formations ``χ = (|c0|, radius)``; every ``T_opt`` the formation that minimises
 the unobservability index under the current estimate is chosen (Figs 5.8–5.13). With
 ``montecarlo.missions > 1`` the study runs many seeded missions (random initial positions and
-initial estimates) through :func:`trajopt.sweep.parallel_map` and reports the statistics of
-Figs 5.9, 5.11 and 5.13.
+initial estimates) and reports the statistics of Figs 5.9, 5.11 and 5.13.
+
+The tables of a problem file are turned into the library's objects
+(:class:`trajopt.adaptive.Mission` and its parts) on construction, so that every bad value is
+reported under the field of the file that holds it.
 
 Problem files: ``adaptive_moderate.toml`` (Fig 5.8), ``adaptive_strong.toml`` (Fig 5.12),
 ``adaptive_montecarlo.toml`` (Figs 5.9/5.11/5.13).
@@ -14,18 +17,45 @@ Problem files: ``adaptive_moderate.toml`` (Fig 5.8), ``adaptive_strong.toml`` (F
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
 from problems.spec import GridSpec, decision_values
-from trajopt.adaptive import MissionSettings
-from trajopt.errors import ProblemValueError
-from trajopt.gramian import metric
+from trajopt import adaptive
+from trajopt.errors import ProblemTypeError, ProblemValueError
+from trajopt.estimation import Grid
+from trajopt.flows import RankineVortex
 
-__all__ = ["TrueFlow", "Estimator", "Decision", "Vehicles", "Steering", "Observability", "Mission", "MonteCarlo",
-           "Simulation", "SolverSpec", "AdaptiveSampling"]
+__all__ = ["TrueFlow", "Estimator", "Decision", "Vehicles", "Steering", "Observability", "Algorithm", "MonteCarlo",
+           "Simulation", "SolverSpec", "AdaptiveSampling", "file_fields"]
+
+
+@contextmanager
+def file_fields(names: Mapping[str, str]) -> Iterator[None]:
+    """Re-raise a library error under the problem file's name of the field.
+
+    Parameters
+    ----------
+    names : mapping
+        Library parameter name (the error's ``field``) to the file's field name; names not in
+        it are kept.
+    """
+    try:
+        yield
+    except (ProblemValueError, ProblemTypeError) as exc:
+        where = names.get(exc.field, exc.field)
+        if where == exc.field:
+            raise
+        raise type(exc)(where, str(exc)[len(exc.field) + 2:]) from None
+
+
+def _built(obj: Any, value: Any) -> None:
+    """Keep a library object built from a frozen spec (a non-init field)."""
+    object.__setattr__(obj, "_built", value)
 
 
 @dataclass(frozen=True)
@@ -36,16 +66,24 @@ class TrueFlow:
     r_max: float = 30.0
     v_max: float = 0.6
     mu: float = 0.8
+    _built: RankineVortex = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        from trajopt.flows import RankineVortex
+        _built(self, RankineVortex(self.r_max, self.v_max, self.mu))
 
-        RankineVortex(self.r_max, self.v_max, self.mu)
+    def build(self) -> RankineVortex:
+        return self._built
 
 
 @dataclass(frozen=True)
 class Estimator:
-    """Grid-based recursive Bayesian filter over a uniform prior (2.22)–(2.25), likelihood (4.32)."""
+    """Grid-based recursive Bayesian filter over a uniform prior (2.22)–(2.25), likelihood (4.32).
+
+    Each parameter's ``[lower, upper]`` is split into ``cells`` equal cells with nodes at
+    ``lower + h, lower + 2h, ..., upper``: the lower bound itself is not a node (``r_max = 0``
+    is a singular vortex), so with the default bounds round values such as (30, 0.6, 0.8) are
+    nodes.
+    """
 
     r_max: tuple[float, ...] = (0.0, 100.0)
     v_max: tuple[float, ...] = (0.0, 1.0)
@@ -53,20 +91,29 @@ class Estimator:
     cells: tuple[int, ...] = (50, 25, 25)
     noise: float = 0.05
     measure_every: float = 1.0
+    _built: adaptive.GridEstimator = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        for name in ("r_max", "v_max", "mu"):
+        for name in adaptive.PARAMS:
             b = getattr(self, name)
             if len(b) != 2 or not b[0] < b[1]:
-                raise ProblemValueError(f"estimator.{name}", f"must be [lower, upper] with lower < upper, got {list(b)}")
+                raise ProblemValueError(name, f"must be [lower, upper] with lower < upper, got {list(b)}")
             if b[0] < 0:
-                raise ProblemValueError(f"estimator.{name}", f"lower bound must be >= 0, got {b[0]}")
+                raise ProblemValueError(name, f"lower bound must be >= 0, got {b[0]}")
         if len(self.cells) != 3 or min(self.cells) < 2:
-            raise ProblemValueError("estimator.cells", f"must be three integers >= 2, got {list(self.cells)}")
-        if not self.noise > 0:
-            raise ProblemValueError("estimator.noise", f"must be > 0, got {self.noise}")
-        if not self.measure_every > 0:
-            raise ProblemValueError("estimator.measure_every", f"must be > 0, got {self.measure_every}")
+            raise ProblemValueError("cells", f"must be three integers >= 2, got {list(self.cells)}")
+        with file_fields({f"axes.{p}": p for p in adaptive.PARAMS}):
+            grid = Grid({p: np.linspace(*getattr(self, p), c + 1)[1:] for p, c in zip(adaptive.PARAMS, self.cells)})
+        _built(self, adaptive.GridEstimator(grid, self.noise, self.measure_every))
+
+    def build(self) -> adaptive.GridEstimator:
+        return self._built
+
+
+#: library names of :class:`trajopt.adaptive.Candidates` -> fields of the ``decision`` table
+_DECISION = {"center_distances": "center_distance", "radii": "radius"}
+#: ... and of the ``algorithm`` table
+_SEARCH = {"search": "search", "stride": "stride", "feasible_only": "feasibility"}
 
 
 @dataclass(frozen=True)
@@ -77,25 +124,24 @@ class Decision:
     radius: float | GridSpec = 10.0
 
     def __post_init__(self) -> None:
-        if np.any(decision_values(self.center_distance) < 0):
-            raise ProblemValueError("decision.center_distance", "must be >= 0")
-        if np.any(decision_values(self.radius) <= 0):
-            raise ProblemValueError("decision.radius", "must be > 0")
+        with file_fields(_DECISION):
+            adaptive.Candidates(decision_values(self.center_distance), decision_values(self.radius))
 
 
 @dataclass(frozen=True)
 class Vehicles:
+    """The sampling vehicles (3.12); initial positions uniform in ``[-init_box, init_box]²``."""
+
     n: int = 5
     u_max: float = math.pi / 2
-    init_box: float = 60.0  # initial positions uniform in [-init_box, init_box]²
+    init_box: float = 60.0
+    _built: adaptive.Fleet = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        if self.n < 1:
-            raise ProblemValueError("vehicles.n", f"must be >= 1, got {self.n}")
-        if not self.u_max > 0:
-            raise ProblemValueError("vehicles.u_max", f"must be > 0, got {self.u_max}")
-        if not self.init_box > 0:
-            raise ProblemValueError("vehicles.init_box", f"must be > 0, got {self.init_box}")
+        _built(self, adaptive.Fleet(self.n, self.u_max, self.init_box))
+
+    def build(self) -> adaptive.Fleet:
+        return self._built
 
 
 @dataclass(frozen=True)
@@ -104,29 +150,35 @@ class Steering:
 
     gain: float = 0.1
     nu_max: float = math.pi / 2
+    _built: adaptive.Steering = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        if not self.gain > 0:
-            raise ProblemValueError("steering.gain", f"must be > 0, got {self.gain}")
+        _built(self, adaptive.Steering(self.gain, self.nu_max))
+
+    def build(self) -> adaptive.Steering:
+        return self._built
+
+
+#: library names of :class:`trajopt.adaptive.Scoring` -> fields of the ``algorithm`` table
+_SCORING = {"mode": "scoring", "hysteresis": "hysteresis"}
 
 
 @dataclass(frozen=True)
 class Observability:
-    horizon: float = 150.0       # T_opt
+    """The objective: a Gramian metric over the horizon ``T_opt`` with relative perturbations."""
+
+    horizon: float = 150.0
     perturbation: float = 0.2
     metric: str = "unobservability_index"
 
     def __post_init__(self) -> None:
-        if not self.horizon > 0:
-            raise ProblemValueError("observability.horizon", f"must be > 0, got {self.horizon}")
-        if not 0 < self.perturbation < 1:
-            raise ProblemValueError("observability.perturbation", f"must be in (0, 1), got {self.perturbation}")
-        metric(np.eye(2), self.metric)
+        adaptive.Scoring(self.horizon, self.perturbation, self.metric)
 
 
 @dataclass(frozen=True)
-class Mission:
-    """The adaptive algorithm's settings (Table 1) and its stabilising options."""
+class Algorithm:
+    """The adaptive algorithm's settings (Table 1) and its stabilising options (the file's
+    ``[algorithm]`` table)."""
 
     duration: float = 1350.0
     scoring: Literal["transient", "steady", "steady+transient"] = "transient"
@@ -137,47 +189,72 @@ class Mission:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        if not self.duration > 0:
-            raise ProblemValueError("mission.duration", f"must be > 0, got {self.duration}")
-        if not 0 <= self.hysteresis < 1:
-            raise ProblemValueError("mission.hysteresis", f"must be in [0, 1), got {self.hysteresis}")
-        if self.stride < 1:
-            raise ProblemValueError("mission.stride", f"must be >= 1, got {self.stride}")
+        if not (math.isfinite(self.duration) and self.duration > 0):
+            raise ProblemValueError("duration", f"must be finite and > 0, got {self.duration}")
+        with file_fields(_SCORING):
+            adaptive.Scoring(mode=self.scoring, hysteresis=self.hysteresis)
+        with file_fields(_SEARCH):
+            adaptive.Candidates(search=self.search, stride=self.stride, feasible_only=self.feasibility)
+        if self.seed < 0:
+            raise ProblemValueError("seed", f"must be >= 0, got {self.seed}")
 
 
 @dataclass(frozen=True)
 class MonteCarlo:
-    """Many missions with seeds ``seed, seed+1, ...`` (random positions and initial estimates)."""
+    """Many missions with seeds ``algorithm.seed, algorithm.seed + 1, ...`` (random positions and
+    initial estimates)."""
 
     missions: int = 1
+
+    def __post_init__(self) -> None:
+        if self.missions < 1:
+            raise ProblemValueError("missions", f"must be >= 1, got {self.missions}")
+
+
+@dataclass(frozen=True)
+class Simulation:
+    """Integration settings (fixed-step RK4)."""
+
+    dt: float = 0.1
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.dt) and self.dt > 0):
+            raise ProblemValueError("dt", f"must be finite and > 0, got {self.dt}")
+
+
+@dataclass(frozen=True)
+class SolverSpec:
+    """How the missions are run (the defaults of ``solve(method="mission")``'s options).
+
+    ``n_jobs`` workers on a joblib ``backend`` run a Monte Carlo; ``cache_dir`` (when not
+    empty) is its resume cache. None of them changes the result.
+    """
+
+    method: Literal["mission"] = "mission"
     n_jobs: int = 2
     backend: Literal["loky", "dask", "threading", "sequential"] = "loky"
     cache_dir: str = ""
 
     def __post_init__(self) -> None:
-        if self.missions < 1:
-            raise ProblemValueError("montecarlo.missions", f"must be >= 1, got {self.missions}")
-        if self.n_jobs == 0 or self.n_jobs < -1:
-            raise ProblemValueError("montecarlo.n_jobs", f"must be >= 1 or -1, got {self.n_jobs}")
+        if not (self.n_jobs == -1 or 1 <= self.n_jobs <= 64):
+            raise ProblemValueError("n_jobs", f"must be in [1, 64] or -1 (all cores), got {self.n_jobs}")
 
 
-@dataclass(frozen=True)
-class Simulation:
-    dt: float = 0.1
-
-    def __post_init__(self) -> None:
-        if not self.dt > 0:
-            raise ProblemValueError("simulation.dt", f"must be > 0, got {self.dt}")
-
-
-@dataclass(frozen=True)
-class SolverSpec:
-    method: Literal["mission"] = "mission"
+#: library names of :class:`trajopt.adaptive.Mission`'s own checks -> paths in the file
+_MISSION = {"duration": "algorithm.duration", "dt": "simulation.dt", "estimator.measure_every": "estimator.measure_every"}
 
 
 @dataclass(frozen=True)
 class AdaptiveSampling:
-    """The adaptive sampling study, frozen and self-validating."""
+    """The adaptive sampling study, frozen and self-validating.
+
+    Examples
+    --------
+    >>> from problems import load_problem
+    >>> p = load_problem("adaptive_moderate", ["algorithm.duration=300.0"])
+    >>> p.mission().iterations, p.seeds()
+    (2, [1])
+    """
 
     study: Literal["adaptive_sampling"] = "adaptive_sampling"
     title: str = ""
@@ -187,45 +264,29 @@ class AdaptiveSampling:
     vehicles: Vehicles = field(default_factory=Vehicles)
     steering: Steering = field(default_factory=Steering)
     observability: Observability = field(default_factory=Observability)
-    mission: Mission = field(default_factory=Mission)
+    algorithm: Algorithm = field(default_factory=Algorithm)
     montecarlo: MonteCarlo = field(default_factory=MonteCarlo)
     simulation: Simulation = field(default_factory=Simulation)
     solver: SolverSpec = field(default_factory=SolverSpec)
-
-    kind = "mission"
-    methods = ("mission",)
+    _mission: adaptive.Mission = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        self.settings()  # cross-field checks (whole iterations, divisible steps) with named fields
+        with file_fields({k: f"decision.{v}" for k, v in _DECISION.items()} | {k: f"algorithm.{v}" for k, v in _SEARCH.items()}):
+            candidates = adaptive.Candidates(decision_values(self.decision.center_distance),
+                                             decision_values(self.decision.radius), self.algorithm.search,
+                                             self.algorithm.stride, self.algorithm.feasibility)
+        o = self.observability
+        scoring = adaptive.Scoring(o.horizon, o.perturbation, o.metric, self.algorithm.scoring, self.algorithm.hysteresis)
+        with file_fields(_MISSION):
+            built = adaptive.Mission(self.flow.build(), self.estimator.build(), candidates, scoring, self.steering.build(),
+                                     self.vehicles.build(), self.algorithm.duration, self.simulation.dt)
+        object.__setattr__(self, "_mission", built)
 
-    @property
-    def objective_metric(self) -> str:
-        return self.observability.metric
+    # --- the MissionProblem protocol (solvers.protocols) -----------------------------------
+    def mission(self) -> adaptive.Mission:
+        """The library's mission built from the file."""
+        return self._mission
 
-    def settings(self) -> MissionSettings:
-        """The library-level settings of one mission."""
-        e = self.estimator
-        return MissionSettings(
-            truth=(self.flow.r_max, self.flow.v_max, self.flow.mu),
-            prior_bounds=(tuple(e.r_max), tuple(e.v_max), tuple(e.mu)),
-            prior_cells=tuple(e.cells),
-            n=self.vehicles.n,
-            center_distances=decision_values(self.decision.center_distance),
-            radii=decision_values(self.decision.radius),
-            t_opt=self.observability.horizon,
-            t_final=self.mission.duration,
-            dt=self.simulation.dt,
-            measure_every=e.measure_every,
-            noise=e.noise,
-            gain=self.steering.gain,
-            u_max=self.vehicles.u_max,
-            nu_max=self.steering.nu_max,
-            perturbation=self.observability.perturbation,
-            metric=self.observability.metric,
-            scoring=self.mission.scoring,
-            hysteresis=self.mission.hysteresis,
-            feasibility=self.mission.feasibility,
-            search=self.mission.search,
-            stride=self.mission.stride,
-            init_box=self.vehicles.init_box,
-        )
+    def seeds(self) -> list[int]:
+        """Seeds of the missions to fly: ``algorithm.seed`` and the next ``montecarlo.missions - 1``."""
+        return [self.algorithm.seed + k for k in range(self.montecarlo.missions)]
