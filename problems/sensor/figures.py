@@ -35,6 +35,15 @@ def _save(fig, path: Path, caption: str) -> Captioned:
     return [(caption, path)]
 
 
+def _label(ax, xlabel: str, ylabel: str, title: str, *, legend: int | None = None) -> None:
+    """Axis labels, a legend in ``legend``-point type when given, and a 9-point title."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    if legend:
+        ax.legend(fontsize=legend)
+    ax.set_title(title, fontsize=9)
+
+
 def _summary(result) -> dict:
     return result.validation.summary if result.validation is not None else {}
 
@@ -94,10 +103,7 @@ def metric_curves_figure(result, out: Path) -> Captioned:
             y = vals / np.log(10.0) if m == "log_det" else np.log10(np.where(vals > 0, vals, np.nan))
         ax.plot(ds[dim].values, y, lw=1.2, label={"diag_0": "W(1,1) speed", "diag_1": "W(2,2) angle"}.get(m, m))
     ax.axvline(180.0, color="0.5", ls=":", lw=0.8)
-    ax.set_xlabel("polar angle of the sensor (deg)")
-    ax.set_ylabel("log10 metric")
-    ax.legend(fontsize=7)
-    ax.set_title("single-sensor metrics (Fig 7.3)", fontsize=9)
+    _label(ax, "polar angle of the sensor (deg)", "log10 metric", "single-sensor metrics (Fig 7.3)", legend=7)
     return _save(fig, out / "metric_curves.png", "single-sensor metrics against polar angle (Fig 7.3)")
 
 
@@ -114,10 +120,8 @@ def optimal_angle_figure(result, out: Path) -> Captioned:
     ax.plot(al, best["diag_1"], "s-", ms=3, label="best W(2,2)")
     ax.plot(al, best["unobservability_index"], "^-", ms=3, label="best ξ")
     ax.axhspan(175, 185, color="C3", alpha=0.1, label="nose ± 5°")
-    ax.set_xlabel("angle of attack (deg)")
-    ax.set_ylabel("optimal polar angle (deg)")
-    ax.legend(fontsize=7)
-    ax.set_title(f"optimal single-sensor angle, U = {env['U'][0]} m/s (Fig 7.4b)", fontsize=9)
+    _label(ax, "angle of attack (deg)", "optimal polar angle (deg)",
+           f"optimal single-sensor angle, U = {env['U'][0]} m/s (Fig 7.4b)", legend=7)
     return _save(fig, out / "optimal_angle.png", "optimal single-sensor angle against angle of attack (Fig 7.4b)")
 
 
@@ -149,10 +153,8 @@ def kl_histogram_figure(result, out: Path) -> Captioned:
         ax.axvline(mc["kl_heuristic"], color="C0", ls="--", label=f"heuristic (beats {100 * mc['heuristic_beats']:.2f} %)")
     if mc["kl_design"] is not None:
         ax.axvline(mc["kl_design"], color="C3", ls="--", label=f"optimised (beats {100 * mc['design_beats']:.2f} %)")
-    ax.set_xlabel("KL divergence from a delta at the truth (nats)")
-    ax.set_ylabel("random configurations")
-    ax.legend(fontsize=8)
-    ax.set_title(f"{mc['n_random']} random {result.problem.flow_sensors.n}-sensor configurations (Fig 7.6)", fontsize=9)
+    _label(ax, "KL divergence from a delta at the truth (nats)", "random configurations",
+           f"{mc['n_random']} random {result.problem.flow_sensors.n}-sensor configurations (Fig 7.6)", legend=8)
     return _save(fig, out / "kl_histogram.png", "KL divergence of random configurations, heuristic and design (Fig 7.6)")
 
 
@@ -198,9 +200,7 @@ def kl_sym_figures(result, out: Path) -> Captioned:
         mesh = ax.pcolormesh(km["kl_sym_alpha_deg"], km["kl_sym_U"], np.asarray(km["kl_sym"]), shading="nearest",
                              cmap="magma")
         fig.colorbar(mesh, ax=ax, label="symmetrised KL (nats)")
-        ax.set_xlabel("α (deg)")
-        ax.set_ylabel("U (m/s)")
-        ax.set_title(f"flow vs pressure information, {name} array (Fig 7.8)", fontsize=9)
+        _label(ax, "α (deg)", "U (m/s)", f"flow vs pressure information, {name} array (Fig 7.8)")
         figs += _save(fig, out / f"kl_sym_{name}.png", f"symmetrised KL between modalities, {name} array (Fig 7.8)")
     return figs
 
@@ -218,10 +218,8 @@ def rheotaxis_figure(result, out: Path) -> Captioned:
     t_half = tr.t[tr.t.size // 2]
     for sign in (1, -1):
         ax.hlines(tr.alpha_des_deg + sign * rh["bound_deg"], t_half, tr.t[-1], colors="C3", lw=0.8, linestyles=":")
-    ax.set_xlabel("t (s)")
-    ax.set_ylabel("angle of attack (deg)")
-    ax.legend(fontsize=8)
-    ax.set_title("rheotaxis with the design's sensors (Fig 7.9); dotted: the ultimate bound", fontsize=9)
+    _label(ax, "t (s)", "angle of attack (deg)", "rheotaxis with the design's sensors (Fig 7.9); dotted: the ultimate bound",
+           legend=8)
     return _save(fig, out / "rheotaxis.png", "closed-loop rheotaxis (Fig 7.9)")
 
 

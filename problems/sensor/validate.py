@@ -56,9 +56,9 @@ import numpy as np
 
 from problems.sensor import analysis
 from problems.sensor.problem import PROTOTYPE_FLOW_DEG, PROTOTYPE_PRESSURE_DEG, FoilSpec
-from trajopt.verdict import Check, Validation, Verdict, at_least, at_most, holds
+from trajopt.verdict import Check, Validation, Verdict, at_least, at_most, holds, relative_difference
 
-__all__ = ["validate", "SensorTraces", "measurement_map_gramian", "OBJECTIVE_RTOL", "MEASUREMENT_MAP_EPS",
+__all__ = ["validate", "SensorTraces", "measurement_map_gramian", "ultimate_bound", "OBJECTIVE_RTOL", "MEASUREMENT_MAP_EPS",
            "MEASUREMENT_MAP_RTOL", "BOUND_RTOL", "GAP_RTOL", "MAP_TOLERANCE_CELLS", "RHEOTAXIS_SIGMAS",
            "HEURISTIC_SHAPES_XI0"]
 
@@ -108,7 +108,7 @@ def _design_feasible(p, x: dict) -> Check:
         if group.n == 0:
             continue
         cand = group.candidates.angles()
-        off = [a for a in chosen if np.min(np.abs(cand - a)) > _ANGLE_MATCH_DEG]
+        off = [float(a) for a in chosen if np.min(np.abs(cand - a)) > _ANGLE_MATCH_DEG]
         if chosen.size != group.n:
             problems_found.append(f"{name}: {chosen.size} angles, the problem places {group.n}")
         if np.unique(np.round(chosen, 9)).size != chosen.size:
@@ -122,15 +122,10 @@ def _design_feasible(p, x: dict) -> Check:
 def _objective_difference(metric_name: str, a: float, b: float) -> float:
     """Relative difference; for log det (nats) relative to at least 1 nat, since a difference of
     log dets is itself a relative change of the Gramian."""
-    a, b = float(a), float(b)
-    if np.isnan(a) or np.isnan(b):
-        return float("nan")
-    if a == b:
-        return 0.0
-    if not (np.isfinite(a) and np.isfinite(b)):
-        return float("inf")
-    floor = 1.0 if metric_name == "log_det" else 0.0
-    return abs(a - b) / max(abs(a), abs(b), floor)
+    rel = relative_difference(a, b)
+    if metric_name != "log_det" or not np.isfinite(rel) or rel == 0.0:
+        return rel
+    return abs(a - b) / max(abs(a), abs(b), 1.0)
 
 
 def measurement_map_gramian(p, x: dict, eps: float = MEASUREMENT_MAP_EPS) -> np.ndarray:
@@ -272,12 +267,12 @@ def _rheotaxis(p, x: dict) -> tuple[list[Check], dict, object]:
     cell = float(np.diff(p.validation_axes()[1][:2])[0])
     tol = RHEOTAXIS_SIGMAS * sigma_cr + 0.5 * cell if np.isfinite(sigma_cr) else float("nan")
     final = abs(trace.final_alpha_deg - trace.alpha_des_deg)
+    why = (f"max |α̂ − α| over the second half, degrees; {RHEOTAXIS_SIGMAS:g} × σ_α = {sigma_cr:.3g}° "
+           f"(Cramér–Rao, one shot) + half a cell") if np.isfinite(sigma_cr) else "α is not observable by this array at α_des"
     checks = [
-        at_most("rheotaxis_estimate_error", zeta, tol,
-                f"max |α̂ − α| over the second half, degrees; {RHEOTAXIS_SIGMAS:g} × σ_α = {sigma_cr:.3g}° (Cramér–Rao, "
-                f"one shot) + half a cell" if np.isfinite(sigma_cr) else "α is not observable by this array at α_des"),
-        at_most("rheotaxis_bound", final, bound,
-                f"final |α − α_des|, degrees, against the ultimate bound of (7.29) from the filter's error ζ = {zeta:.3g}°"),
+        at_most("rheotaxis_estimate_error", zeta, tol, why),
+        at_most("rheotaxis_bound", final, bound, f"final |α − α_des|, degrees, against the ultimate bound of (7.29) "
+                                                 f"from the filter's error ζ = {zeta:.3g}°"),
     ]
     summary = {"final_alpha_deg": trace.final_alpha_deg, "alpha_des_deg": trace.alpha_des_deg,
                "zeta_deg": zeta, "bound_deg": bound, "within_bound": bool(final <= bound),

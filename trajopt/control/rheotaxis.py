@@ -19,12 +19,17 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from trajopt.errors import ProblemValueError
 from trajopt.estimation import Grid, GridFilter, PrecomputedGaussian
+
+if TYPE_CHECKING:
+    from trajopt.flows.foil import FoilUniformFlow
+    from trajopt.lateral_line import LateralLine
 
 __all__ = ["rheotaxis_rate", "lateral_line_likelihood", "simulate_rheotaxis", "RheotaxisTrace"]
 
@@ -111,7 +116,7 @@ def _grid_theta(grid: Grid, speed_axis: str, alpha_axis: str) -> NDArray:
     return np.stack(np.broadcast_arrays(u, np.deg2rad(a)), axis=-1)
 
 
-def lateral_line_likelihood(line, flow, grid: Grid, measurement_std: ArrayLike, *, speed_axis: str = "U",
+def lateral_line_likelihood(line: LateralLine, flow: FoilUniformFlow, grid: Grid, measurement_std: ArrayLike, *, speed_axis: str = "U",
                             alpha_axis: str = "alpha_deg") -> PrecomputedGaussian:
     """The Gaussian likelihood (7.24)–(7.25) of a lateral line's measurements, tabulated on a grid.
 
@@ -151,8 +156,8 @@ def _check_loop(steps: int, dt: float, gain: float, std: NDArray, m: int) -> Non
 
 
 def simulate_rheotaxis(
-    line,
-    flow,
+    line: LateralLine,
+    flow: FoilUniformFlow,
     filt: GridFilter,
     *,
     steps: int,
@@ -196,24 +201,23 @@ def simulate_rheotaxis(
     RheotaxisTrace
     """
     m = line.n_flow + line.n_differences
-    std = np.broadcast_to(np.asarray(measurement_std, dtype=float), (m,)) if np.ndim(measurement_std) == 0 \
-        else np.asarray(measurement_std, dtype=float)
+    std = np.asarray(measurement_std, dtype=float)
+    std = np.full(m, float(std)) if std.ndim == 0 else std
     _check_loop(steps, dt, gain, std, m)
-    grid = filt.grid
-    lik = lateral_line_likelihood(line, flow, grid, std, speed_axis=speed_axis, alpha_axis=alpha_axis)
-    U, alpha = float(flow.U), float(np.rad2deg(flow.alpha))
+    lik = lateral_line_likelihood(line, flow, filt.grid, std, speed_axis=speed_axis, alpha_axis=alpha_axis)
     complex_valued = np.iscomplexobj(lik.prediction)
+    U, alpha = float(flow.U), float(np.rad2deg(flow.alpha))
     rows: dict[str, list] = {k: [] for k in ("alpha", "hat", "std", "U_hat", "rate", "ma", "mu")}
     for _ in range(int(steps)):
         beta = line.measurements(flow, _true_theta(U, alpha)) + _noise(rng, std, complex_valued)
-        filt.update(lik, beta)
-        est = filt.map_estimate()
-        rate = rheotaxis_rate(est[alpha_axis], alpha_des_deg, gain)
-        marg = filt.marginals()
-        for key, value in (("alpha", alpha), ("hat", est[alpha_axis]), ("std", filt.std()[alpha_axis]),
-                           ("U_hat", est[speed_axis]), ("rate", rate), ("ma", marg[alpha_axis]), ("mu", marg[speed_axis])):
+        filt.update(lik, beta)  # (7.26)
+        est, marg = filt.map_estimate(), filt.marginals()
+        rate = rheotaxis_rate(est[alpha_axis], alpha_des_deg, gain)  # (7.28)
+        step = {"alpha": alpha, "hat": est[alpha_axis], "std": filt.std()[alpha_axis], "U_hat": est[speed_axis],
+                "rate": rate, "ma": marg[alpha_axis], "mu": marg[speed_axis]}
+        for key, value in step.items():
             rows[key].append(value)
-        alpha = alpha + rate * dt
+        alpha = alpha + rate * dt  # (7.29), first order
         filt.motion_update({alpha_axis: rate * dt}, noise_std=dict(process_std), boundary="clamp")
     return RheotaxisTrace(t=dt * np.arange(int(steps)), alpha_deg=np.array(rows["alpha"]),
                           alpha_hat_deg=np.array(rows["hat"]), alpha_std_deg=np.array(rows["std"]),
