@@ -244,6 +244,17 @@ def certify(design: DesignGramians, points: list[np.ndarray], objective: float, 
     return stats, ok
 
 
+def _certificate(design: DesignGramians, idx: list[np.ndarray], obj: float, opts: GreedyOptions) -> tuple[dict, bool]:
+    """The greedy design's certificate entries and whether they prove it optimal."""
+    if len(design.groups) == 1 and design.groups[0].n_select == 1:
+        # choosing one sensor: the first greedy step scored every candidate, the choice is exact
+        return {"bound": obj, "certified_gap": 0.0, "relative_gap": 0.0,
+                "certificate": "single choice: every candidate scored"}, True
+    if opts.certify and design.metric.relaxable:
+        return certify(design, lambda poly: [poly.lift(idx)], obj, opts.gap_tol)
+    return {}, False
+
+
 def solve_greedy(problem: SubsetProblem | DesignGramians, **options) -> Result:
     """Greedy selection plus swap refinement.
 
@@ -276,15 +287,8 @@ def solve_greedy(problem: SubsetProblem | DesignGramians, **options) -> Result:
         stats["wall_time"] = time.perf_counter() - t0
         return Result(STATUS_MAP["no_finite"], f"greedy found no configuration with a finite {design.metric}",
                       x=design.decision(idx), stats=stats, problem=problem)
-    certified = False
-    if len(design.groups) == 1 and design.groups[0].n_select == 1:
-        # choosing one sensor: the first greedy step scored every candidate, the choice is exact
-        certified = True
-        stats.update({"bound": obj, "certified_gap": 0.0, "relative_gap": 0.0,
-                      "certificate": "single choice: every candidate scored"})
-    elif opts.certify and design.metric.relaxable:
-        cert, certified = certify(design, lambda poly: [poly.lift(idx)], obj, opts.gap_tol)
-        stats.update(cert)
+    cert, certified = _certificate(design, idx, obj, opts)
+    stats.update(cert)
     stats["wall_time"] = time.perf_counter() - t0
     if not converged:
         key, msg = "swap_limit", f"stopped after max_swaps = {opts.max_swaps} exchanges"

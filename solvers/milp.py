@@ -29,7 +29,6 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
-import numpy as np
 
 from solvers.greedy import greedy_indices, swap_refine
 from solvers.milp_cuts import CutGenerator

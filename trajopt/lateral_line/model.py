@@ -8,12 +8,13 @@ from math import comb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from trajopt.errors import ProblemValueError
 from trajopt.flows.foil import FoilFlow, JoukowskiFoil
 from trajopt.lateral_line.sensors import (
     _angles,
     _batched,
+    _check_length,
     _check_measurement,
+    _check_rho,
     _direction,
     _measure,
     _theta,
@@ -61,10 +62,8 @@ class LateralLine:
         _check_measurement(self.measurement, "measurement")
         _angles(self.flow_angles_deg, "flow_angles_deg")
         _angles(self.pressure_angles_deg, "pressure_angles_deg")
-        if not (np.isfinite(self.length) and self.length >= 0):
-            raise ProblemValueError("length", f"must be >= 0 cm, got {self.length}")
-        if not (np.isfinite(self.rho) and self.rho > 0):
-            raise ProblemValueError("rho", f"must be > 0 kg/m³, got {self.rho}")
+        _check_length(self.length)
+        _check_rho(self.rho)
 
     @property
     def n_flow(self) -> int:

@@ -70,6 +70,16 @@ def _check_param(kind: str, field_name: str = "parameterisation") -> str:
     return kind
 
 
+def _check_length(length: float) -> None:
+    if not (np.isfinite(length) and length >= 0):
+        raise ProblemValueError("length", f"must be >= 0 cm, got {length}")
+
+
+def _check_rho(rho: float) -> None:
+    if not (np.isfinite(rho) and rho > 0):
+        raise ProblemValueError("rho", f"must be > 0 kg/m³, got {rho}")
+
+
 def _angles(values: ArrayLike, field_name: str) -> NDArray[np.float64]:
     a = np.asarray(values, dtype=float).reshape(-1)
     if not np.all(np.isfinite(a)):
@@ -92,8 +102,7 @@ def sensor_tips(foil: JoukowskiFoil, polar_deg: ArrayLike, length: float) -> tup
     -------
     (tips, normals, tangents) : complex ndarrays of shape (n,)
     """
-    if not (np.isfinite(length) and length >= 0):
-        raise ProblemValueError("length", f"must be >= 0 cm, got {length}")
+    _check_length(length)
     a = _angles(polar_deg, "polar_deg")
     n = foil.normal(a)
     return foil.surface_point(a) + float(length) * n, n, 1j * n
@@ -208,8 +217,7 @@ def pressure_jacobians(
         ``∂P/∂θ = −ρ Re(f̄ ∂f/∂θ) · 10⁻³``.
     """
     _check_param(parameterisation)
-    if not (np.isfinite(rho) and rho > 0):
-        raise ProblemValueError("rho", f"must be > 0 kg/m³, got {rho}")
+    _check_rho(rho)
     th = _theta(flow, theta)
     zs = flow.foil.surface_point(_angles(polar_deg, "polar_deg"))
     zb = _batched(zs, th)
