@@ -70,7 +70,8 @@ def gradient_angle_errors(n: int, target: tuple[float, float]) -> np.ndarray:
     x, y, xx, yy = square(n)
     field = cost_to_go((x, y), np.ones(xx.shape), target)
     d = np.hypot(xx - target[0], yy - target[1])
-    cosine = (field.grad_x * (xx - target[0]) + field.grad_y * (yy - target[1])) / np.hypot(field.grad_x, field.grad_y) / np.maximum(d, 1e-12)
+    dot = field.grad_x * (xx - target[0]) + field.grad_y * (yy - target[1])
+    cosine = dot / np.hypot(field.grad_x, field.grad_y) / np.maximum(d, 1e-12)
     keep = d > 0.3
     keep[[0, -1], :] = keep[:, [0, -1]] = False
     return np.degrees(np.arccos(np.clip(cosine[keep], -1.0, 1.0)))

@@ -52,7 +52,9 @@ def check_cost(values: ArrayLike, shape: tuple[int, int]) -> NDArray[np.float64]
     if bad.any():
         i, j = np.argwhere(bad)[0]
         raise ProblemValueError(
-            "cost", f"must be > 0 and not NaN (+inf masks a node); {int(bad.sum())} bad value(s), first {arr[i, j]} at node ({i}, {j})"
+            "cost",
+            f"must be > 0 and not NaN (+inf masks a node); {int(bad.sum())} bad value(s),"
+            f" first {arr[i, j]} at node ({i}, {j})",
         )
     if not np.isfinite(arr).any():
         raise ProblemValueError("cost", "every node is masked (+inf)")

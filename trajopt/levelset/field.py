@@ -19,7 +19,15 @@ from trajopt.estimation._checks import positive_float
 from trajopt.levelset.cost import CostKind, check_cost, transform_cost
 from trajopt.levelset.kernels import PACK_GRAD_X, PACK_GRAD_Y, PACK_VALID, PACK_VALUE, interpolate
 
-__all__ = ["CostToGo", "cost_to_go", "masked_gradient", "MIN_NODES", "DEFAULT_RADIUS_CELLS", "AXIS_RTOL"]
+__all__ = [
+    "CostToGo",
+    "cost_to_go",
+    "masked_gradient",
+    "check_point",
+    "MIN_NODES",
+    "DEFAULT_RADIUS_CELLS",
+    "AXIS_RTOL",
+]
 
 #: fewest nodes per axis accepted
 MIN_NODES = 5
@@ -206,7 +214,7 @@ def cost_to_go(
     l[masked] = np.inf
     if order not in (1, 2) or isinstance(order, bool):
         raise ProblemValueError("order", f"must be 1 or 2, got {order!r}")
-    tgt = _check_target(target, x, y)
+    tgt = check_point(target, "target", x, y)
     rho = _target_radius(target_radius, dx, dy)
     dist = np.hypot(x[:, None] - tgt[0], y[None, :] - tgt[1])
     _check_disc(dist, rho, masked)
@@ -277,14 +285,18 @@ def _check_axes(axes: object) -> tuple[NDArray, NDArray]:
         except (TypeError, ValueError) as exc:
             raise ProblemTypeError("axes", f"{name}: expected a 1-D array of real numbers") from exc
         if arr.ndim != 1 or arr.size < MIN_NODES:
-            raise ProblemValueError("axes", f"{name}: expected a 1-D array of at least {MIN_NODES} nodes, got shape {arr.shape}")
+            raise ProblemValueError(
+                "axes", f"{name}: expected a 1-D array of at least {MIN_NODES} nodes, got shape {arr.shape}"
+            )
         steps = np.diff(arr)
         if not (np.isfinite(arr).all() and (steps > 0).all()):
             raise ProblemValueError("axes", f"{name}: nodes must be finite and strictly increasing")
         h = _mean_step(arr)
         if np.abs(steps - h).max() > AXIS_RTOL * h:
             raise ProblemValueError(
-                "axes", f"{name}: nodes must be uniformly spaced (spacing varies from {steps.min():.6g} to {steps.max():.6g})"
+                "axes",
+                f"{name}: nodes must be uniformly spaced"
+                f" (spacing varies from {steps.min():.6g} to {steps.max():.6g})",
             )
         out.append(arr)
     return out[0], out[1]
@@ -307,19 +319,21 @@ def _check_mask(mask: ArrayLike | None, shape: tuple[int, int]) -> NDArray[np.bo
     return arr.copy()
 
 
-def _check_target(target: ArrayLike, x: NDArray, y: NDArray) -> NDArray[np.float64]:
-    """The target as a float (2,) array inside the grid's rectangle."""
+def check_point(point: ArrayLike, name: str, x: NDArray, y: NDArray) -> NDArray[np.float64]:
+    """``point`` as a finite float (2,) array inside the rectangle of the axes ``x``, ``y``
+    (``ProblemValueError`` naming ``name`` otherwise)."""
     try:
-        tgt = np.array(target, dtype=np.float64).reshape(-1)
+        p = np.array(point, dtype=np.float64).reshape(-1)
     except (TypeError, ValueError) as exc:
-        raise ProblemTypeError("target", "expected a point (x, y)") from exc
-    if tgt.shape != (2,) or not np.isfinite(tgt).all():
-        raise ProblemValueError("target", f"expected a finite point (x, y), got {target!r}")
-    if not (x[0] <= tgt[0] <= x[-1] and y[0] <= tgt[1] <= y[-1]):
+        raise ProblemTypeError(name, "expected a point (x, y)") from exc
+    if p.shape != (2,) or not np.isfinite(p).all():
+        raise ProblemValueError(name, f"expected a finite point (x, y), got {point!r}")
+    if not (x[0] <= p[0] <= x[-1] and y[0] <= p[1] <= y[-1]):
         raise ProblemValueError(
-            "target", f"({tgt[0]:.6g}, {tgt[1]:.6g}) lies outside the grid [{x[0]:.6g}, {x[-1]:.6g}] × [{y[0]:.6g}, {y[-1]:.6g}]"
+            name,
+            f"({p[0]:.6g}, {p[1]:.6g}) lies outside the grid [{x[0]:.6g}, {x[-1]:.6g}] × [{y[0]:.6g}, {y[-1]:.6g}]",
         )
-    return tgt
+    return p
 
 
 def _target_radius(target_radius: float | None, dx: float, dy: float) -> float:
@@ -330,7 +344,9 @@ def _target_radius(target_radius: float | None, dx: float, dy: float) -> float:
     rho = positive_float(target_radius, "target_radius")
     if rho < cell:
         raise ProblemValueError(
-            "axes", f"grid too coarse for the target disc: spacing {cell:.6g} exceeds target_radius {rho:.6g} (refine the grid or enlarge the disc)"
+            "axes",
+            f"grid too coarse for the target disc: spacing {cell:.6g} exceeds target_radius {rho:.6g}"
+            " (refine the grid or enlarge the disc)",
         )
     return rho
 
@@ -344,7 +360,9 @@ def _check_disc(dist: NDArray, rho: float, masked: NDArray) -> None:
         raise ProblemValueError("target_radius", f"the target disc (radius {rho:.6g}) covers the whole grid")
 
 
-def _march(phi: NDArray, l: NDArray, masked: NDArray, spacing: tuple[float, float], order: int) -> tuple[NDArray, NDArray]:
+def _march(
+    phi: NDArray, l: NDArray, masked: NDArray, spacing: tuple[float, float], order: int
+) -> tuple[NDArray, NDArray]:
     """Travel time from ``φ = 0`` at speed ``1/l`` and the nodes it reached (scikit-fmm)."""
     speed = np.where(masked, 1.0, 1.0 / np.where(masked, 1.0, l))
     phi_m = np.ma.MaskedArray(phi, mask=masked)

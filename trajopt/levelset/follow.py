@@ -32,10 +32,10 @@ from enum import Enum
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from trajopt.errors import ProblemTypeError, ProblemValueError
+from trajopt.errors import ProblemValueError
 from trajopt.estimation._checks import fraction, positive_float
 from trajopt.levelset.feedback import LevelSetFeedback
-from trajopt.levelset.field import CostToGo
+from trajopt.levelset.field import CostToGo, check_point
 from trajopt.levelset.kernels import PACK_GRAD_X, interpolate
 
 __all__ = ["FollowStatus", "FollowResult", "follow_path", "segment_is_clear"]
@@ -158,49 +158,80 @@ def follow_path(
         ``"start"`` outside the grid or not finite, or an option out of range (named).
     """
     law = LevelSetFeedback(field, gain, u_max, motion_sign)
-    r0 = _check_start(start, field)
-    cell_min, cell_max = min(field.spacing), max(field.spacing)
-    step_fraction = fraction(step_fraction, "step_fraction", low_open=True)
-    longest = step_fraction * cell_min
-    dt = longest / law.u_max if dt is None else positive_float(dt, "dt")
-    budget = int(20 * sum(field.shape) / step_fraction) if max_steps is None else _positive_int(max_steps, "max_steps")
-    handoff = cell_max if handoff_radius is None else positive_float(handoff_radius, "handoff_radius")
-    if handoff > field.target_radius:
-        raise ProblemValueError("handoff_radius", f"must be at most the target radius {field.target_radius:.6g}, got {handoff:.6g}")
-    guard = _Guards(positive_float(grad_tol, "grad_tol", allow_zero=True), positive_float(min_step_fraction, "min_step_fraction") * cell_min, longest)
+    r0 = check_point(start, "start", field.x, field.y)
+    settings = _settings(field, law, dt, max_steps, handoff_radius, step_fraction, grad_tol, min_step_fraction)
     if not field.is_valid_at(r0):
         why = "it lies in a masked cell" if field.masked[field.node_of(r0)] else "its cell is cut off from the target"
-        return _result(FollowStatus.UNREACHABLE, f"the target is unreachable from r0=({r0[0]:.6g}, {r0[1]:.6g}): {why}", [r0], [0.0], [], [field.value_at(r0)], 0)
-    return _trace(field, law, r0, dt, budget, handoff, guard)
+        message = f"the target is unreachable from r0={_point(r0)}: {why}"
+        return _result(FollowStatus.UNREACHABLE, message, [r0], [0.0], [], [field.value_at(r0)], 0)
+    return _trace(field, law, r0, settings)
 
 
 @dataclass(frozen=True)
-class _Guards:
-    """The follower's thresholds: gradient tolerance (× l), shortest and longest step (length)."""
+class _Settings:
+    """The follower's checked options (times in s, lengths in the map's units)."""
 
+    dt: float
+    budget: int
+    handoff: float
     grad_tol: float
     shortest: float
     longest: float
 
 
-def _trace(field: CostToGo, law: LevelSetFeedback, r0: NDArray, dt: float, budget: int, handoff: float, guard: _Guards) -> FollowResult:
+def _settings(
+    field: CostToGo,
+    law: LevelSetFeedback,
+    dt: float | None,
+    max_steps: int | None,
+    handoff_radius: float | None,
+    step_fraction: float,
+    grad_tol: float,
+    min_step_fraction: float,
+) -> _Settings:
+    """Check :func:`follow_path`'s options and fill in the defaults."""
+    cell_min, cell_max = min(field.spacing), max(field.spacing)
+    step_fraction = fraction(step_fraction, "step_fraction", low_open=True)
+    longest = step_fraction * cell_min
+    default_budget = int(20 * sum(field.shape) / step_fraction)
+    budget = default_budget if max_steps is None else _positive_int(max_steps, "max_steps")
+    handoff = cell_max if handoff_radius is None else positive_float(handoff_radius, "handoff_radius")
+    if handoff > field.target_radius:
+        raise ProblemValueError(
+            "handoff_radius", f"must be at most the target radius {field.target_radius:.6g}, got {handoff:.6g}"
+        )
+    return _Settings(
+        dt=longest / law.u_max if dt is None else positive_float(dt, "dt"),
+        budget=budget,
+        handoff=handoff,
+        grad_tol=positive_float(grad_tol, "grad_tol", allow_zero=True),
+        shortest=positive_float(min_step_fraction, "min_step_fraction") * cell_min,
+        longest=longest,
+    )
+
+
+def _trace(field: CostToGo, law: LevelSetFeedback, r0: NDArray, settings: _Settings) -> FollowResult:
     """The guarded stepping loop of :func:`follow_path`."""
     r, value, t = r0, field.value_at(r0), 0.0
     path, times, controls, values, fallbacks = [r0], [0.0], [], [value], 0
-    target = field.target
     while True:
-        distance = math.hypot(r[0] - target[0], r[1] - target[1])
-        if distance <= handoff:
-            status, msg = FollowStatus.REACHED, f"reached within {distance:.3g} of the target in {len(controls)} steps ({fallbacks} discrete fallbacks)"
+        distance = math.dist(r, field.target)
+        if distance <= settings.handoff:
+            status = FollowStatus.REACHED
+            msg = f"reached within {distance:.3g} of the target in {len(controls)} steps"
+            msg += f" ({fallbacks} discrete fallbacks)"
             break
-        if len(controls) >= budget:
-            status, msg = FollowStatus.MAX_STEPS, f"not reached within max_steps={budget}: stopped {distance:.3g} from the target at ({r[0]:.6g}, {r[1]:.6g})"
+        if len(controls) >= settings.budget:
+            status = FollowStatus.MAX_STEPS
+            msg = f"not reached within max_steps={settings.budget}: stopped {distance:.3g} from the target"
+            msg += f" at {_point(r)}"
             break
-        step = _euler_step(field, law, r, value, dt, guard)
+        step = _euler_step(field, law, r, value, settings)
         moves = [step] if step is not None else _fallback_moves(field, law, r, value)
         fallbacks += step is None and bool(moves)
         if not moves:
-            status, msg = FollowStatus.STALLED, f"stalled at ({r[0]:.6g}, {r[1]:.6g}), {distance:.3g} from the target: no step lowers J = {value:.6g}"
+            status = FollowStatus.STALLED
+            msg = f"stalled at {_point(r)}, {distance:.3g} from the target: no step lowers J = {value:.6g}"
             break
         for r, value, u, step_dt in moves:
             t += step_dt
@@ -211,17 +242,23 @@ def _trace(field: CostToGo, law: LevelSetFeedback, r0: NDArray, dt: float, budge
     return _result(status, msg, path, times, controls, values, fallbacks)
 
 
-def _euler_step(field: CostToGo, law: LevelSetFeedback, r: NDArray, value: float, dt: float, guard: _Guards):
+def _point(r: NDArray) -> str:
+    """``(x, y)`` for a message."""
+    return f"({r[0]:.6g}, {r[1]:.6g})"
+
+
+def _euler_step(field: CostToGo, law: LevelSetFeedback, r: NDArray, value: float, settings: _Settings):
     """One guarded Euler step ``r + Δt σ u(r)``: ``(r_new, J_new, u, Δt)`` or None if refused."""
     gx, gy, _ = interpolate(field.packed, *field.lattice, r[0], r[1], PACK_GRAD_X)
-    if math.hypot(gx, gy) <= guard.grad_tol * field.cost[field.node_of(r)]:
+    if math.hypot(gx, gy) <= settings.grad_tol * field.cost[field.node_of(r)]:
         return None
     ux, uy = law.control(r[0], r[1])
+    dt = settings.dt
     vx, vy = law.motion_sign * ux * dt, law.motion_sign * uy * dt
     length = math.hypot(vx, vy)
-    if length < guard.shortest:
+    if length < settings.shortest:
         return None
-    shrink = min(1.0, guard.longest / length)
+    shrink = min(1.0, settings.longest / length)
     new = field.clamp((r[0] + shrink * vx, r[1] + shrink * vy))
     if not segment_is_clear(field, r, new):
         return None
@@ -331,19 +368,6 @@ def _touching(f: float, n: int) -> tuple[int, ...]:
     return tuple(sorted({min(max(m, 0), n - 1) for m in nodes}))
 
 
-def _check_start(start: ArrayLike, field: CostToGo) -> NDArray[np.float64]:
-    """The start as a finite (2,) array inside the grid."""
-    try:
-        r0 = np.array(start, dtype=np.float64).reshape(-1)
-    except (TypeError, ValueError) as exc:
-        raise ProblemTypeError("start", "expected a point (x, y)") from exc
-    if r0.shape != (2,) or not np.isfinite(r0).all():
-        raise ProblemValueError("start", f"expected a finite point (x, y), got {start!r}")
-    if not field.contains(r0):
-        raise ProblemValueError("start", f"({r0[0]:.6g}, {r0[1]:.6g}) lies outside the grid")
-    return r0
-
-
 def _positive_int(value: object, name: str) -> int:
     """``value`` as an int ≥ 1."""
     if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
@@ -351,7 +375,9 @@ def _positive_int(value: object, name: str) -> int:
     return int(value)
 
 
-def _result(status: FollowStatus, message: str, path: list, times: list, controls: list, values: list, fallbacks: int) -> FollowResult:
+def _result(
+    status: FollowStatus, message: str, path: list, times: list, controls: list, values: list, fallbacks: int
+) -> FollowResult:
     """Pack the traced lists into a :class:`FollowResult`."""
     return FollowResult(
         status=status,
