@@ -488,12 +488,12 @@ def _dataset(y: NDArray, z: NDArray, m: dict[str, NDArray], attrs: dict[str, Any
 
 
 def _attrs(line: LiftingLine, gamma_l: float, eps: NDArray, noise_std: ArrayLike, sign_noise_std: float,
-           sign_sensor: bool, method: str) -> dict[str, Any]:
+           sign_sensor: bool, rtol: float, method: str) -> dict[str, Any]:
     attrs: dict[str, Any] = {f"model_{k}": (v if not isinstance(v, list) else np.asarray(v)) for k, v in line.describe().items()}
     attrs.update({
         "gamma_l": gamma_l, "eps_y_l": float(eps[0]), "eps_z_l": float(eps[1]), "eps_gamma_l": float(eps[2]),
         "noise_std": np.asarray(noise_std, dtype=float), "sign_noise_std": float(sign_noise_std),
-        "sign_sensor": int(bool(sign_sensor)), "method": method,
+        "sign_sensor": int(bool(sign_sensor)), "rtol": float(rtol), "method": method,
         "description": "empirical observability Gramian (2.15) of (y_L, z_L, Gamma_L) from five Delta C_p sensors "
                        "(6.6)-(6.7) and sgn(z_L) (6.8); stationary leader",
     })
@@ -550,7 +550,7 @@ def observability_map(
     w = map_gramians(line, y, z, float(gamma_l), e, noise_std=noise_std, sign_noise_std=sign_noise_std,
                      sign_sensor=sign_sensor)
     m = gramian_metrics(w, rtol)
-    return _dataset(y, z, m, _attrs(line, float(gamma_l), e, noise_std, sign_noise_std, sign_sensor, "table"))
+    return _dataset(y, z, m, _attrs(line, float(gamma_l), e, noise_std, sign_noise_std, sign_sensor, rtol, "table"))
 
 
 def _loop_outputs(line: LiftingLine, omega: NDArray, sign_sensor: bool) -> NDArray:
@@ -602,7 +602,7 @@ def observability_map_loop(
     vec = vec * np.where(np.take_along_axis(vec, np.argmax(np.abs(vec), axis=-1)[..., None], axis=-1) < 0, -1.0, 1.0)
     m = {"unobservability_index": xi, "condition_number": cond, "least_observable_vector": vec,
          "least_observable_state": np.argmax(np.abs(vec), axis=-1).astype(np.int8)}
-    return _dataset(y, z, m, _attrs(line, float(gamma_l), e, noise_std, sign_noise_std, sign_sensor, "loop"))
+    return _dataset(y, z, m, _attrs(line, float(gamma_l), e, noise_std, sign_noise_std, sign_sensor, rtol, "loop"))
 
 
 # ---------------------------------------------------------------------------- CasADi
