@@ -3,6 +3,7 @@ the guarded path follower."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -192,11 +193,33 @@ def test_unreachable_start_is_a_status_not_an_exception():
     assert on_ring.status == "unreachable" and "masked" in on_ring.message
 
 
+def test_wake_sign_convention_flies_the_same_path_with_opposite_controls():
+    """ṙ = −u (σ = −1, the leader-relative position of (6.13)): u = +K ∇J, same closed loop."""
+    field = obstacle_field(81)
+    plain = follow_path(field, (1.5, -1.5), gain=5.0)
+    wake = follow_path(field, (1.5, -1.5), gain=5.0, motion_sign=-1)
+    assert wake.status == "reached"
+    assert np.allclose(wake.path, plain.path) and np.allclose(wake.controls, -plain.controls)
+
+
 def test_step_budget_is_a_status():
     x, y, _, _ = square(81)
     field = cost_to_go((x, y), np.ones((81, 81)), (-1.5, -1.5))
     result = follow_path(field, (1.5, 1.5), max_steps=5)
     assert result.status == "max_steps" and result.steps == 5
+
+
+def test_local_minimum_away_from_the_target_stalls_with_a_message():
+    """Fast marching leaves no local minimum, so the stall is provoked on a hand-made field:
+    a dip in J away from the target, where the gradient vanishes and no neighbour is lower."""
+    x, y, xx, yy = square(81)
+    field = cost_to_go((x, y), np.ones(xx.shape), (-1.5, -1.5))
+    dip = np.where(field.reachable, field.J - 3.0 * np.exp(-((xx - 1.0) ** 2 + (yy - 1.0) ** 2) / 0.05), field.J)
+    gx, gy = masked_gradient(dip, field.reachable, field.spacing)
+    pitted = dataclasses.replace(field, J=dip, grad_x=gx, grad_y=gy)
+    result = follow_path(pitted, (1.2, 1.1), gain=5.0)
+    assert result.status == "stalled" and "no step lowers J" in result.message
+    assert math.dist(result.path[-1], (1.0, 1.0)) <= max(field.spacing)
 
 
 def test_infinite_cost_masks_a_node():
