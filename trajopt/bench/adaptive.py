@@ -8,7 +8,6 @@ distance and radius free) on two joblib workers and extrapolates to 400 missions
 
 from __future__ import annotations
 
-import dataclasses
 import time
 
 from trajopt.bench import benchmark
@@ -20,7 +19,7 @@ def adaptive_mission() -> dict:
     from solvers import solve
 
     problem = load_problem("adaptive_moderate")
-    warm = load_problem("adaptive_moderate", ["mission.duration=150.0"])
+    warm = load_problem("adaptive_moderate", ["algorithm.duration=150.0"])
     solve(warm)
     t0 = time.perf_counter()
     result = solve(problem)
@@ -35,12 +34,11 @@ def montecarlo_400(subset: int = 8) -> dict:
     from problems import load_problem
     from solvers import solve
 
-    problem = load_problem("adaptive_montecarlo", ["montecarlo.cache_dir=\"\""])
-    problem = dataclasses.replace(problem, montecarlo=dataclasses.replace(problem.montecarlo, missions=subset, n_jobs=2))
+    problem = load_problem("adaptive_montecarlo", [f"montecarlo.missions={subset}"])
     t0 = time.perf_counter()
-    result = solve(problem)
+    result = solve(problem, n_jobs=2, cache_dir="")
     seconds = time.perf_counter() - t0
     return {"seconds": seconds * 400 / subset, "measured_seconds": seconds, "measured_missions": subset,
             "extrapolated": f"measured on {subset} missions with 2 workers, scaled linearly to 400",
-            "mission_seconds_mean": result.extra["montecarlo"]["mission_seconds"]["mean"],
+            "mission_seconds_mean": sum(r.seconds for r in result.details) / len(result.details),
             "problem": "problems/adaptive_montecarlo.toml"}

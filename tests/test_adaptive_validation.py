@@ -1,0 +1,106 @@
+"""The adaptive study's verdict passes on solved missions and fails, naming the check, on broken ones."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from problems import load_problem
+from problems.adaptive import validate
+from problems.adaptive.validate import ESTIMATE_CELLS, settle_by
+from solvers import Status, solve
+
+
+@pytest.fixture(scope="module")
+def mission():
+    """Fig 5.8's mission cut to three optimisations (steady score)."""
+    return solve(load_problem("adaptive_moderate", ["algorithm.duration=450.0"]))
+
+
+@pytest.fixture(scope="module")
+def montecarlo():
+    """Four missions of the Fig 5.10 setting, two optimisations each, coarse candidates."""
+    p = load_problem("adaptive_montecarlo", ["algorithm.duration=300.0", "montecarlo.missions=4",
+                                             "decision.center_distance={start=0.0, stop=80.0, num=21}",
+                                             "decision.radius={start=4.0, stop=40.0, num=10}", "solver.cache_dir=\"\""])
+    return solve(p, n_jobs=1, backend="sequential")
+
+
+def _failed(validation) -> set[str]:
+    return {c.name for c in validation.verdict.failed}
+
+
+def _with_details(result, **fields):
+    return dataclasses.replace(result, details=dataclasses.replace(result.details, **fields))
+
+
+def test_solved_mission_passes(mission):
+    v = validate(mission)
+    assert v.passed, v.verdict.reasons()
+    names = {c.name for c in v.verdict.checks}
+    assert names == {"estimate_error_cells", "objective_recomputed", "infeasible_under_truth_fraction", "chi_settled"}
+    assert v.summary["objective_engine"] == "numpy"
+    assert mission.with_validation(v).status is Status.FEASIBLE
+
+
+def test_tampered_estimate_fails(mission):
+    est = mission.details.estimates.copy()
+    est[-1, 0] += 3 * ESTIMATE_CELLS * 2.0  # r_max cells are 2 wide
+    v = validate(_with_details(mission, estimates=est))
+    assert _failed(v) == {"estimate_error_cells"}
+    failed = mission.with_validation(v)
+    assert failed.status is Status.VALIDATION_FAILED and "estimate_error_cells" in failed.message
+
+
+def test_tampered_formation_fails(mission):
+    """A reported χ that is not the one the mission chose does not reproduce the objective."""
+    x = {**mission.x, "center_distance": mission.x["center_distance"] + 20.0}
+    v = validate(dataclasses.replace(mission, x=x))
+    assert "objective_recomputed" in _failed(v)
+
+
+def test_tampered_objective_fails(mission):
+    v = validate(dataclasses.replace(mission, objective=mission.objective * 1.5))
+    assert _failed(v) == {"objective_recomputed"}
+
+
+def test_unsettled_formations_fail(mission):
+    chi = mission.details.chi.copy()
+    chi[-2, 0] += 0.5 * 30.0  # the second-to-last formation half an r_max away from the last
+    v = validate(_with_details(mission, chi=chi))
+    assert _failed(v) == {"chi_settled"}
+    assert settle_by(len(chi)) == 2
+
+
+def test_infeasible_formations_fail(mission):
+    feasible = mission.details.feasible_true.copy()
+    feasible[1:] = False
+    v = validate(_with_details(mission, feasible_true=feasible))
+    assert _failed(v) == {"infeasible_under_truth_fraction"}
+
+
+def test_transient_score_is_not_held_to_settling():
+    r = solve(load_problem("adaptive_moderate", ["algorithm.duration=300.0", "algorithm.scoring=\"transient\""]))
+    v = validate(r)
+    assert "chi_settled" not in {c.name for c in v.verdict.checks}
+    assert v.passed, v.verdict.reasons()
+
+
+def test_montecarlo_passes(montecarlo):
+    v = validate(montecarlo)
+    assert v.passed, v.verdict.reasons()
+    assert {c.name for c in v.verdict.checks} == {"estimate_within_cells_fraction", "mean_formation_crosses_r_max",
+                                                   "spread_shrinks", "radius_below_r_max"}
+    assert v.summary["missions"] == 4 and len(v.summary["iterations"]) == 2
+
+
+def test_montecarlo_with_wrong_estimates_fails(montecarlo):
+    rows = [dataclasses.replace(r, estimates=r.estimates + np.array([0.0, 0.2, 0.0])) for r in montecarlo.details]
+    v = validate(dataclasses.replace(montecarlo, details=rows))
+    assert _failed(v) == {"estimate_within_cells_fraction"}
+
+
+def test_montecarlo_away_from_r_max_fails(montecarlo):
+    rows = [dataclasses.replace(r, chi=r.chi * np.array([3.0, 1.0])) for r in montecarlo.details]
+    v = validate(dataclasses.replace(montecarlo, details=rows))
+    assert "mean_formation_crosses_r_max" in _failed(v)
