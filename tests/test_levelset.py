@@ -50,11 +50,11 @@ def max_distance_error(n: int, target: tuple[float, float], order: int = 2) -> t
 
 
 def test_constant_cost_gives_distance_converging_at_first_order():
-    """With l = 1, J is the Euclidean distance. The disc radius is 2 cells, so the circle's
-    curvature grows as the grid is refined and the initial band around it is first-order
-    accurate: the max error falls at first order (measured fitted orders 0.84–1.09 over four
-    target positions; 0.93 here), with a small constant from the second-order stencil
-    (measured max error ≈ 0.14–0.16 h; the first-order stencil gives ≈ 1.2–1.9 h, order ≈ 0.77)."""
+    """With l = 1, J is the Euclidean distance. scikit-fmm's second-order stencil does not
+    give second order here: the max error falls at first order (fitted orders measured 0.84–1.09
+    over four target positions, 0.93 for this one; about 1 also with a fixed disc radius), with a
+    small constant (max error ≈ 0.14–0.16 h; the first-order stencil gives ≈ 1.2–1.9 h, order
+    ≈ 0.77). Asserted: order ≥ 0.8, error ≤ 0.25 h, and ≥ 5× below the first-order stencil's."""
     target = (-0.7, 0.3)
     levels = np.array([max_distance_error(n, target) for n in (101, 201, 401, 801)])
     h, err = levels[:, 0], levels[:, 1]

@@ -200,10 +200,12 @@ def cost_to_go(
     inside it ``J = l_t |r − r_des|`` (the cone), with ``l_t`` the mean cost over the disc's
     nodes, so ``J`` is continuous across the circle and is the distance to ``r_des`` when
     ``l`` is constant. A point target would put the march's singularity on a node; the disc
-    moves it onto a resolved circle. With ρ tied to the spacing, the error falls at first
-    order under refinement (measured in ``tests/test_levelset.py``): the second-order stencil
-    sets the constant, not the order, because the initial band around the circle is first-order
-    accurate. Nodes the march does not reach (cut off by masked nodes) come back masked: they
+    moves it onto a resolved circle. Measured for a unit cost (``tests/test_levelset.py``),
+    the max error falls at first order under refinement, ≈ 0.15 h with the second-order
+    stencil against ≈ 1.5 h (order ≈ 0.77) with the first-order one: the stencil sets the
+    constant, not the order. The order stays near 1 with a fixed ρ too (measured for
+    ρ = 0.1, 0.2 on a 4 × 4 square), so tying ρ to the spacing costs nothing in order.
+    Nodes the march does not reach (cut off by masked nodes) come back masked: they
     are recorded in ``reachable`` and given ``fill_value``.
     """
     x, y = _check_axes(axes)
