@@ -22,10 +22,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from solvers.greedy import certify, greedy_indices, swap_refine
-from solvers.options import Options, positive_float
+from solvers.options import Options, flag, non_negative_int, positive_float
 from solvers.protocols import SubsetProblem
 from solvers.result import Result, Status
-from solvers.subset import Polytope, flag, non_negative_int, prepare_relaxation
+from solvers.subset import Polytope, prepare_relaxation
 from trajopt.errors import ProblemTypeError, ProblemValueError
 from trajopt.lateral_line import DesignGramians
 

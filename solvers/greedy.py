@@ -17,10 +17,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from solvers.options import Options, positive_float
+from solvers.options import Options, flag, non_negative_int, positive_float
 from solvers.protocols import SubsetProblem
 from solvers.result import Result, Status
-from solvers.subset import Polytope, certificate_stats, design_of, flag, linearisation_bound, non_negative_int
+from solvers.subset import Polytope, certificate_stats, design_of, linearisation_bound
 from trajopt.lateral_line import DesignGramians
 
 __all__ = ["solve_greedy", "GreedyOptions", "greedy_indices", "swap_refine", "certify", "STATUS_MAP"]

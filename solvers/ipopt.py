@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from solvers.grid import mesh
-from solvers.options import Options, positive_float, positive_int
+from solvers.options import Options, positive_float
 from solvers.result import Result, Status
 from trajopt.errors import ProblemTypeError, ProblemValueError
 

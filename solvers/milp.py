@@ -33,10 +33,10 @@ from dataclasses import dataclass
 from solvers.greedy import greedy_indices, swap_refine
 from solvers.milp_cuts import CutGenerator
 from solvers.milp_model import CutModel, MilpRound
-from solvers.options import Options, positive_float, positive_int
+from solvers.options import Options, flag, positive_float, positive_int
 from solvers.protocols import SubsetProblem
 from solvers.result import Result, Status
-from solvers.subset import Polytope, certificate_stats, flag, prepare_relaxation
+from solvers.subset import Polytope, certificate_stats, prepare_relaxation
 from trajopt.lateral_line import DesignGramians
 from trajopt.metrics import Metric
 

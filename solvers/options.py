@@ -26,7 +26,7 @@ from typing import Any, TypeVar
 
 from trajopt.errors import ProblemTypeError, ProblemValueError, UnknownOptionError
 
-__all__ = ["Options", "positive_int", "positive_float", "fraction", "n_jobs_field", "one_of"]
+__all__ = ["Options", "positive_int", "non_negative_int", "positive_float", "fraction", "flag", "n_jobs_field", "one_of"]
 
 T = TypeVar("T", bound="Options")
 
@@ -106,3 +106,19 @@ def one_of(obj: Options, name: str, accepted: tuple[Any, ...]) -> None:
     v = getattr(obj, name)
     if v not in accepted:
         raise ProblemValueError(name, f"must be one of {', '.join(map(repr, accepted))}, got {v!r}")
+
+
+def non_negative_int(obj: Options, name: str) -> None:
+    """Require ``obj.name`` to be an integer ``>= 0``."""
+    v = getattr(obj, name)
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise ProblemTypeError(name, f"expected an integer, got {v!r}")
+    if v < 0:
+        raise ProblemValueError(name, f"must be >= 0, got {v}")
+
+
+def flag(obj: Options, name: str) -> None:
+    """Require ``obj.name`` to be ``True`` or ``False``."""
+    v = getattr(obj, name)
+    if not isinstance(v, bool):
+        raise ProblemTypeError(name, f"expected true or false, got {v!r}")

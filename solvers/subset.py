@@ -53,8 +53,6 @@ __all__ = [
     "certificate_stats",
     "EnumerationOptions",
     "solve_subset_enumeration",
-    "non_negative_int",
-    "flag",
 ]
 
 #: Outcomes of the enumeration back-end → trajopt statuses.
@@ -75,23 +73,6 @@ LINPROG_STATUS = {
 
 #: Metrics whose per-point utility is concave in the Gramian (relaxation, certificate, MILP).
 RELAXABLE_METRICS = tuple(name for name, m in METRICS.items() if m.relaxable) + ("diag_<i>",)
-
-
-# ---------------------------------------------------------------------- option checks the subset back-ends share
-def non_negative_int(obj: Options, name: str) -> None:
-    """Require ``obj.name`` to be an integer ``>= 0``."""
-    v = getattr(obj, name)
-    if isinstance(v, bool) or not isinstance(v, int):
-        raise ProblemTypeError(name, f"expected an integer, got {v!r}")
-    if v < 0:
-        raise ProblemValueError(name, f"must be >= 0, got {v}")
-
-
-def flag(obj: Options, name: str) -> None:
-    """Require ``obj.name`` to be ``True`` or ``False``."""
-    v = getattr(obj, name)
-    if not isinstance(v, bool):
-        raise ProblemTypeError(name, f"expected true or false, got {v!r}")
 
 
 # ---------------------------------------------------------------------- the design and its metric

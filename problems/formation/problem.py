@@ -24,6 +24,7 @@ from trajopt.flows import RankineVortex, UniformFlow
 from trajopt.flows.base import Flow
 from trajopt.formations import formation_gramians, spirograph_gramians, start_on_circle
 from trajopt.gramian import METRICS, metric, metric_sense
+from trajopt.metrics import parse_metric
 
 __all__ = ["FlowSpec", "Decision", "Formation", "Vehicles", "Steering", "Observability", "Simulation",
            "SolverSpec", "FormationSelection", "pattern_subset"]
@@ -130,9 +131,9 @@ class Observability:
             raise ProblemValueError("observability.horizon", f"must be a finite number > 0, got {self.horizon}")
         if not 0 < self.perturbation < 1:
             raise ProblemValueError("observability.perturbation", f"must be in (0, 1), got {self.perturbation}")
-        metric(np.eye(2), self.metric)  # raises a ProblemValueError naming the field if unknown
         if not self.observed:
             raise ProblemValueError("observability.observed", "name at least one flow parameter")
+        parse_metric(self.metric, len(self.observed))  # a ProblemValueError naming the field if unknown
         if not 0 < self.rtol < 1:
             raise ProblemValueError("observability.rtol", f"must be in (0, 1), got {self.rtol}")
 
