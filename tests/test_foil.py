@@ -61,8 +61,10 @@ def test_geometry_of_the_foil():
 
 @pytest.mark.parametrize("xi0", [0.0, -4.35, 1.0])
 def test_bad_foil_names_the_field(xi0):
-    with pytest.raises(ProblemValueError, match="foil.xi0"):
+    """The library names its own parameter; the problem file's path is added by the study layer."""
+    with pytest.raises(ProblemValueError) as info:
         JoukowskiFoil(R=4.35, xi0=xi0)
+    assert info.value.field == "xi0"
 
 
 def _flows():

@@ -79,12 +79,12 @@ class JoukowskiFoil:
     _table: tuple = field(init=False, repr=False, compare=False, hash=False, default=())
 
     def __post_init__(self) -> None:
-        r = _finite(self.R, "foil.R")
-        x0 = _finite(self.xi0, "foil.xi0")
+        r = _finite(self.R, "R")
+        x0 = _finite(self.xi0, "xi0")
         if not r > 0:
-            raise ProblemValueError("foil.R", f"must be > 0 cm, got {self.R}")
+            raise ProblemValueError("R", f"must be > 0 cm, got {self.R}")
         if not -r < x0 < 0:
-            raise ProblemValueError("foil.xi0", f"must be in (−R, 0) = ({-r:g}, 0) cm for a symmetric foil, got {self.xi0}")
+            raise ProblemValueError("xi0", f"must be in (−R, 0) = ({-r:g}, 0) cm for a symmetric foil, got {self.xi0}")
         # polar angle of the surface against the disk angle θ, for the inversion of surface_point
         theta = np.linspace(0.0, _TWO_PI, 8193)
         phi = np.unwrap(np.angle(self.to_z(self.disk(theta))))
@@ -220,9 +220,9 @@ class FoilFlow(Flow):
 
     def __post_init__(self) -> None:
         if not isinstance(self.foil, JoukowskiFoil):
-            raise ProblemValueError("flow.foil", f"expected a JoukowskiFoil, got {type(self.foil).__name__}")
+            raise ProblemValueError("foil", f"expected a JoukowskiFoil, got {type(self.foil).__name__}")
         if self.kutta not in ("total", "uniform"):
-            raise ProblemValueError("flow.kutta", f"must be 'total' or 'uniform', got {self.kutta!r}")
+            raise ProblemValueError("kutta", f"must be 'total' or 'uniform', got {self.kutta!r}")
 
     # -- to be implemented: derivatives of the potential without the centre circulation
     def _dw(self, xi: NDArray, p: list[NDArray]) -> tuple[NDArray, NDArray]:  # pragma: no cover - abstract
@@ -336,9 +336,9 @@ class FoilUniformFlow(FoilFlow):
     def __post_init__(self) -> None:
         super().__post_init__()
         if not (np.isfinite(self.U) and self.U >= 0):
-            raise ProblemValueError("flow.U", f"must be >= 0 m/s, got {self.U}")
+            raise ProblemValueError("U", f"must be >= 0 m/s, got {self.U}")
         if not np.isfinite(self.alpha):
-            raise ProblemValueError("flow.alpha", f"must be finite (rad), got {self.alpha}")
+            raise ProblemValueError("alpha", f"must be finite (rad), got {self.alpha}")
 
     def _dw(self, xi: NDArray, p: list[NDArray]) -> tuple[NDArray, NDArray]:
         u, alpha = p[0], p[1]
@@ -405,12 +405,12 @@ class FoilObstacleFlow(FoilFlow):
     def __post_init__(self) -> None:
         super().__post_init__()
         if not (np.isfinite(self.U) and self.U >= 0):
-            raise ProblemValueError("flow.U", f"must be >= 0 m/s, got {self.U}")
+            raise ProblemValueError("U", f"must be >= 0 m/s, got {self.U}")
         if not (np.isfinite(self.d) and self.d > 0):
-            raise ProblemValueError("flow.d", f"must be > 0 cm, got {self.d}")
+            raise ProblemValueError("d", f"must be > 0 cm, got {self.d}")
         z = complex(self.x_obs, self.y_obs)
         if not bool(self.foil.contains(z)):
-            raise ProblemValueError("flow.x_obs", f"the obstacle at {z} cm lies inside the foil")
+            raise ProblemValueError("x_obs", f"the obstacle at {z} cm lies inside the foil")
 
     def _dw(self, xi: NDArray, p: list[NDArray]) -> tuple[NDArray, NDArray]:
         u, alpha, xo, yo, d = p
@@ -470,12 +470,12 @@ class FoilVortexFlow(FoilFlow):
     def __post_init__(self) -> None:
         super().__post_init__()
         if not (np.isfinite(self.U) and self.U >= 0):
-            raise ProblemValueError("flow.U", f"must be >= 0 m/s, got {self.U}")
+            raise ProblemValueError("U", f"must be >= 0 m/s, got {self.U}")
         if len(self.vortices) != len(self.gammas):
-            raise ProblemValueError("flow.gammas", f"need one circulation per vortex ({len(self.vortices)}), got {len(self.gammas)}")
+            raise ProblemValueError("gammas", f"need one circulation per vortex ({len(self.vortices)}), got {len(self.gammas)}")
         zv = np.asarray(self.vortices, dtype=complex)
         if zv.size and not np.all(self.foil.contains(zv)):
-            raise ProblemValueError("flow.vortices", "every vortex must lie outside the foil")
+            raise ProblemValueError("vortices", "every vortex must lie outside the foil")
 
     @property
     def n_vortices(self) -> int:
@@ -621,13 +621,13 @@ class KarmanStreet:
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.U) and self.U > 0):
-            raise ProblemValueError("flow.U", f"must be > 0 m/s, got {self.U}")
+            raise ProblemValueError("U", f"must be > 0 m/s, got {self.U}")
         if not (np.isfinite(self.d) and self.d > 0):
-            raise ProblemValueError("flow.d", f"must be > 0 cm, got {self.d}")
+            raise ProblemValueError("d", f"must be > 0 cm, got {self.d}")
         if not (np.isfinite(self.strouhal) and self.strouhal > 0):
-            raise ProblemValueError("flow.strouhal", f"must be > 0, got {self.strouhal}")
+            raise ProblemValueError("strouhal", f"must be > 0, got {self.strouhal}")
         if self.circulation is not None and not (np.isfinite(self.circulation) and self.circulation > 0):
-            raise ProblemValueError("flow.circulation", f"must be > 0 (m/s)·cm, got {self.circulation}")
+            raise ProblemValueError("circulation", f"must be > 0 (m/s)·cm, got {self.circulation}")
 
     @property
     def shedding_frequency(self) -> float:
