@@ -4,11 +4,13 @@ observability map of Fig 6.2 and the grid-filter pieces of §6.3."""
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
 from trajopt.errors import ProblemValueError
-from trajopt.estimation import Grid, GridFilter
+from trajopt.estimation import GridFilter
 from trajopt.flows.lifting_line import (
     C17_ASPECT_RATIO,
     LiftingLine,
@@ -160,7 +162,7 @@ def test_circulation_converges_as_d_grows():
         sections.append(line.station_circulation(line.circulation(lead, g)))
     steps = np.abs(np.diff(cl))
     assert np.all(np.diff(cl) < 0) and np.all(np.diff(steps) < 0)
-    sec_steps = [np.abs(b - a).max() for a, b in zip(sections[:-1], sections[1:])]
+    sec_steps = [np.abs(b - a).max() for a, b in itertools.pairwise(sections)]
     assert np.all(np.diff(sec_steps) < 0)
     assert sec_steps[-1] < 0.6 * sec_steps[-2]
 
@@ -308,7 +310,7 @@ def test_map_is_symmetric(maps):
 
 def test_xi_grows_by_orders_of_magnitude_with_distance(maps):
     """Fig 6.2 / targets.md: ξ roughly 7 orders of magnitude larger 2 wingspans out than at the origin."""
-    for g, ds in maps.items():
+    for ds in maps.values():
         xi = np.log10(ds.unobservability_index.values)
         y, z = np.meshgrid(ds.y_L, ds.z_L, indexing="ij")
         r = np.hypot(y, z)

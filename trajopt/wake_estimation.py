@@ -28,7 +28,13 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from trajopt.errors import ProblemTypeError, ProblemValueError
-from trajopt.estimation import Grid, GridFilter, Likelihood, PrecomputedGaussian, SignLikelihood
+from trajopt.estimation import (
+    Grid,
+    GridFilter,
+    Likelihood,
+    PrecomputedGaussian,
+    SignLikelihood,
+)
 from trajopt.flows.lifting_line import STATE_NAMES, LiftingLine, as_states
 from trajopt.vehicles.follower import filter_shift
 

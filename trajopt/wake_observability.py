@@ -33,10 +33,9 @@ metrics of :mod:`trajopt.gramian`.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Any
-
-import math
 
 import numba
 import numpy as np
@@ -51,7 +50,7 @@ from trajopt.flows.lifting_line import (
     casadi_namespace,
     pressure_coefficients_xp,
 )
-from trajopt.flows.wake import SINGULAR_DISTANCE
+from trajopt.flows.wake import SINGULAR_DISTANCE, real_number
 from trajopt.gramian import metric
 from trajopt.metrics import DEFAULT_RTOL
 
@@ -101,12 +100,7 @@ def _axis(values: ArrayLike | None, field: str) -> NDArray:
 
 
 def _positive(value: object, field: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ProblemTypeError(field, f"expected a real number, got {type(value).__name__}")
-    v = float(value)
-    if not (np.isfinite(v) and v > 0.0):
-        raise ProblemValueError(field, f"must be finite and > 0, got {value!r}")
-    return v
+    return real_number(value, field, low=0.0, low_open=True)
 
 
 def perturbation_sizes(gamma_l: float, eps: Sequence[float] | None = None) -> NDArray:
@@ -500,6 +494,18 @@ def _attrs(line: LiftingLine, gamma_l: float, eps: NDArray, noise_std: ArrayLike
     return attrs
 
 
+def _map_inputs(
+    line: LiftingLine | None, y_l: ArrayLike | None, z_l: ArrayLike | None, gamma_l: float,
+    eps: Sequence[float] | None,
+) -> tuple[LiftingLine, NDArray, NDArray, NDArray]:
+    """The map's model, axes and perturbations, defaulted and checked."""
+    if line is None:
+        line = LiftingLine()
+    elif not isinstance(line, LiftingLine):
+        raise ProblemTypeError("line", f"expected a LiftingLine, got {type(line).__name__}")
+    return line, _axis(y_l, "y_l"), _axis(z_l, "z_l"), perturbation_sizes(gamma_l, eps)
+
+
 def observability_map(
     line: LiftingLine | None = None,
     *,
@@ -543,10 +549,7 @@ def observability_map(
         ``gamma_l`` not > 0, bad ``eps``, or ``leader_position`` when a wake vortex (of a
         perturbed leader) sits on a collocation point.
     """
-    line = LiftingLine() if line is None else line
-    y = _axis(y_l, "y_l")
-    z = _axis(z_l, "z_l")
-    e = perturbation_sizes(gamma_l, eps)
+    line, y, z, e = _map_inputs(line, y_l, z_l, gamma_l, eps)
     w = map_gramians(line, y, z, float(gamma_l), e, noise_std=noise_std, sign_noise_std=sign_noise_std,
                      sign_sensor=sign_sensor)
     m = gramian_metrics(w, rtol)
@@ -579,10 +582,7 @@ def observability_map_loop(
     each a fresh ``numpy.linalg.solve`` of (6.5); the Gramian is (2.15) and its metrics
     come from :func:`trajopt.gramian.metric`.
     """
-    line = LiftingLine() if line is None else line
-    y = _axis(y_l, "y_l")
-    z = _axis(z_l, "z_l")
-    e = perturbation_sizes(gamma_l, eps)
+    line, y, z, e = _map_inputs(line, y_l, z_l, gamma_l, eps)
     weights = _weights(line, noise_std, sign_noise_std, sign_sensor)
     w = np.empty((y.size, z.size, 3, 3))
     for i, yi in enumerate(y):
@@ -597,7 +597,7 @@ def observability_map_loop(
             w[i, j] = (d * weights) @ d.T / (4.0 * np.outer(e, e))
     xi = metric(w, "unobservability_index", rtol)
     cond = metric(w, "condition_number", rtol)
-    vals, vecs = np.linalg.eigh(w)
+    _, vecs = np.linalg.eigh(w)
     vec = vecs[..., :, 0]
     vec = vec * np.where(np.take_along_axis(vec, np.argmax(np.abs(vec), axis=-1)[..., None], axis=-1) < 0, -1.0, 1.0)
     m = {"unobservability_index": xi, "condition_number": cond, "least_observable_vector": vec,

@@ -46,7 +46,12 @@ import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
 from trajopt.errors import ProblemTypeError, ProblemValueError
-from trajopt.flows.wake import LeaderWake, as_leader_positions
+from trajopt.flows.wake import (
+    LeaderWake,
+    as_leader_positions,
+    real_number,
+    real_vectors,
+)
 
 __all__ = [
     "C17_SPAN_M",
@@ -137,24 +142,7 @@ def station_interpolation_matrix(stations: NDArray, centres: NDArray) -> NDArray
 
 def as_states(omega: ArrayLike, field: str = "omega") -> NDArray:
     """Check and return states ``Ω = (y_L, z_L, Γ_L)`` as a float array of shape (*S, 3)."""
-    try:
-        om = np.asarray(omega, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ProblemTypeError(field, f"expected real (y_L, z_L, Gamma_L) triples, got {omega!r}") from exc
-    if om.ndim == 0 or om.shape[-1] != 3:
-        raise ProblemValueError(field, f"last axis must hold (y_L, z_L, Gamma_L), got shape {om.shape}")
-    if not np.all(np.isfinite(om)):
-        raise ProblemValueError(field, "every state must be finite")
-    return om
-
-
-def _real(value: object, field: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ProblemTypeError(field, f"expected a real number, got {type(value).__name__}")
-    v = float(value)
-    if not np.isfinite(v):
-        raise ProblemValueError(field, f"must be finite, got {value!r}")
-    return v
+    return real_vectors(omega, field, STATE_NAMES)
 
 
 def _readonly(a: NDArray) -> NDArray:
@@ -198,17 +186,14 @@ class LiftingLine:
     stations: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
-        ar = _real(self.aspect_ratio, "aspect_ratio")
-        if ar <= 1.0:
-            raise ProblemValueError("aspect_ratio", f"must be > 1 for a lifting line, got {self.aspect_ratio!r}")
-        object.__setattr__(self, "aspect_ratio", ar)
+        object.__setattr__(self, "aspect_ratio", real_number(self.aspect_ratio, "aspect_ratio", low=1.0, low_open=True))
         d = self.n_vortices
         if isinstance(d, bool) or not isinstance(d, (int, np.integer)):
             raise ProblemTypeError("n_vortices", f"expected an integer, got {type(d).__name__}")
         if d < 2:
             raise ProblemValueError("n_vortices", f"must be >= 2, got {d}")
         object.__setattr__(self, "n_vortices", int(d))
-        a = _real(self.alpha, "alpha")
+        a = real_number(self.alpha, "alpha")
         if abs(a) >= 0.5 * np.pi:
             raise ProblemValueError("alpha", f"must satisfy |alpha| < pi/2 rad, got {self.alpha!r}")
         object.__setattr__(self, "alpha", a)

@@ -41,6 +41,8 @@ __all__ = [
     "unit_vortex_upwash",
     "check_clear_of_vortices",
     "as_leader_positions",
+    "real_vectors",
+    "real_number",
 ]
 
 #: Distance (wingspans) from a potential vortex line below which a point counts as on it.
@@ -121,17 +123,40 @@ def unit_vortex_upwash(s: NDArray, z: NDArray, core_radius: float = 0.0) -> NDAr
     return s * vortex_profile(q, core_radius) / _TWO_PI
 
 
+def real_vectors(value: ArrayLike, field: str, components: tuple[str, ...]) -> NDArray:
+    """Check and return finite real vectors whose last axis holds ``components``, shape (*S, len(components)).
+
+    Raises
+    ------
+    ProblemTypeError, ProblemValueError
+        Naming ``field``: not real numbers, a wrong last axis, or a non-finite entry.
+    """
+    what = ", ".join(components)
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ProblemTypeError(field, f"expected real ({what}) vectors, got {value!r}") from exc
+    if arr.ndim == 0 or arr.shape[-1] != len(components):
+        raise ProblemValueError(field, f"last axis must hold ({what}), got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ProblemValueError(field, f"every ({what}) entry must be finite")
+    return arr
+
+
+def real_number(value: object, field: str, *, low: float = -np.inf, low_open: bool = False) -> float:
+    """Check and return a finite real number ``>= low`` (``> low`` with ``low_open``)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ProblemTypeError(field, f"expected a real number, got {type(value).__name__}")
+    v = float(value)
+    if not (np.isfinite(v) and (v > low if low_open else v >= low)):
+        bound = f" and {'>' if low_open else '>='} {low:g}" if np.isfinite(low) else ""
+        raise ProblemValueError(field, f"must be finite{bound}, got {value!r}")
+    return v
+
+
 def as_leader_positions(leader_position: ArrayLike, field: str = "leader_position") -> NDArray:
     """Check and return leader positions ``(y_L, z_L)`` as a float array of shape (*S, 2)."""
-    try:
-        lp = np.asarray(leader_position, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ProblemTypeError(field, f"expected real (y_L, z_L) pairs, got {leader_position!r}") from exc
-    if lp.ndim == 0 or lp.shape[-1] != 2:
-        raise ProblemValueError(field, f"last axis must hold (y_L, z_L), got shape {lp.shape}")
-    if not np.all(np.isfinite(lp)):
-        raise ProblemValueError(field, "every leader position must be finite")
-    return lp
+    return real_vectors(leader_position, field, ("y_L", "z_L"))
 
 
 def check_clear_of_vortices(q: NDArray, core_radius: float, where: str = "the evaluation points") -> None:
@@ -188,14 +213,8 @@ class LeaderWake:
     core_radius: float = 0.0
 
     def __post_init__(self) -> None:
-        for name, low_open in (("span", True), ("core_radius", False)):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
-                raise ProblemTypeError(f"wake.{name}", f"expected a real number, got {type(v).__name__}")
-            ok = np.isfinite(v) and (v > 0 if low_open else v >= 0)
-            if not ok:
-                raise ProblemValueError(f"wake.{name}", f"must be finite and {'> 0' if low_open else '>= 0'}, got {v!r}")
-            object.__setattr__(self, name, float(v))
+        object.__setattr__(self, "span", real_number(self.span, "wake.span", low=0.0, low_open=True))
+        object.__setattr__(self, "core_radius", real_number(self.core_radius, "wake.core_radius", low=0.0))
 
     @property
     def half_span(self) -> float:

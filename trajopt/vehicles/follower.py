@@ -19,7 +19,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from trajopt.errors import ProblemTypeError, ProblemValueError
+from trajopt.errors import ProblemValueError
+from trajopt.flows.wake import real_number, real_vectors
 
 __all__ = [
     "relative_rate",
@@ -32,24 +33,11 @@ __all__ = [
 
 
 def _commands(u: ArrayLike, field: str = "u") -> NDArray:
-    try:
-        arr = np.asarray(u, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ProblemTypeError(field, f"expected real (V_y, V_z) commands, got {u!r}") from exc
-    if arr.ndim == 0 or arr.shape[-1] != 2:
-        raise ProblemValueError(field, f"last axis must hold (V_y, V_z), got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ProblemValueError(field, "every command must be finite")
-    return arr
+    return real_vectors(u, field, ("V_y", "V_z"))
 
 
 def _step_size(dt: object) -> float:
-    if isinstance(dt, bool) or not isinstance(dt, (int, float, np.integer, np.floating)):
-        raise ProblemTypeError("dt", f"expected a real number, got {type(dt).__name__}")
-    v = float(dt)
-    if not (np.isfinite(v) and v > 0.0):
-        raise ProblemValueError("dt", f"must be finite and > 0 s, got {dt!r}")
-    return v
+    return real_number(dt, "dt", low=0.0, low_open=True)
 
 
 def relative_position_rate(u: ArrayLike) -> NDArray:
@@ -133,9 +121,7 @@ def command_to_cruise_units(v: ArrayLike, span_m: float, cruise_speed: float) ->
     cruise_speed : float
         Cruise speed, m/s (> 0); e.g. :data:`trajopt.flows.lifting_line.C17_CRUISE_SPEED`.
     """
-    for name, val in (("span_m", span_m), ("cruise_speed", cruise_speed)):
-        if isinstance(val, bool) or not isinstance(val, (int, float, np.integer, np.floating)) or not (
-            np.isfinite(val) and val > 0
-        ):
-            raise ProblemValueError(name, f"must be a finite number > 0, got {val!r}")
-    return np.asarray(v, dtype=float) * (float(span_m) / float(cruise_speed))
+    ratio = real_number(span_m, "span_m", low=0.0, low_open=True) / real_number(
+        cruise_speed, "cruise_speed", low=0.0, low_open=True
+    )
+    return np.asarray(v, dtype=float) * ratio
