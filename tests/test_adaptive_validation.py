@@ -19,10 +19,8 @@ def mission():
 
 @pytest.fixture(scope="module")
 def montecarlo():
-    """Four missions of the Fig 5.10 setting, two optimisations each, coarse candidates."""
-    p = load_problem("adaptive_montecarlo", ["algorithm.duration=300.0", "montecarlo.missions=4",
-                                             "decision.center_distance={start=0.0, stop=80.0, num=21}",
-                                             "decision.radius={start=4.0, stop=40.0, num=10}", "solver.cache_dir=\"\""])
+    """Three missions of the shipped Fig 5.10/5.11 file, two optimisations each."""
+    p = load_problem("adaptive_montecarlo", ["algorithm.duration=300.0", "montecarlo.missions=3", "solver.cache_dir=\"\""])
     return solve(p, n_jobs=1, backend="sequential")
 
 
@@ -89,9 +87,9 @@ def test_transient_score_is_not_held_to_settling():
 def test_montecarlo_passes(montecarlo):
     v = validate(montecarlo)
     assert v.passed, v.verdict.reasons()
-    assert {c.name for c in v.verdict.checks} == {"estimate_within_cells_fraction", "mean_formation_crosses_r_max",
+    assert {c.name for c in v.verdict.checks} == {"estimate_within_cells_fraction", "mean_center_distance_near_r_max",
                                                    "spread_shrinks", "radius_below_r_max"}
-    assert v.summary["missions"] == 4 and len(v.summary["iterations"]) == 2
+    assert v.summary["missions"] == 3 and len(v.summary["iterations"]) == 2
 
 
 def test_montecarlo_with_wrong_estimates_fails(montecarlo):
@@ -103,4 +101,4 @@ def test_montecarlo_with_wrong_estimates_fails(montecarlo):
 def test_montecarlo_away_from_r_max_fails(montecarlo):
     rows = [dataclasses.replace(r, chi=r.chi * np.array([3.0, 1.0])) for r in montecarlo.details]
     v = validate(dataclasses.replace(montecarlo, details=rows))
-    assert "mean_formation_crosses_r_max" in _failed(v)
+    assert "mean_center_distance_near_r_max" in _failed(v)

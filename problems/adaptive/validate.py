@@ -33,13 +33,15 @@ A Monte Carlo is held to what the reference reports and the shipped files reprod
   estimate ends on the truth, with either score);
 * ``infeasible_under_truth_fraction`` — with the feasibility constraint (strong flow, Fig 5.13):
   fewer than 5 % of all iterations infeasible under the true flow;
-* with a steady score (Figs 5.9, 5.11): ``mean_formation_crosses_r_max`` — the mean final
-  formation crosses ``r_max``, ``|mean |c0|*/r_max − 1| ≤ mean radius*/r_max`` (the pattern
-  subset of §5.2 with the lowest ξ; the reference's "|c0| → r_max"); ``spread_shrinks`` — the
-  standard deviation of ``|c0|*/r_max`` over missions at the last iteration at most the one at
-  the first; and, when the radius is free, ``radius_below_r_max`` — the mean final
-  ``radius*/r_max`` at most 1 (Fig 5.11: biased below ``r_max``; the shipped code settles near
-  0.27, so the reference's "radius → r_max" is not claimed).
+* with a steady score (Figs 5.9, 5.11): ``mean_center_distance_near_r_max`` — the mean final
+  ``|c0|*/r_max`` within ``CENTER_BAND = 0.25`` of 1 (the reference's "|c0| → r_max"; the
+  optimum's basin in Fig 5.4 runs from ``r_max − radius``, below which ξ = ∞, to about
+  ``1.33 r_max``, beyond which ξ grows; the shipped file settles at 0.93); ``spread_shrinks`` —
+  the standard deviation of ``|c0|*/r_max`` over missions at the last iteration at most the one
+  at the first; and, when the radius is free and every candidate may be chosen (Fig 5.11's
+  moderate flow), ``radius_below_r_max`` — the mean final ``radius*/r_max`` at most 1 (biased
+  below ``r_max``; the shipped code settles near 0.27, so the reference's "radius → r_max" is
+  not claimed). Under the feasibility constraint the radius grows instead (Fig 5.13).
 """
 
 from __future__ import annotations
@@ -54,13 +56,14 @@ from trajopt.adaptive import PARAMS, Mission, MissionResult, score_candidates
 from trajopt.verdict import Check, Validation, Verdict, at_least, at_most, relative_difference
 
 __all__ = ["validate", "ESTIMATE_CELLS", "OBJECTIVE_TOLERANCE", "SAME_ENGINE_TOLERANCE", "INFEASIBLE_FRACTION", "SETTLE_BAND",
-           "MONTECARLO_ESTIMATE_FRACTION", "settle_by"]
+           "MONTECARLO_ESTIMATE_FRACTION", "CENTER_BAND", "settle_by"]
 
 ESTIMATE_CELLS = 2.0
 OBJECTIVE_TOLERANCE = 0.01
 SAME_ENGINE_TOLERANCE = 1e-9
 INFEASIBLE_FRACTION = 0.05
 SETTLE_BAND = 0.1
+CENTER_BAND = 0.25
 MONTECARLO_ESTIMATE_FRACTION = 0.95
 
 
@@ -142,11 +145,11 @@ def _validate_montecarlo(result) -> Validation:
                               INFEASIBLE_FRACTION, "iterations infeasible under the true flow (Fig 5.13: < 5 %)"))
     if _steady(mission):
         d, a = its[-1]["center_distance_over_r_max"], its[-1]["radius_over_r_max"]
-        checks.append(at_most("mean_formation_crosses_r_max", abs(d["mean"] - 1.0), a["mean"],
-                              "|mean |c0|*/r_max − 1| against mean radius*/r_max at the last iteration (Figs 5.9, 5.11)"))
+        checks.append(at_most("mean_center_distance_near_r_max", abs(d["mean"] - 1.0), CENTER_BAND,
+                              "|mean |c0|*/r_max − 1| at the last iteration (Figs 5.9, 5.11: |c0| → r_max)"))
         checks.append(at_most("spread_shrinks", d["std"], its[0]["center_distance_over_r_max"]["std"],
                               "std of |c0|*/r_max over missions, last iteration against the first (Fig 5.9)"))
-        if mission.candidates.radii.size > 1:
+        if mission.candidates.radii.size > 1 and not mission.candidates.feasible_only:
             checks.append(at_most("radius_below_r_max", a["mean"], 1.0,
                                   "mean radius*/r_max at the last iteration (Fig 5.11: biased below r_max)"))
     return Validation(Verdict(tuple(checks)), stats)
