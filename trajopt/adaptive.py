@@ -330,7 +330,7 @@ class Mission:
         return round(self.scoring.horizon / self.estimator.measure_every)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class MissionSummary:
     """What a Monte Carlo keeps of one mission (small and picklable).
 
@@ -361,7 +361,7 @@ class MissionSummary:
     seconds: float
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class MissionResult(MissionSummary):
     """Outcome of :func:`run_mission`: the :class:`MissionSummary` fields and the traces.
 
@@ -589,6 +589,42 @@ def _choose(mission: Mission, estimate: NDArray, r: NDArray, heading: NDArray, c
     return best, float(values[best]), values, n_eval
 
 
+class _ClosedLoop:
+    """The vehicles, the filter and the measurement noise of one mission (Table 1, steps 1–3)."""
+
+    def __init__(self, mission: Mission, seed: int) -> None:
+        self.mission, self.seed = mission, seed
+        self.rng = np.random.default_rng(seed)
+        grid = mission.estimator.grid
+        self.filter = GridFilter(grid)
+        self.likelihood = mission.estimator.likelihood()
+        self.history = GridHistory(grid)
+        self.estimate, self.r, self.heading = _initial_conditions(mission, self.rng, grid)
+        self.t = 0.0
+        self.history.record(self.filter, self.t)
+
+    def fly(self, center_distance: float, radius: float) -> None:
+        """Steps 1–2: one measurement interval in the true flow, steered (3.77) with the estimate."""
+        m = self.mission
+        r, heading = fly_circle("rankine", m.truth.params, self.estimate, self.r[0], self.heading[0], radius,
+                                distance=center_distance, gain=m.steering.gain, u_max=m.fleet.u_max,
+                                nu_max=m.steering.nu_max, dt=m.dt, nsteps=m.steps_per_measurement)
+        if not (np.all(np.isfinite(r)) and np.all(np.isfinite(heading))):
+            raise FloatingPointError(f"mission seed {self.seed}: non-finite vehicle state after t = {self.t:g}")
+        self.r, self.heading = r[None, :], heading[None, :]
+        self.t += m.estimator.measure_every
+
+    def assimilate(self) -> None:
+        """Step 3: every vehicle measures the flow with noise (4.32); the filter's MAP estimate (2.23)."""
+        m = self.mission
+        n = m.fleet.n
+        noise = m.estimator.noise * (self.rng.standard_normal(n) + 1j * self.rng.standard_normal(n))
+        self.filter.update(self.likelihood, m.truth.velocity(self.r[0]) + noise, z=self.r[0])
+        best = self.filter.map_estimate()
+        self.estimate = np.array([best[p] for p in PARAMS])
+        self.history.record(self.filter, self.t)
+
+
 def run_mission(mission: Mission, seed: int) -> MissionResult:
     """Run one adaptive sampling mission (Table 1).
 
@@ -608,52 +644,34 @@ def run_mission(mission: Mission, seed: int) -> MissionResult:
         If a vehicle state becomes non-finite.
     """
     t_start = time.perf_counter()
-    rng = np.random.default_rng(seed)
-    truth = mission.truth
-    grid = mission.estimator.grid
-    filt = GridFilter(grid)
-    lik = mission.estimator.likelihood()
-    history = GridHistory(grid)
-    est, r, th = _initial_conditions(mission, rng, grid)
-    n = mission.fleet.n
-    c = mission.candidates
+    loop = _ClosedLoop(mission, seed)
+    truth, c = mission.truth, mission.candidates
     rec: dict[str, list] = {k: [] for k in ("chi", "xi", "maps", "fe", "ft", "pos", "head")}
-    ests = [est.copy()]
-    evaluations = 0
-    current = None
-    cache: dict = {}
+    estimates = [loop.estimate.copy()]
+    evaluations, current, cache = 0, None, {}
     store_stride = max(1, round(mission.store_every / mission.estimator.measure_every))
-    traj, times = [r[0].copy()], [0.0]
-    t = 0.0
-    history.record(filt, t)
+    trajectory, times = [loop.r[0].copy()], [0.0]
     for _ in range(mission.iterations):
-        current, xi, values, n_eval = _choose(mission, est, r, th, current, cache)
+        est = loop.estimate
+        current, xi, values, n_eval = _choose(mission, est, loop.r, loop.heading, current, cache)
         evaluations += n_eval
         d, a = float(c.center_distances[current[0]]), float(c.radii[current[1]])
-        for key, value in (("chi", (d, a)), ("xi", xi), ("maps", values), ("pos", r[0].copy()), ("head", th[0].copy()),
+        for key, value in (("chi", (d, a)), ("xi", xi), ("maps", values), ("pos", loop.r[0].copy()),
+                           ("head", loop.heading[0].copy()),
                            ("fe", bool(circle_feasible(RankineVortex(*est), est, d, a))),
                            ("ft", bool(circle_feasible(truth, truth.params, d, a)))):
             rec[key].append(value)
         for k in range(mission.measurements_per_iteration):
-            r1, th1 = fly_circle("rankine", truth.params, est, r[0], th[0], a, distance=d, gain=mission.steering.gain,
-                                 u_max=mission.fleet.u_max, nu_max=mission.steering.nu_max, dt=mission.dt,
-                                 nsteps=mission.steps_per_measurement)
-            if not (np.all(np.isfinite(r1)) and np.all(np.isfinite(th1))):
-                raise FloatingPointError(f"mission seed {seed}: non-finite vehicle state at t = {t:g}")
-            r, th = r1[None, :], th1[None, :]
-            t += mission.estimator.measure_every
-            noise = mission.estimator.noise * (rng.standard_normal(n) + 1j * rng.standard_normal(n))
-            filt.update(lik, truth.velocity(r[0]) + noise, z=r[0])
-            m = filt.map_estimate()
-            est = np.array([m[p] for p in PARAMS])  # a grid node (2.23)
-            history.record(filt, t)
+            loop.fly(d, a)
+            loop.assimilate()
             if (k + 1) % store_stride == 0:
-                traj.append(r[0].copy())
-                times.append(t)
-        ests.append(est.copy())
+                trajectory.append(loop.r[0].copy())
+                times.append(loop.t)
+        estimates.append(loop.estimate.copy())
     return MissionResult(
         seed=int(seed), chi=np.array(rec["chi"]), xi=np.array(rec["xi"]), feasible_estimated=np.array(rec["fe"]),
-        feasible_true=np.array(rec["ft"]), estimates=np.array(ests), evaluations=evaluations,
+        feasible_true=np.array(rec["ft"]), estimates=np.array(estimates), evaluations=evaluations,
         seconds=time.perf_counter() - t_start, xi_maps=np.stack(rec["maps"]), positions=np.array(rec["pos"]),
-        headings=np.array(rec["head"]), history=history.to_dataset(), trajectory=np.array(traj), times=np.array(times),
+        headings=np.array(rec["head"]), history=loop.history.to_dataset(), trajectory=np.array(trajectory),
+        times=np.array(times),
     )
