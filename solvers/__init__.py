@@ -23,12 +23,13 @@ from solvers.ipopt import solve_ipopt
 from solvers.milp import solve_milp
 from solvers.mission import solve_mission
 from solvers.parallel import solve_parallel
-from solvers.protocols import GridProblem, MissionProblem, SubsetProblem
+from solvers.protocols import GridProblem, MissionProblem, ScenarioProblem, SubsetProblem
 from solvers.result import Result, Status
+from solvers.scenario import solve_scenario
 from solvers.subset import solve_subset_enumeration
 from trajopt.errors import BackendError, ProblemValueError, SolverFailure
 
-__all__ = ["solve", "Result", "Status", "METHODS", "backend_for", "GridProblem", "SubsetProblem", "MissionProblem"]
+__all__ = ["solve", "Result", "Status", "METHODS", "backend_for", "GridProblem", "SubsetProblem", "MissionProblem", "ScenarioProblem"]
 
 Backend = Callable[..., Result]
 
@@ -41,6 +42,7 @@ METHODS: dict[str, tuple[tuple[type, Backend], ...]] = {
     "greedy": ((SubsetProblem, solve_greedy),),
     "milp": ((SubsetProblem, solve_milp),),
     "mission": ((MissionProblem, solve_mission),),
+    "simulate": ((ScenarioProblem, solve_scenario),),
 }
 
 

@@ -7,7 +7,9 @@ protocol the problem satisfies (:data:`solvers.METHODS`).
   ``ipopt``);
 * :class:`SubsetProblem` — design Gramians of candidate sensors (``grid`` as exhaustive
   enumeration, ``convex``, ``greedy``, ``milp``);
-* :class:`MissionProblem` — an adaptive mission or a Monte Carlo of missions (``mission``).
+* :class:`MissionProblem` — an adaptive mission or a Monte Carlo of missions (``mission``);
+* :class:`GuidanceProblem` — observability-weighted guidance on a cost map: open-loop horizon
+  plans, or the receding-horizon law flown in closed loop with an estimator (``ipopt``).
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["GridProblem", "SubsetProblem", "MissionProblem"]
+__all__ = ["GridProblem", "SubsetProblem", "MissionProblem", "GuidanceProblem"]
 
 
 @runtime_checkable
@@ -69,3 +71,59 @@ class MissionProblem(Protocol):
     def mission(self) -> Any: ...
 
     def seeds(self) -> list[int]: ...
+
+
+@runtime_checkable
+class GuidanceProblem(Protocol):
+    """Guidance of a vehicle to a target on a cost map by the horizon NLP (2.6)/(6.14).
+
+    ``run_kind`` is ``"plan"`` (one open-loop plan per weight of ``kappas()``, from the start to
+    the target) or ``"closed_loop"`` (the receding-horizon law with ``kappas()[0]``, flown for
+    ``t_final`` s with re-planning every ``t_execute`` s on the estimates of ``closed_loop()``).
+
+    * ``cost_map()`` — the running cost (:class:`trajopt.guidance.CostMap`; its B-spline is
+      fitted once);
+    * ``horizon_options()`` — :class:`trajopt.guidance.HorizonOptions`;
+    * ``endpoints()`` — ``(start, target)``, arrays of shape (2,);
+    * ``exact_cost(points)`` — the running cost by the exact model at points (M, 2), for the
+      interpolation error of the cost map along a path;
+    * ``closed_loop()`` — a fresh sensing loop (truth, sensors, estimator;
+      :class:`trajopt.guidance.closed_loop.SensingLoop`).
+    """
+
+    study: str
+
+    @property
+    def run_kind(self) -> str: ...
+
+    @property
+    def t_final(self) -> float: ...
+
+    @property
+    def t_execute(self) -> float: ...
+
+    def cost_map(self) -> Any: ...
+
+    def horizon_options(self) -> Any: ...
+
+    def endpoints(self) -> tuple[np.ndarray, np.ndarray]: ...
+
+    def kappas(self) -> tuple[float, ...]: ...
+
+    def exact_cost(self, points: np.ndarray) -> np.ndarray: ...
+
+    def closed_loop(self) -> Any: ...
+
+
+@runtime_checkable
+class ScenarioProblem(Protocol):
+    """A closed-loop scenario flown as specified, with no design variable to choose (``simulate``).
+
+    ``simulate()`` runs the scenario (truth, sensors, estimator, feedback law) for every seed of
+    the problem and returns a :class:`solvers.scenario.ScenarioOutcome`; the study's validation
+    then holds the run to its verdict (convergence, bounds, estimate error).
+    """
+
+    study: str
+
+    def simulate(self) -> Any: ...

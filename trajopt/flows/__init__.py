@@ -1,15 +1,18 @@
-"""Flowfield models, vectorised over complex positions, with analytic Jacobians."""
+"""Flowfield models, vectorised over complex positions, with analytic Jacobians; the leader's wake
+(two line vortices, (6.1)) and the follower's lifting-line wing with its pressure sensors (§6.1)."""
 
 from trajopt.flows.base import Flow, split_params
 from trajopt.flows.foil import FoilObstacleFlow, FoilUniformFlow, FoilVortexFlow, JoukowskiFoil
+from trajopt.flows.lifting_line import LiftingLine
 from trajopt.flows.random_field import RandomField
 from trajopt.flows.rankine import RankineVortex
 from trajopt.flows.shear import LogShearFlow, log_profile
 from trajopt.flows.uniform import UniformFlow
+from trajopt.flows.wake import LeaderWake
 
 __all__ = ["Flow", "split_params", "UniformFlow", "RankineVortex", "RandomField", "LogShearFlow",
            "log_profile", "JoukowskiFoil", "FoilUniformFlow", "FoilObstacleFlow", "FoilVortexFlow",
-           "FLOW_MODELS", "make_flow"]
+           "LeaderWake", "LiftingLine", "FLOW_MODELS", "make_flow"]
 
 FLOW_MODELS: dict[str, type[Flow]] = {
     "uniform": UniformFlow,

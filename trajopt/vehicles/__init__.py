@@ -1,5 +1,7 @@
-"""Vehicle motion models."""
+"""Vehicle motion models: the planar particle (inertial and rotating frame) and the leader-follower
+relative kinematics of Chapter 6."""
 
+from trajopt.vehicles.follower import filter_shift, relative_rate, relative_step, relative_trajectory
 from trajopt.vehicles.planar import PlanarParticles, course_speed, heading_for_course, turn_rate_from_course_rate
 from trajopt.vehicles.rotating import (
     RotatingKinematics,
@@ -16,6 +18,10 @@ from trajopt.vehicles.rotating import (
 )
 
 __all__ = [
+    "relative_rate",
+    "relative_step",
+    "relative_trajectory",
+    "filter_shift",
     "PlanarParticles",
     "course_speed",
     "heading_for_course",

@@ -1,0 +1,64 @@
+"""Closed-loop scenarios flown as specified (``method="simulate"``).
+
+Some studies ask whether a feedback law with an estimator in the loop does what the theory
+says (rheotaxis, station-holding, speed regulation in shear flow) rather than which design is
+best. Their problems satisfy :class:`solvers.protocols.ScenarioProblem`: ``simulate()`` flies
+the scenario and returns a :class:`ScenarioOutcome`, which this back-end turns into the one
+:class:`~solvers.result.Result` type (status ``feasible``: the run completed; the study's
+validation verdict decides whether it did what it should).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+from solvers.options import Options
+from solvers.protocols import ScenarioProblem
+from solvers.result import Result, Status
+
+__all__ = ["ScenarioOutcome", "ScenarioOptions", "solve_scenario"]
+
+
+@dataclass(frozen=True)
+class ScenarioOutcome:
+    """What a scenario run returns.
+
+    Attributes
+    ----------
+    x : dict
+        The controlled quantities at the end of the run, by name (e.g. ``final_state``).
+    objective : float
+        The run's figure of merit where it has one (e.g. the steady-state error), else NaN.
+    message : str
+        One line for the console.
+    extra : dict
+        JSON-ready summaries written to ``result.json`` (``final_estimate``, ``truth``,
+        ``settling_time``, ...).
+    details : object
+        Traces for the validation and the figures (not written to JSON).
+    """
+
+    x: dict
+    objective: float = float("nan")
+    message: str = "scenario flown"
+    extra: dict = field(default_factory=dict)
+    details: Any = None
+
+
+@dataclass(frozen=True)
+class ScenarioOptions(Options):
+    """``method="simulate"`` takes no options: the problem file holds the whole scenario."""
+
+
+def solve_scenario(problem: ScenarioProblem, **options) -> Result:
+    """Fly the problem's scenario and return it as a Result (status ``feasible``)."""
+    ScenarioOptions.parse("solve(method='simulate')", options)
+    t0 = time.perf_counter()
+    out = problem.simulate()
+    if not isinstance(out, ScenarioOutcome):
+        raise TypeError(f"{type(problem).__name__}.simulate() must return a ScenarioOutcome, got {type(out).__name__}")
+    stats = {"method": "simulate", "wall_time": time.perf_counter() - t0}
+    return Result(Status.FEASIBLE, out.message, x=dict(out.x), objective=float(out.objective), stats=stats,
+                  problem=problem, extra=dict(out.extra), details=out.details)
