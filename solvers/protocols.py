@@ -9,7 +9,8 @@ protocol the problem satisfies (:data:`solvers.METHODS`).
   enumeration, ``convex``, ``greedy``, ``milp``);
 * :class:`MissionProblem` — an adaptive mission or a Monte Carlo of missions (``mission``);
 * :class:`GuidanceProblem` — observability-weighted guidance on a cost map: open-loop horizon
-  plans, or the receding-horizon law flown in closed loop with an estimator (``ipopt``).
+  plans, or the receding-horizon law flown in closed loop with an estimator (``ipopt``);
+* :class:`ScenarioProblem` — a closed-loop scenario flown as specified (``simulate``).
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["GridProblem", "SubsetProblem", "MissionProblem", "GuidanceProblem"]
+__all__ = ["GridProblem", "SubsetProblem", "MissionProblem", "GuidanceProblem", "ScenarioProblem"]
 
 
 @runtime_checkable
