@@ -16,6 +16,7 @@ from problems.adaptive import STUDY as ADAPTIVE
 from problems.formation import STUDY as FORMATION
 from problems.registry import Study
 from problems.sensor import STUDY as SENSOR
+from problems.wake_guidance import STUDY as WAKE_GUIDANCE
 from problems.wake_observability import STUDY as WAKE_OBSERVABILITY
 from problems.spec import apply_overrides, build, read_toml
 from trajopt.errors import ProblemTypeError, ProblemValueError
@@ -25,7 +26,7 @@ __all__ = ["STUDIES", "Study", "study_of", "load_problem", "problem_from_table",
 PROBLEM_DIR = Path(__file__).resolve().parent
 
 #: study name -> its registry entry
-STUDIES: dict[str, Study] = {s.name: s for s in (FORMATION, ADAPTIVE, SENSOR, WAKE_OBSERVABILITY)}
+STUDIES: dict[str, Study] = {s.name: s for s in (FORMATION, ADAPTIVE, SENSOR, WAKE_OBSERVABILITY, WAKE_GUIDANCE)}
 
 
 def study_of(problem) -> Study:

@@ -19,17 +19,19 @@ from collections.abc import Callable
 from solvers.convex import solve_convex
 from solvers.greedy import solve_greedy
 from solvers.grid import solve_grid
+from solvers.guidance import solve_guidance
 from solvers.ipopt import solve_ipopt
 from solvers.milp import solve_milp
 from solvers.mission import solve_mission
 from solvers.parallel import solve_parallel
-from solvers.protocols import GridProblem, MissionProblem, ScenarioProblem, SubsetProblem
+from solvers.protocols import GridProblem, GuidanceProblem, MissionProblem, ScenarioProblem, SubsetProblem
 from solvers.result import Result, Status
 from solvers.scenario import solve_scenario
 from solvers.subset import solve_subset_enumeration
 from trajopt.errors import BackendError, ProblemValueError, SolverFailure
 
-__all__ = ["solve", "Result", "Status", "METHODS", "backend_for", "GridProblem", "SubsetProblem", "MissionProblem", "ScenarioProblem"]
+__all__ = ["solve", "Result", "Status", "METHODS", "backend_for", "GridProblem", "SubsetProblem", "MissionProblem", "ScenarioProblem",
+           "GuidanceProblem"]
 
 Backend = Callable[..., Result]
 
@@ -37,7 +39,7 @@ Backend = Callable[..., Result]
 METHODS: dict[str, tuple[tuple[type, Backend], ...]] = {
     "grid": ((GridProblem, solve_grid), (SubsetProblem, solve_subset_enumeration)),
     "parallel": ((GridProblem, solve_parallel),),
-    "ipopt": ((GridProblem, solve_ipopt),),
+    "ipopt": ((GridProblem, solve_ipopt), (GuidanceProblem, solve_guidance)),
     "convex": ((SubsetProblem, solve_convex),),
     "greedy": ((SubsetProblem, solve_greedy),),
     "milp": ((SubsetProblem, solve_milp),),

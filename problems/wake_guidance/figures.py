@@ -1,0 +1,94 @@
+"""Report figures of the guidance study, drawn from the validation's traces (never simulating again):
+
+* a plan run — Fig 6.3-like: (a) the optimal paths for each κ over the log ξ map, (b) their
+  ``V_z`` against time;
+* a closed loop — Figs 6.4/6.5-like: (a) the true and estimated paths over the log ξ map,
+  (b)–(d) the posterior marginals of ``y_L``, ``z_L`` and ``Γ_L`` against time with the truth.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["figures"]
+
+
+def _map(ax, trace, fig):
+    mesh = ax.pcolormesh(trace.cost_y, trace.cost_z, trace.cost.T / np.log(10.0), shading="nearest", cmap="viridis")
+    fig.colorbar(mesh, ax=ax, label="log10 xi (cost map)")
+    ax.plot([-0.5, 0.5], [0, 0], "w-", lw=3)
+    ax.set_xlabel("y_L (wingspans)")
+    ax.set_ylabel("z_L (wingspans)")
+    ax.set_aspect("equal")
+
+
+def _plans(plt, trace, out: Path) -> list[tuple[str, Path]]:
+    run = trace.run
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.6), dpi=110)
+    _map(axes[0], trace, fig)
+    for k, (kappa, plan) in enumerate(zip(run.kappas, run.plans)):
+        axes[0].plot(plan.positions[:, 0], plan.positions[:, 1], color=f"C{k + 1}", lw=1.6, label=f"kappa = {kappa:g}")
+        times = np.repeat(plan.times, 2)[1:-1]
+        axes[1].plot(times, np.repeat(plan.controls[:, 1], 2), color=f"C{k + 1}", lw=1.4, label=f"kappa = {kappa:g}")
+    axes[0].plot(*run.plans[0].positions[0], "wo", mec="k")
+    axes[0].plot(*trace.target, "w*", mec="k", ms=11)
+    axes[0].legend(fontsize=7, loc="upper right")
+    axes[0].set_title("(a) optimal paths of (2.6)/(6.14)", fontsize=10)
+    axes[1].set_xlabel("t (s)")
+    axes[1].set_ylabel("V_z (wingspans/s)")
+    axes[1].set_title("(b) V_z of the optimal control", fontsize=10)
+    axes[1].legend(fontsize=7)
+    fig.tight_layout()
+    path = out / "fig6_3_plans.png"
+    fig.savefig(path)
+    plt.close(fig)
+    return [("Fig 6.3: optimal paths for each kappa over log xi, and V_z", path)]
+
+
+def _closed_loop(plt, trace, out: Path) -> list[tuple[str, Path]]:
+    h = trace.run.history
+    fig, axes = plt.subplots(2, 2, figsize=(11, 8.4), dpi=110)
+    ax = axes[0, 0]
+    _map(ax, trace, fig)
+    ax.plot(h.truth[:, 0], h.truth[:, 1], "w-", lw=1.6, label="leader (truth)")
+    ax.plot(h.estimate[:, 0], h.estimate[:, 1], "m--", lw=1.2, label="estimate")
+    ax.plot(*h.truth[-1, :2], "wo", mec="k", ms=7)
+    ax.plot(*h.estimate[-1, :2], "mo", mec="k", ms=6)
+    ax.plot(*trace.target, "w*", mec="k", ms=11, label="slot")
+    ax.legend(fontsize=7, loc="upper right")
+    ax.set_title("(a) trajectory of the leader relative to the follower", fontsize=10)
+    for ax, k, name, label in ((axes[0, 1], 0, "y_L", "(b) y_L"), (axes[1, 0], 1, "z_L", "(c) z_L"),
+                               (axes[1, 1], 2, "Gamma_L", "(d) Gamma_L")):
+        marg = h.marginals[name]
+        mesh = ax.pcolormesh(h.times, h.axes[k], marg.T, shading="nearest", cmap="magma",
+                             vmin=0.0, vmax=max(float(marg.max()), 1e-12))
+        fig.colorbar(mesh, ax=ax, label="posterior mass")
+        ax.plot(h.times, h.truth[:, k], "w-", lw=1.2, label="truth")
+        ax.plot(h.times, h.estimate[:, k], "c--", lw=1.0, label="MAP")
+        ax.set_xlabel("t (s)")
+        ax.set_ylabel(name)
+        ax.set_title(f"{label} marginal against time", fontsize=10)
+        ax.legend(fontsize=7, loc="upper right")
+    fig.tight_layout()
+    path = out / "closed_loop.png"
+    fig.savefig(path)
+    plt.close(fig)
+    return [("Figs 6.4/6.5: trajectory over log xi and the posterior marginals against time", path)]
+
+
+def figures(result, out: Path) -> list[tuple[str, Path]]:
+    """Draw the study's figures into ``out``; returns ``[(caption, path), ...]``."""
+    trace = getattr(result.validation, "traces", None)
+    if trace is None:
+        return []
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(out)
+    if result.problem.run_kind == "plan":
+        return _plans(plt, trace, out)
+    return _closed_loop(plt, trace, out)
