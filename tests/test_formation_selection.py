@@ -215,3 +215,31 @@ def test_spirograph_scan_has_rotation_rate_coordinate():
     assert set(r.map.unobservability_index.dims) == {"center_distance", "radius", "rotation_rate"}
     assert "rotation_rate" in r.x
     assert np.isfinite(r.map.unobservability_index.values).all()
+
+
+def test_validation_engines_agree_on_the_closed_loop(fig54):
+    """The CasADi closed loop and the numpy model fly the same trajectory and give the same
+    Gramian (same RK4, same equations, independent implementations)."""
+    from problems.formation.validate import _closed_loop_casadi, _closed_loop_numpy
+
+    problem, result = fig54
+    d, a = result.x["center_distance"], result.x["radius"]
+    t1, r1, th1, w1, s1 = _closed_loop_casadi(problem, d, a)
+    t2, r2, th2, w2, s2 = _closed_loop_numpy(problem, d, a)
+    assert s1 == s2 == 0
+    np.testing.assert_allclose(t1, t2)
+    assert np.abs(r1 - r2).max() < 1e-9 * a
+    np.testing.assert_allclose(w1, w2, rtol=1e-9, atol=1e-12 * np.abs(w2).max())
+
+
+def test_validation_by_the_numpy_engine_for_the_centre_law():
+    """The prescribed-centre law (3.71) has no CasADi form here: the numpy model validates it."""
+    from problems.formation.validate import validate
+
+    p = load_problem("problems/rankine_circle_center.toml",
+                     ["steering.law=\"center\"", "decision.center_distance={start=26.0, stop=30.0, num=3}",
+                      "observability.horizon=60.0"])
+    r = solve(p, "grid")
+    v = validate(r)
+    assert v.passed, v.verdict.reasons()
+    assert v.summary["engine"].startswith("numpy")

@@ -19,9 +19,10 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from trajopt.errors import ProblemValueError
 from trajopt.flows.rankine import rankine_components
 
-__all__ = ["forward_sensitivities", "circle_rankine_rhs", "circle_rankine_output", "CasadiNamespace"]
+__all__ = ["forward_sensitivities", "rk4_ensemble", "circle_rankine_rhs", "circle_rankine_output", "CasadiNamespace"]
 
 
 def _rk4(f, x, p, dt):
@@ -76,6 +77,58 @@ def forward_sensitivities(
             sx = jx @ sx + jp
             xs = nxt.ravel()
     return np.array(ys), np.array(ss)
+
+
+def rk4_ensemble(
+    rhs: Callable[[ca.SX, ca.SX], ca.SX],
+    output: Callable[[ca.SX, ca.SX], ca.SX],
+    x0: ArrayLike,
+    theta: ArrayLike,
+    t_final: float,
+    dt: float,
+) -> tuple[NDArray, NDArray]:
+    """States and outputs of an ensemble of RK4 trajectories, evaluated by CasADi's virtual machine.
+
+    The same fixed-step RK4 as :mod:`trajopt.simulate`, written once in CasADi symbols and
+    evaluated for every member by ``mapaccum`` over the steps and ``map`` over the members: an
+    engine independent of both the numpy model and the compiled kernel, used to re-check their
+    trajectories and Gramians.
+
+    Parameters
+    ----------
+    rhs, output : callables ``(x, θ) -> ẋ`` and ``(x, θ) -> β`` on CasADi SX column vectors.
+    x0 : array_like, shape (M, N)
+        Initial states.
+    theta : array_like, shape (M, G)
+        Parameters of each member.
+    t_final, dt : float
+        Horizon and step (``dt`` must divide ``t_final``).
+
+    Returns
+    -------
+    (x, y) : states of shape (M, K, N) and outputs of shape (M, K, P) on ``0, dt, ..., t_final``.
+    """
+    x0 = np.atleast_2d(np.asarray(x0, dtype=float))
+    theta = np.atleast_2d(np.asarray(theta, dtype=float))
+    m, n = x0.shape
+    g = theta.shape[1]
+    k = round(t_final / dt)
+    if k < 1 or abs(k * dt - t_final) > 1e-9 * max(1.0, t_final):
+        raise ProblemValueError("dt", f"must divide t_final = {t_final} into whole steps, got {dt}")
+    x = ca.SX.sym("x", n)
+    p = ca.SX.sym("p", g)
+    step = ca.Function("step", [x, p], [_rk4(rhs, x, p, dt)])
+    trajectory = step.mapaccum("trajectory", k)          # (N, 1), (G, k) -> (N, k)
+    out = ca.Function("out", [x, p], [output(x, p)])
+    states = np.empty((m, k + 1, n))
+    for i in range(m):  # one trajectory per call keeps the VM's working set small
+        xs = np.asarray(trajectory(x0[i], np.repeat(theta[i][:, None], k, axis=1)))
+        states[i, 0] = x0[i]
+        states[i, 1:] = xs.T
+    flat = states.reshape(-1, n).T
+    reps = np.repeat(theta, k + 1, axis=0).T
+    y = np.asarray(out.map(flat.shape[1])(flat, reps)).T.reshape(m, k + 1, -1)
+    return states, y
 
 
 def _inner(ax, ay, bx, by):

@@ -1,8 +1,11 @@
 """Closed-loop validation of a solved formation (independent of the kernel that scored it).
 
-The chosen formation is flown by the batched numpy model of (3.12) under the steering law
-(3.77) or (3.71), its Gramian (2.15) recomputed by the numpy engine, and the trajectory
-summarised. The verdict holds the run to:
+The chosen formation is flown under the steering law (3.77) or (3.71) by an engine other than the
+compiled kernel that scored it — CasADi's RK4 of the closed loop written in symbols
+(:func:`trajopt.sensitivity.circle_rankine_rhs`, one vehicle in a Rankine vortex under the
+distance law: the shipped Fig 5.4/5.6 files), else the batched numpy model of (3.12) — its
+Gramian (2.15) recomputed from those trajectories, and the trajectory summarised. Each engine is
+pinned against the reference model in ``tests/test_model_copies.py``. The verdict holds the run to:
 
 * ``objective_recomputed`` — the numpy engine's objective within 1 % of the solver's (both
   integrate the same closed loop with RK4 at the same step; they differ by round-off and by the
@@ -74,8 +77,59 @@ def fly_formation(problem, center_distance: float, radius: float, *, store_every
     return sim, steer, model
 
 
+def _casadi_applies(p) -> bool:
+    """Whether the CasADi closed loop of :func:`trajopt.sensitivity.circle_rankine_rhs` models ``p``."""
+    return (p.flow.model == "rankine" and p.vehicles.n == 1 and p.steering.law == "distance"
+            and p.formation.family == "circle")
+
+
+def _closed_loop_casadi(p, d: float, a: float):
+    """Nominal trajectory and Gramian by the CasADi engine (one vehicle, Rankine, distance law)."""
+    from trajopt.formations import start_on_circle
+    from trajopt.gramian import empirical_observability_gramian
+    from trajopt.sensitivity import circle_rankine_output, circle_rankine_rhs, rk4_ensemble
+
+    flow = p.flow.build()
+    c0 = d * np.exp(1j * np.deg2rad(p.formation.center_azimuth))
+    r0, h0, _ = start_on_circle(flow, c0, a, 1, p.formation.sign)
+    x0 = np.array([r0[0, 0].real, r0[0, 0].imag, h0[0, 0]])
+    rhs = circle_rankine_rhs(a, d, direction=p.formation.sign, gain=p.steering.gain, u_max=p.vehicles.u_max,
+                             nu_max=p.steering.nu_max)
+    horizon, dt = p.observability.horizon, p.simulation.dt
+    theta = np.asarray(flow.params, dtype=float)
+
+    def observe(points: np.ndarray) -> np.ndarray:
+        return rk4_ensemble(rhs, circle_rankine_output, np.repeat(x0[None], len(points), axis=0), points,
+                            horizon, dt)[1]
+
+    eps = _perturbations(p, theta)
+    t = np.linspace(0.0, horizon, round(horizon / dt) + 1)
+    w = empirical_observability_gramian(observe, theta, eps, t)
+    states, _ = rk4_ensemble(rhs, circle_rankine_output, x0[None], theta[None], horizon, dt)
+    r = (states[0, :, 0] + 1j * states[0, :, 1])[:, None, None]
+    th = states[0, :, 2][:, None, None]
+    idx = [flow.param_names.index(q) for q in p.observability.observed]
+    ok = bool(np.all(np.isfinite(states)))
+    return t, r, th, w[np.ix_(idx, idx)][None], 0 if ok else 1
+
+
+def _perturbations(p, theta: np.ndarray) -> np.ndarray:
+    """The perturbation sizes the problem scores with: ``perturbation · |θ|`` (or the plain size)."""
+    eps = p.observability.perturbation * np.abs(theta)
+    return np.where(eps > 0, eps, p.observability.perturbation)
+
+
+def _closed_loop_numpy(p, d: float, a: float):
+    """Nominal trajectory and Gramian by the batched numpy model (any flow, vehicles, law)."""
+    sim, _, _ = fly_formation(p, d, a, store_every=1)
+    w, status = p.gramians(np.array([d]), np.array([a]), engine="numpy")
+    r, th = sim.states
+    return sim.t, r, th, w, max(int(sim.status.max()), int(np.max(status)))
+
+
 def validate(result) -> Validation:
     """Fly the solved formation, recompute its objective and return the verdict (module notes)."""
+    from trajopt.control import CircleFormation
     from trajopt.gramian import metric
     from trajopt.vehicles import course_speed
 
@@ -83,30 +137,29 @@ def validate(result) -> Validation:
     if p.formation.family == "spirograph":
         return _validate_spirograph(result)
     d, a = result.x["center_distance"], result.x["radius"]
-    sim, steer, model = fly_formation(p, d, a)
-    r, th = sim.states
+    engine = "casadi" if _casadi_applies(p) else "numpy"
+    t, r, th, w, flagged = (_closed_loop_casadi if engine == "casadi" else _closed_loop_numpy)(p, d, a)
+    c0 = d * np.exp(1j * np.deg2rad(p.formation.center_azimuth))
+    law = dict(distance=d) if p.steering.law == "distance" else dict(center=c0)
+    steer = CircleFormation(radius=a, direction=p.formation.sign, gain=p.steering.gain, nu_max=p.steering.nu_max,
+                            **law)
     e, _ = course_speed(th, p.flow.build().velocity(r))
     c = steer.centers(r, e)
-    if p.steering.law == "distance":
-        err = np.abs(np.abs(c) - d)
-    else:
-        err = np.abs(c - d * np.exp(1j * np.deg2rad(p.formation.center_azimuth)))
-    w, status = p.gramians(np.array([d]), np.array([a]), engine="numpy")
+    err = np.abs(np.abs(c) - d) if p.steering.law == "distance" else np.abs(c - c0)
     recomputed = float(metric(w, p.observability.metric, p.observability.rtol)[0])
     rel = relative_difference(recomputed, result.objective)
-    dth = np.diff(np.unwrap(th, axis=0), axis=0) / (sim.t[1] - sim.t[0])
-    flagged = int(sim.status.max())
+    dth = np.diff(np.unwrap(th, axis=0), axis=0) / (t[1] - t[0])
     checks = (
         at_most("objective_recomputed", rel, OBJECTIVE_TOLERANCE,
-                f"numpy engine {recomputed:.6g} against the solver's {result.objective:.6g} (relative difference)"),
-        holds("simulation_status", flagged == 0 and int(np.max(status)) == 0,
+                f"{engine} engine {recomputed:.6g} against the solver's {result.objective:.6g} (relative difference)"),
+        holds("simulation_status", flagged == 0,
               "no trajectory flagged" if flagged == 0 else f"trajectory flagged with status {flagged}"),
         at_most("final_formation_error", float(err[-1].max()) / a, FORMATION_TOLERANCE,
                 "circle-centre error at the end of the horizon over the radius"),
         holds("objective_finite", bool(np.isfinite(recomputed)), "the chosen formation is observable"),
     )
     summary = {
-        "engine": "numpy (independent of the compiled scoring kernel)",
+        "engine": f"{engine} (independent of the compiled scoring kernel)",
         "objective_recomputed": recomputed,
         "objective_relative_difference": rel,
         "max_formation_error": float(err.max()),
@@ -116,7 +169,8 @@ def validate(result) -> Validation:
     subsets = _pattern_subset_summary(result)
     if subsets is not None:
         summary["pattern_subsets"] = subsets
-    return Validation(Verdict(checks), summary, FormationTrace(sim.t, r, th, err))
+    every = max(1, len(t) // 300)
+    return Validation(Verdict(checks), summary, FormationTrace(t[::every], r[::every], th[::every], err[::every]))
 
 
 def _validate_spirograph(result) -> Validation:

@@ -20,7 +20,6 @@ from __future__ import annotations
 import numbers
 
 import numpy as np
-from scipy.special import logsumexp, rel_entr
 
 from trajopt.errors import ProblemTypeError, ProblemValueError
 
@@ -47,6 +46,8 @@ def _prepare(x: object, name: str, axes: tuple[int, ...], log: bool, normalise: 
         if np.any(np.isnan(a)) or np.any(a == np.inf):
             raise ProblemValueError(name, "log-densities must be finite or -inf")
         if normalise:
+            from scipy.special import logsumexp  # scipy.special is slow to import
+
             lse = logsumexp(a, axis=axes, keepdims=True)
             if np.any(lse == -np.inf):
                 raise ProblemValueError(name, "a log-density is -inf everywhere (zero total mass)")
@@ -119,6 +120,8 @@ def kl_divergence(
         qq = np.maximum(qq, float(eps))
         qq = qq / qq.sum(axis=ax_q, keepdims=True)
     try:
+        from scipy.special import rel_entr
+
         terms = rel_entr(pp, qq)
     except ValueError as exc:
         raise ProblemValueError("p/q", f"batch shapes do not broadcast: p {pa.shape}, q {qa.shape}") from exc

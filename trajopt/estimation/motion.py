@@ -11,8 +11,6 @@ the (diagonal) process-noise covariance ``Sigma_p``.
 from __future__ import annotations
 
 import numpy as np
-from scipy.ndimage import correlate1d, gaussian_filter1d
-from scipy.special import logsumexp
 
 from trajopt.errors import ProblemValueError
 from trajopt.estimation import _kernels
@@ -43,6 +41,8 @@ def _cells(grid: Grid, a: int, d: float) -> tuple[float, int, float]:
 
 def _shift_integer(logp: np.ndarray, axis: int, k: int, clamp: bool) -> np.ndarray:
     """Move every cell ``k`` places up ``axis`` (log domain); see :func:`shift_log_density`."""
+    from scipy.special import logsumexp  # scipy.special is slow to import; needed only when clamping
+
     n = logp.shape[axis]
     out = np.full_like(logp, -np.inf)
     src = np.moveaxis(logp, axis, 0)
@@ -150,6 +150,8 @@ def _to_log(prob: np.ndarray, top: float) -> np.ndarray:
 
 
 def _blur_prob(prob: np.ndarray, grid: Grid, std: np.ndarray, boundary: str) -> np.ndarray:
+    from scipy.ndimage import correlate1d, gaussian_filter1d  # slow to import; needed only with process noise
+
     mode = "reflect" if boundary == "clamp" else "constant"
     work = np.empty_like(prob)
     for a in range(grid.ndim):

@@ -8,7 +8,6 @@ from typing import ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.interpolate import RectBivariateSpline
 
 from trajopt.errors import ProblemValueError
 from trajopt.flows.base import Flow
@@ -103,7 +102,7 @@ class RandomField(Flow):
         return np.linspace(-self.extent, self.extent, self.nodes)
 
     @cached_property
-    def _splines(self) -> tuple[RectBivariateSpline, RectBivariateSpline]:
+    def _splines(self) -> tuple:
         rng = np.random.default_rng(self.seed)
         h = self.grid[1] - self.grid[0]
         ell = self.correlation * 2 * self.extent
@@ -112,6 +111,8 @@ class RandomField(Flow):
         peak = np.sqrt(u**2 + v**2).max()
         u, v = u * (self.max_speed / peak), v * (self.max_speed / peak)
         # arrays indexed [ix, iy]
+        from scipy.interpolate import RectBivariateSpline  # scipy.interpolate is slow to import
+
         return (RectBivariateSpline(self.grid, self.grid, u, kx=3, ky=3),
                 RectBivariateSpline(self.grid, self.grid, v, kx=3, ky=3))
 
