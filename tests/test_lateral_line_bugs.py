@@ -203,8 +203,13 @@ def test_one_shot_kl_equals_kl_divergence_of_the_posterior():
     table_c = uniform_flow_table(FOIL, angles, u_axis, a_axis, kind="total")
     truth_idx = (11, 18)
     truth = truth_idx[0] * 25 + truth_idx[1]
-    tab = half_chi2_table(table_c, truth_idx, 0.02)
     rng = np.random.default_rng(3)
+    # a noisy reference (an extra column, then dropped): no row of the table is zero at the truth,
+    # so the kernel's log-sum-exp shift matters
+    flat = table_c.reshape(30, -1)
+    noisy = flat[:, truth] + 0.02 * (rng.normal(size=30) + 1j * rng.normal(size=30))
+    tab = half_chi2_table(np.concatenate([flat, noisy[:, None]], axis=1), (flat.shape[1],), 0.02)[:, :-1]
+    tab = np.ascontiguousarray(tab)
     configs = np.stack([rng.choice(30, 9, replace=False) for _ in range(50)])
     got = one_shot_kl(tab, configs, truth)
     delta = np.zeros(tab.shape[1])
