@@ -252,7 +252,7 @@ def _check_positions(line, gamma_l: float, eps: tuple[float, ...], points: dict[
         except ProblemValueError as exc:
             if exc.field != "leader_position":
                 raise
-            raise ProblemValueError(name, f"{list(map(float, p))} " + str(exc).split(": ", 1)[1]) from None
+            raise ProblemValueError(name, f"{list(map(float, p))}: " + str(exc).split(": ", 1)[1]) from None
 
 
 @dataclass(frozen=True)

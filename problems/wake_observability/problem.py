@@ -202,7 +202,7 @@ def _check_clear(line: LiftingLine, obs: Observability, y: np.ndarray, z: np.nda
     except ProblemValueError as exc:
         if exc.field != "leader_position":
             raise
-        raise ProblemValueError("decision.y_L", f"a candidate on z_L = {near[0]:g} " + str(exc).split(": ", 1)[1]) from None
+        raise ProblemValueError("decision.y_L", "a candidate near z_L = 0: " + str(exc).split(": ", 1)[1]) from None
 
 
 @dataclass(frozen=True)
