@@ -1,0 +1,20 @@
+"""Study: the artificial lateral line validated in closed loop (Chapter 7.4, Figs 7.9–7.10).
+
+* :mod:`problems.lateral_line_loop.problem` — the frozen, self-validating problem dataclasses;
+* :mod:`problems.lateral_line_loop.scenarios` — the filter's tables, the truth with model error,
+  and the runs from every initial condition;
+* :mod:`problems.lateral_line_loop.validate` — the verdict (ultimate bound from the filter's own
+  error, steady-state error, estimate error);
+* :mod:`problems.lateral_line_loop.figures` — the report figures, from the validation traces.
+"""
+
+from problems.lateral_line_loop.figures import figures
+from problems.lateral_line_loop.problem import LateralLineLoop
+from problems.lateral_line_loop.validate import validate
+from problems.registry import Study
+
+__all__ = ["LateralLineLoop", "STUDY"]
+
+STUDY = Study(name="lateral_line_closed_loop", problem=LateralLineLoop, validate=validate, figures=figures,
+              methods=("simulate",),
+              summary="rheotaxis and station-holding closed through the lateral line's grid Bayes filter (Figs 7.9-7.10)")

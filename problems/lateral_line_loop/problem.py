@@ -1,0 +1,343 @@
+"""Study: the artificial lateral line validated in closed loop (§7.4, Figs 7.9–7.10).
+
+A foil on a kinematic gantry (7.11) carries the prototype's sensors (flow at ±84.9°, ±105.6°,
+±130.7°, ±161.0° measuring the squared normal flow (7.12); pressure at ±156.3°, ±170.7°, six
+differences (7.13)–(7.14)). A grid Bayesian filter fuses both modalities (7.24)–(7.26) and a
+proportional law steers one coordinate on the estimate:
+
+* ``scenario = "rheotaxis"`` (§7.4.1, Fig 7.9): uniform flow (7.2), filter over ``(U, α)`` with
+  ``Ψ = Δt diag(0, u_2)``, law (7.28) steering α to ``α_des``;
+* ``scenario = "station_holding_high_re"`` (§7.4.2, Fig 7.10): a source obstacle upstream (7.6),
+  filter over ``(y_obs, d)`` with ``Ψ = Δt diag(0, u_1)``, law (7.30) steering ``y_obs`` to 0.
+
+The truth and the filter's model differ (``[truth]``: the foil's offset ``ξ0``, the flow
+sensors' protrusion, a mounting error of every flow sensor, the free-stream speed), as the
+experiments of §7.6 do; each problem file states its model error.
+
+Every scenario runs the file's nominal initial condition and ``seeds.n`` seeded ones drawn
+uniformly from ``seeds.q0_range`` (each with its own noise); ``method = "simulate"``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from problems.spec import GridSpec
+from problems.sensor.problem import PROTOTYPE_FLOW_DEG, PROTOTYPE_PRESSURE_DEG
+from trajopt.errors import ProblemTypeError, ProblemValueError
+from trajopt.flows.foil import FoilObstacleFlow, FoilUniformFlow, JoukowskiFoil
+from trajopt.lateral_line import LateralLine
+
+__all__ = ["FoilSpec", "SensorSpec", "FlowSpec", "TruthSpec", "LoopSpec", "FilterSpec", "SeedSpec",
+           "LoopValidation", "SolverSpec", "LateralLineLoop", "SCENARIOS"]
+
+#: The scenarios this study flies.
+SCENARIOS = ("rheotaxis", "station_holding_high_re")
+
+
+def _finite(name: str, value: float) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
+        raise ProblemValueError(name, f"must be a finite number, got {value!r}")
+    return float(value)
+
+
+def _positive(name: str, value: float) -> float:
+    v = _finite(name, value)
+    if not v > 0:
+        raise ProblemValueError(name, f"must be > 0, got {v}")
+    return v
+
+
+def _foil(R: float, xi0: float, name: str) -> JoukowskiFoil:
+    try:
+        return JoukowskiFoil(R=R, xi0=xi0)
+    except ProblemValueError as exc:
+        raise ProblemValueError(name, str(exc).split(": ", 1)[-1]) from None
+
+
+@dataclass(frozen=True)
+class FoilSpec:
+    """The filter's foil (7.1): disk radius ``R`` and offset ``xi0``, cm."""
+
+    R: float = 4.35
+    xi0: float = -1.5
+
+    def __post_init__(self) -> None:
+        _foil(self.R, self.xi0, "xi0")
+
+    def build(self) -> JoukowskiFoil:
+        return JoukowskiFoil(R=self.R, xi0=self.xi0)
+
+
+@dataclass(frozen=True)
+class SensorSpec:
+    """The lateral line (defaults: the §7.5.2 prototype) and its white noise.
+
+    ``flow_deg``/``pressure_deg``: polar angles, degrees; ``length``: flow-sensor protrusion, cm;
+    ``sigma_flow`` on the squared normal flow, (m/s)²; ``sigma_pressure`` on each difference, kPa.
+    """
+
+    flow_deg: tuple[float, ...] = PROTOTYPE_FLOW_DEG
+    pressure_deg: tuple[float, ...] = PROTOTYPE_PRESSURE_DEG
+    length: float = 1.0
+    sigma_flow: float = 0.02
+    sigma_pressure: float = 0.08
+    rho: float = 1000.0
+
+    def __post_init__(self) -> None:
+        if len(self.flow_deg) + len(self.pressure_deg) == 0:
+            raise ProblemValueError("flow_deg", "the lateral line needs at least one sensor")
+        if len(self.pressure_deg) == 1:
+            raise ProblemValueError("pressure_deg", "give zero or at least two pressure sensors (differences)")
+        for name in ("length", "sigma_flow", "sigma_pressure", "rho"):
+            _positive(name, getattr(self, name))
+
+    def line(self, foil: JoukowskiFoil, *, offset_deg: float = 0.0, length: float | None = None) -> LateralLine:
+        """The lateral line on ``foil``; ``offset_deg`` rotates every flow sensor (a mounting error)."""
+        return LateralLine(foil=foil, flow_angles_deg=tuple(a + offset_deg for a in self.flow_deg),
+                           pressure_angles_deg=tuple(self.pressure_deg),
+                           length=self.length if length is None else length, rho=self.rho)
+
+    def sigmas(self) -> np.ndarray:
+        """Noise std of every entry of β (7.14)."""
+        n_f, n_p = len(self.flow_deg), len(self.pressure_deg)
+        return np.r_[np.full(n_f, self.sigma_flow), np.full(n_p * (n_p - 1) // 2, self.sigma_pressure)]
+
+
+@dataclass(frozen=True)
+class FlowSpec:
+    """The flow as the filter knows it: speed ``U`` (m/s); the obstacle's upstream position ``x_obs`` (cm)."""
+
+    U: float = 0.3
+    x_obs: float = -15.0
+
+    def __post_init__(self) -> None:
+        _positive("U", self.U)
+        _finite("x_obs", self.x_obs)
+
+
+@dataclass(frozen=True)
+class TruthSpec:
+    """The simulated truth, where it differs from the filter's model (the model error).
+
+    ``xi0`` (cm) and ``flow_length`` (cm): the true foil offset and flow-sensor protrusion;
+    ``flow_offset_deg``: every flow sensor mounted this far from its nominal angle;
+    ``U`` (m/s), ``x_obs`` and ``d`` (cm): the true speed, obstacle position and diameter.
+    """
+
+    xi0: float = -1.5
+    flow_length: float = 1.0
+    flow_offset_deg: float = 0.0
+    U: float = 0.3
+    x_obs: float = -15.0
+    d: float = 5.0
+
+    def __post_init__(self) -> None:
+        _finite("xi0", self.xi0)
+        _positive("flow_length", self.flow_length)
+        _finite("flow_offset_deg", self.flow_offset_deg)
+        _positive("U", self.U)
+        _finite("x_obs", self.x_obs)
+        _positive("d", self.d)
+
+
+@dataclass(frozen=True)
+class LoopSpec:
+    """The loop: step ``dt`` and ``duration`` (s), the gain (``K_α`` or ``K_s``, 1/s), the set point
+    ``target`` (α_des in degrees, or the station ``y_obs`` in cm), the nominal initial value ``q0``."""
+
+    dt: float = 0.1
+    duration: float = 60.0
+    gain: float = 1.0
+    target: float = 0.0
+    q0: float = 10.0
+
+    def __post_init__(self) -> None:
+        dt = _positive("dt", self.dt)
+        _positive("duration", self.duration)
+        g = _positive("gain", self.gain)
+        if not g * dt <= 1.0:
+            raise ProblemValueError("gain", f"gain·dt must be <= 1 for the first-order loop, got {g * dt}")
+        if self.duration < 10 * dt:
+            raise ProblemValueError("duration", f"must be at least 10 steps ({10 * dt} s), got {self.duration}")
+        _finite("target", self.target)
+        _finite("q0", self.q0)
+
+    @property
+    def steps(self) -> int:
+        return int(round(self.duration / self.dt))
+
+
+@dataclass(frozen=True)
+class FilterSpec:
+    """The grid filter: the axes of each scenario and the process noise ``Σ_p`` (rates per second).
+
+    Rheotaxis: ``U`` (m/s) × ``alpha_deg`` (degrees), ``process_var = (σ²_U (m/s)², σ²_α (rad/s)²)``;
+    station-holding: ``y_obs`` × ``d`` (cm), ``process_var`` in (cm/s)². The per-step std is
+    ``sqrt(Σ_p dt)``.
+    """
+
+    U: GridSpec = GridSpec(0.01, 0.6, 60)
+    alpha_deg: GridSpec = GridSpec(-15.0, 15.0, 61)
+    y_obs: GridSpec = GridSpec(-10.0, 10.0, 81)
+    d: GridSpec = GridSpec(1.0, 10.0, 37)
+    process_var: tuple[float, ...] = (0.025, 0.05)
+
+    def __post_init__(self) -> None:
+        for name in ("U", "alpha_deg", "y_obs", "d"):
+            g = getattr(self, name)
+            if not isinstance(g, GridSpec) or g.num < 3:
+                raise ProblemValueError(name, "needs a grid {start, stop, num} with num >= 3")
+        if self.U.start <= 0 or self.d.start <= 0:
+            raise ProblemValueError("U" if self.U.start <= 0 else "d", "grid must be > 0")
+        pv = tuple(self.process_var)
+        if len(pv) != 2 or not all(np.isfinite(v) and v >= 0 for v in pv):
+            raise ProblemValueError("process_var", f"expected two variance rates >= 0, got {list(pv)}")
+
+
+@dataclass(frozen=True)
+class SeedSpec:
+    """``n`` seeded runs with initial values drawn from ``q0_range`` (generator seeded by ``seed``)."""
+
+    n: int = 20
+    seed: int = 0
+    q0_range: tuple[float, ...] = (-12.0, 12.0)
+
+    def __post_init__(self) -> None:
+        if isinstance(self.n, bool) or not isinstance(self.n, int) or self.n < 0:
+            raise ProblemValueError("n", f"must be an integer >= 0, got {self.n!r}")
+        r = tuple(self.q0_range)
+        if len(r) != 2 or not r[0] < r[1]:
+            raise ProblemValueError("q0_range", f"expected [low, high] with low < high, got {list(r)}")
+
+
+@dataclass(frozen=True)
+class LoopValidation:
+    """What the verdict holds the runs to (``validate.py`` says why).
+
+    ``transient`` (s): the window after it is the steady state; ``steady_tol``: the largest
+    accepted mean ``|q − target|`` over the steady state (degrees or cm); ``estimate_tol``: the
+    largest accepted median error of the auxiliary estimate (Û in m/s, or d̂ in cm, on top of the
+    model-error bias computed by the validation); ``zeta_max``: the largest accepted filter
+    error ``max |ψ|`` over the steady state.
+    """
+
+    transient: float = 20.0
+    steady_tol: float = 2.0
+    estimate_tol: float = 0.05
+    zeta_max: float = 12.0
+
+    def __post_init__(self) -> None:
+        for name in ("transient", "steady_tol", "estimate_tol", "zeta_max"):
+            _positive(name, getattr(self, name))
+
+
+@dataclass(frozen=True)
+class SolverSpec:
+    """Default method of ``trajopt run``."""
+
+    method: Literal["simulate"] = "simulate"
+
+
+@dataclass(frozen=True)
+class LateralLineLoop:
+    """A closed-loop lateral-line scenario (module notes), frozen and self-validating."""
+
+    study: Literal["lateral_line_closed_loop"] = "lateral_line_closed_loop"
+    title: str = ""
+    scenario: Literal["rheotaxis", "station_holding_high_re"] = "rheotaxis"
+    foil: FoilSpec = field(default_factory=FoilSpec)
+    sensors: SensorSpec = field(default_factory=SensorSpec)
+    flow: FlowSpec = field(default_factory=FlowSpec)
+    truth: TruthSpec = field(default_factory=TruthSpec)
+    loop: LoopSpec = field(default_factory=LoopSpec)
+    filter: FilterSpec = field(default_factory=FilterSpec)
+    seeds: SeedSpec = field(default_factory=SeedSpec)
+    validation: LoopValidation = field(default_factory=LoopValidation)
+    solver: SolverSpec = field(default_factory=SolverSpec)
+
+    def __post_init__(self) -> None:
+        if self.study != "lateral_line_closed_loop":
+            raise ProblemValueError("study", f"must be 'lateral_line_closed_loop', got {self.study!r}")
+        if not isinstance(self.title, str):
+            raise ProblemTypeError("title", f"expected a string, got {self.title!r}")
+        if self.scenario not in SCENARIOS:
+            raise ProblemValueError("scenario", f"must be one of {', '.join(SCENARIOS)}, got {self.scenario!r}")
+        _foil(self.foil.R, self.truth.xi0, "truth.xi0")
+        ax = self.q_axis_values()
+        lo, hi = self.seeds.q0_range
+        if not (ax[0] <= lo and hi <= ax[-1] and ax[0] <= self.loop.q0 <= ax[-1]):
+            raise ProblemValueError("seeds.q0_range", f"initial values must lie on the filter's {self.q_axis} grid "
+                                                      f"[{ax[0]:g}, {ax[-1]:g}]")
+        if not ax[0] < self.loop.target < ax[-1]:
+            raise ProblemValueError("loop.target", f"must lie inside the {self.q_axis} grid")
+        if self.scenario == "station_holding_high_re":
+            d = self.filter.d.values()
+            if not d[0] <= self.truth.d <= d[-1]:
+                raise ProblemValueError("truth.d", f"must lie on the filter's d grid [{d[0]:g}, {d[-1]:g}] cm")
+            for where, z in (("flow.x_obs", complex(self.flow.x_obs, 0.0)), ("truth.x_obs", complex(self.truth.x_obs, 0.0))):
+                if not bool(self.model_foil().contains(z)) or z.real > self.model_foil().nose.real - self.filter.d.stop / 2:
+                    raise ProblemValueError(where, "the obstacle must sit upstream of the nose, clear of the foil")
+        else:
+            u = self.filter.U.values()
+            if not u[0] <= self.truth.U <= u[-1]:
+                raise ProblemValueError("truth.U", f"must lie on the filter's U grid [{u[0]:g}, {u[-1]:g}] m/s")
+
+    # --- the pieces -----------------------------------------------------------------------
+    @property
+    def q_axis(self) -> str:
+        """The filter axis of the controlled coordinate."""
+        return "alpha_deg" if self.scenario == "rheotaxis" else "y_obs"
+
+    @property
+    def aux_axis(self) -> str:
+        """The filter's other axis (the speed, or the obstacle diameter)."""
+        return "U" if self.scenario == "rheotaxis" else "d"
+
+    def q_axis_values(self) -> np.ndarray:
+        return getattr(self.filter, self.q_axis).values()
+
+    def model_foil(self) -> JoukowskiFoil:
+        return self.foil.build()
+
+    def truth_foil(self) -> JoukowskiFoil:
+        return JoukowskiFoil(R=self.foil.R, xi0=self.truth.xi0)
+
+    def model_line(self) -> LateralLine:
+        return self.sensors.line(self.model_foil())
+
+    def truth_line(self) -> LateralLine:
+        return self.sensors.line(self.truth_foil(), offset_deg=self.truth.flow_offset_deg, length=self.truth.flow_length)
+
+    def model_flow(self) -> FoilUniformFlow | FoilObstacleFlow:
+        if self.scenario == "rheotaxis":
+            return FoilUniformFlow(foil=self.model_foil(), U=self.flow.U)
+        return FoilObstacleFlow(foil=self.model_foil(), U=self.flow.U, x_obs=self.flow.x_obs)
+
+    def truth_flow(self) -> FoilUniformFlow | FoilObstacleFlow:
+        if self.scenario == "rheotaxis":
+            return FoilUniformFlow(foil=self.truth_foil(), U=self.truth.U)
+        return FoilObstacleFlow(foil=self.truth_foil(), U=self.truth.U, x_obs=self.truth.x_obs, d=self.truth.d)
+
+    def truth_values(self) -> dict:
+        """The true values of the filter's axes that do not move (``U`` or ``d``) and the set point."""
+        aux = self.truth.U if self.scenario == "rheotaxis" else self.truth.d
+        return {self.aux_axis: aux, "target": self.loop.target}
+
+    def initial_values(self) -> np.ndarray:
+        """The nominal ``q0`` followed by the ``seeds.n`` seeded draws."""
+        rng = np.random.default_rng(self.seeds.seed)
+        lo, hi = self.seeds.q0_range
+        return np.r_[self.loop.q0, rng.uniform(lo, hi, self.seeds.n)]
+
+    def simulate(self):
+        """Fly every run (:func:`problems.lateral_line_loop.scenarios.fly`)."""
+        from problems.lateral_line_loop.scenarios import fly
+
+        return fly(self)
+
+    def describe(self) -> dict:
+        return {"scenario": self.scenario, "truth": dict(vars(self.truth)), "seeds": self.seeds.n + 1}

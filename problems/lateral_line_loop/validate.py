@@ -1,0 +1,103 @@
+"""The verdict of a lateral-line closed-loop scenario, computed from the runs' traces.
+
+Checks (each over the nominal run and every seeded one):
+
+* ``within_ultimate_bound`` — with ``ψ_k = q̂_k − q_k`` the filter's actual error after the
+  transient and ``ζ = max |ψ_k|``, the first-order loop obeys
+  ``|e_k| <= (1 − K dt)^j |e_k0| + ζ (1 − (1 − K dt)^j)`` (:func:`discrete_bound`), which tends
+  to the ultimate bound ``ζ`` of (7.29)/(7.31); the check is the worst ratio of ``|e_k|`` to that
+  bound (<= 1). ζ is measured here from the traces, never taken from a flag.
+* ``final_within_bound`` — the final error within ``ζ·max(1, 1/K)`` in every run.
+* ``steady_state_error`` — the worst run's mean ``|q − target|`` after the transient, at most the
+  file's ``steady_tol``: the bound alone would accept a filter that is always wrong by ζ.
+* ``filter_error`` — the worst ζ at most ``zeta_max`` (a filter that has lost the state fails).
+* ``auxiliary_estimate`` — rheotaxis: the median Û of every run within ``estimate_tol`` m/s of
+  the true speed (the model error moves it by less than a grid cell). Station-holding: the
+  median d̂ within ``|d* − d| + estimate_tol`` cm of the true d, where ``d*`` is the diameter at
+  which the *model* best fits the noise-free *true* measurements at the station (``y_obs = 0``)
+  — the bias the model error alone forces on any estimator; the tolerance adds the file's
+  allowance (a few grid cells, see the problem file).
+* ``seeded_runs`` — at least 20 seeded initial conditions besides the nominal one.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from problems.lateral_line_loop.scenarios import setup
+from trajopt.control.station_holding import discrete_bound, ultimate_bound
+from trajopt.verdict import Validation, Verdict, at_least, at_most
+
+__all__ = ["validate", "bound_ratio", "model_error_diameter"]
+
+
+def bound_ratio(trace, target: float, gain: float, transient: float) -> tuple[float, float, float]:
+    """``(max_k |e_k| / bound_k, ζ, |e_final| / (ζ max(1, 1/K)))`` of one run after ``transient``."""
+    e = np.abs(trace.q - target)
+    w = np.flatnonzero(trace.t >= transient)
+    zeta = float(np.max(np.abs(trace.estimate_error[w])))
+    k0 = int(w[0])
+    bounds = np.array([discrete_bound(zeta, gain, trace.dt, e[k0], k - k0) for k in w])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(bounds > 0, e[w] / bounds, np.where(e[w] > 0, np.inf, 0.0))
+    e_final = abs(trace.final_q - target)
+    ub = ultimate_bound(zeta, gain)
+    final = e_final / ub if ub > 0 else (0.0 if e_final == 0 else np.inf)
+    return float(np.max(ratio)), zeta, float(final)
+
+
+def model_error_diameter(problem) -> float:
+    """``d*``: the model's best fit (weighted least squares on the d grid, refined ×10) to the true
+    noise-free measurements with both at the station ``y_obs = target``."""
+    s = setup(problem)
+    d_axis = np.linspace(problem.filter.d.start, problem.filter.d.stop, 10 * (problem.filter.d.num - 1) + 1)
+    fl = problem.flow
+    th = np.stack([np.full_like(d_axis, fl.U), np.zeros_like(d_axis), np.full_like(d_axis, fl.x_obs),
+                   np.full_like(d_axis, problem.loop.target), d_axis], axis=-1)
+    pred = problem.model_line().measurements(problem.model_flow(), th)
+    beta = s.probe.measure(s.truth_flow, s.truth_theta(problem.loop.target))
+    cost = np.sum(((pred - beta) / problem.sensors.sigmas()) ** 2, axis=-1)
+    return float(d_axis[int(np.argmin(cost))])
+
+
+def validate(result) -> Validation:
+    """The verdict of the module notes on ``result.details["traces"]``."""
+    p = result.problem
+    traces = result.details["traces"]
+    lp, val = p.loop, p.validation
+    ratios, zetas, finals, steady, aux = [], [], [], [], []
+    for tr in traces:
+        r, z, f = bound_ratio(tr, lp.target, lp.gain, val.transient)
+        ratios.append(r)
+        zetas.append(z)
+        finals.append(f)
+        w = tr.t >= val.transient
+        steady.append(float(np.mean(np.abs(tr.q[w] - lp.target))))
+        aux.append(float(np.median(tr.estimate[p.aux_axis][w])))
+    unit = "deg" if p.scenario == "rheotaxis" else "cm"
+    truth_aux = p.truth_values()[p.aux_axis]
+    aux_err = float(np.max(np.abs(np.asarray(aux) - truth_aux)))
+    if p.scenario == "rheotaxis":
+        aux_tol = val.estimate_tol
+        aux_detail = f"worst |median Û − U| over the runs, m/s (true U = {truth_aux} m/s)"
+        d_star = None
+    else:
+        d_star = model_error_diameter(p)
+        aux_tol = abs(d_star - truth_aux) + val.estimate_tol
+        aux_detail = (f"worst |median d̂ − d| over the runs, cm; tolerance |d* − d| + {val.estimate_tol} with the "
+                      f"model-error fit d* = {d_star:.3g} cm (true d = {truth_aux} cm)")
+    checks = [
+        at_most("within_ultimate_bound", max(ratios), 1.0 + 1e-9,
+                f"worst |e_k| / ((1−K dt)^j |e_k0| + ζ(1−(1−K dt)^j)) after t = {val.transient} s, ζ from each run's own filter error"),
+        at_most("final_within_bound", max(finals), 1.0 + 1e-9, "worst |e_final| / (ζ·max(1, 1/K))"),
+        at_most("steady_state_error", max(steady), val.steady_tol, f"worst run's mean |q − target| after the transient, {unit}"),
+        at_most("filter_error", max(zetas), val.zeta_max, f"worst ζ = max |q̂ − q| after the transient, {unit}"),
+        at_most("auxiliary_estimate", aux_err, aux_tol, aux_detail),
+        at_least("seeded_runs", len(traces) - 1, 20, "seeded initial conditions besides the nominal run"),
+    ]
+    summary = {"runs": len(traces), "zeta": zetas, "bound_ratio": ratios, "steady_state_error": steady,
+               "median_auxiliary_estimate": aux, "worst_steady_state_error": max(steady), "worst_zeta": max(zetas),
+               "settling_time": [r["settling_time"] for r in result.details["runs"]]}
+    if d_star is not None:
+        summary["model_error_diameter"] = d_star
+    return Validation(Verdict(tuple(checks)), summary=summary, traces={"nominal": traces[0], "all": traces})
