@@ -71,7 +71,7 @@ def loops():
 
 # ----------------------------------------------------------------------------- Fig 6.2
 def test_fig6_2_map_is_solved_validated_and_symmetric(maps):
-    for g, r in maps.items():
+    for r in maps.values():
         assert r.status is Status.OPTIMAL, r.message
         assert r.validation.passed, r.validation.verdict.reasons()
         xi = r.map.unobservability_index.values
@@ -127,7 +127,8 @@ def test_fig6_3_kappa_0_is_the_analytic_straight_path(sweep):
     opts = sweep.details.planner.options
     _, pos, ctl = straight_path(r0, r_des, opts.horizon, opts.intervals)
     np.testing.assert_allclose(plan.positions, pos, atol=EXPECTED["straight_tolerance"])
-    np.testing.assert_allclose(plan.controls, np.tile([0.7, 0.0], (opts.intervals, 1)), atol=EXPECTED["straight_tolerance"])
+    np.testing.assert_allclose(plan.controls, np.tile([0.7, 0.0], (opts.intervals, 1)),
+                               atol=EXPECTED["straight_tolerance"])
 
 
 def test_fig6_3_v_y_at_its_bound_throughout(sweep):

@@ -166,7 +166,8 @@ class WakeSensingLoop:
         check_wake_grid(grid)
         for name in GRID_NAMES:
             if not grid.is_uniform(name):
-                raise ProblemValueError("grid", f"the {name} axis must be uniformly spaced (the motion update shifts and blurs it)")
+                raise ProblemValueError("grid", f"the {name} axis must be uniformly spaced "
+                                        "(the motion update shifts and blurs it)")
         om = as_states(truth, "truth")
         if om.shape != (3,):
             raise ProblemValueError("truth", f"expected one state (y_L, z_L, Gamma_L), got shape {om.shape}")
@@ -179,6 +180,8 @@ class WakeSensingLoop:
         self.pressure_noise_std = real_number(pressure_noise_std, "pressure_noise_std", low=0.0, low_open=True)
         self.sign_noise_std = real_number(sign_noise_std, "sign_noise_std", low=0.0)
         self.process_noise_std = dict(process_noise_std or {})
+        if boundary not in ("drop", "clamp"):
+            raise ProblemValueError("boundary", f"must be 'drop' or 'clamp', got {boundary!r}")
         self.boundary = boundary
         self._pressure = WakePressureLikelihood(line, grid, self.pressure_noise_std)
         self._sign = altitude_sign_likelihood(sigma=real_number(sign_sigma, "sign_sigma", low=0.0, low_open=True))
@@ -224,9 +227,11 @@ class WakeSensingLoop:
         t = np.asarray(times, dtype=float).reshape(-1)
         u = np.asarray(controls, dtype=float).reshape(-1, 2)
         if t.size != u.shape[0] + 1 or not np.all(np.isfinite(t)) or not np.all(np.isfinite(u)):
-            raise ProblemValueError("controls", f"expected M finite commands for M + 1 finite breakpoints, got {u.shape} and {t.shape}")
+            raise ProblemValueError("controls", "expected M finite commands for M + 1 finite breakpoints, "
+                                    f"got {u.shape} and {t.shape}")
         if abs(t[0] - self.time) > TIME_TOL or np.any(np.diff(t) < 0.0):
-            raise ProblemValueError("times", f"breakpoints must increase from the loop's clock {self.time:g} s, got {t[:3]}...")
+            raise ProblemValueError("times",
+                                    f"breakpoints must increase from the loop's clock {self.time:g} s, got {t[:3]}...")
         for a, b, command in zip(t[:-1], t[1:], u):
             self._fly_piece(float(a), float(b), command)
         return self._truth[:2].copy()

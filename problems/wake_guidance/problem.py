@@ -47,8 +47,8 @@ if TYPE_CHECKING:  # the guidance library imports CasADi: built on construction,
 __all__ = ["CostMapSpec", "GuidanceSpec", "TruthSpec", "SensorSpec", "EstimatorSpec", "GuidanceValidation",
            "SolverSpec", "WakeGuidance"]
 
-_HORIZON_FIELDS = {"intervals": "intervals", "horizon": "horizon", "u_max": "u_max", "bound": "bound", "R": "control_weight",
-                   "max_iter": "max_iter", "tol": "tol"}
+_HORIZON_FIELDS = {"intervals": "intervals", "horizon": "horizon", "u_max": "u_max", "bound": "bound",
+                   "R": "control_weight", "max_iter": "max_iter", "tol": "tol"}
 
 
 def _finite_positive(value: float, name: str, *, allow_zero: bool = False) -> None:
@@ -134,7 +134,8 @@ class GuidanceSpec:
         _finite_positive(self.t_final, "t_final")
         weight = np.asarray(self.control_weight, dtype=float)
         if weight.shape != (2,) or not np.all(np.isfinite(weight)) or np.any(weight <= 0):
-            raise ProblemValueError("control_weight", f"expected the two diagonal entries of R, > 0, got {list(self.control_weight)}")
+            raise ProblemValueError("control_weight",
+                                    f"expected the two diagonal entries of R, > 0, got {list(self.control_weight)}")
         with file_fields(_HORIZON_FIELDS):
             options = HorizonOptions(intervals=self.intervals, horizon=self.horizon, u_max=self.u_max, bound=self.bound,
                                      R=((weight[0], 0.0), (0.0, weight[1])), kappa=self.kappa[0],
@@ -194,12 +195,15 @@ class EstimatorSpec:
     def __post_init__(self) -> None:
         _finite_positive(self.rate, "rate")
         _finite_positive(self.sign_sigma, "sign_sigma")
-        y, z, g = _bounds(self.y_bounds, "y_bounds"), _bounds(self.z_bounds, "z_bounds"), _bounds(self.gamma_bounds, "gamma_bounds")
+        y, z = _bounds(self.y_bounds, "y_bounds"), _bounds(self.z_bounds, "z_bounds")
+        g = _bounds(self.gamma_bounds, "gamma_bounds")
         if len(self.counts) != 3 or any(c < 2 for c in self.counts):
-            raise ProblemValueError("counts", f"expected three node counts >= 2 (y_L, z_L, Gamma_L), got {list(self.counts)}")
+            raise ProblemValueError("counts",
+                                    f"expected three node counts >= 2 (y_L, z_L, Gamma_L), got {list(self.counts)}")
         noise = np.asarray(self.process_noise_std, dtype=float)
         if noise.shape != (3,) or not np.all(np.isfinite(noise)) or np.any(noise < 0):
-            raise ProblemValueError("process_noise_std", f"expected three standard deviations >= 0, got {list(self.process_noise_std)}")
+            raise ProblemValueError("process_noise_std",
+                                    f"expected three standard deviations >= 0, got {list(self.process_noise_std)}")
         object.__setattr__(self, "_grid", wake_grid(y, z, g, tuple(int(c) for c in self.counts)))
 
     def grid(self) -> Grid:
@@ -292,7 +296,8 @@ class WakeGuidance:
         need = minimum_horizon(start, target, g.u_max, g.bound)
         if need > g.horizon * (1.0 + 1e-9):
             raise ProblemValueError("guidance.target", f"unreachable from guidance.start under the bounds: it needs "
-                                    f"T_f >= {need:.6g} s at u_max = {g.u_max:g} ({g.bound}), guidance.horizon is {g.horizon:g} s")
+                                    f"T_f >= {need:.6g} s at u_max = {g.u_max:g} ({g.bound}), guidance.horizon is "
+                                    f"{g.horizon:g} s")
         if self.run == "closed_loop":
             self._check_closed_loop(start)
         object.__setattr__(self, "_cost", cost)
@@ -316,8 +321,8 @@ class WakeGuidance:
         if bad.any():
             i, j = np.argwhere(bad)[0]
             raise ProblemValueError("cost.points", f"xi is not finite at {int(bad.sum())} node(s), first (y_L, z_L) = "
-                                    f"({axis[i]:.6g}, {axis[j]:.6g}): the Delta C_p Gramian is singular on z_L = 0; use an even "
-                                    f"number of points so that no node lies on it")
+                                    f"({axis[i]:.6g}, {axis[j]:.6g}): the Delta C_p Gramian is singular on z_L = 0; "
+                                    "use an even number of points so that no node lies on it")
         return CostMap(axis, axis, np.log(xi), name="log_xi")
 
     def _check_closed_loop(self, start: np.ndarray) -> None:
@@ -326,8 +331,10 @@ class WakeGuidance:
             raise ProblemValueError("guidance.kappa", f"a closed loop flies one weight, got {len(g.kappa)}")
         lo_g, hi_g = e.gamma_bounds
         if not lo_g <= self.truth.gamma_l <= hi_g:
-            raise ProblemValueError("truth.gamma_l", f"{self.truth.gamma_l:g} lies outside estimator.gamma_bounds {list(e.gamma_bounds)}")
-        for name, (lo, hi), v in (("estimator.y_bounds", e.y_bounds, start[0]), ("estimator.z_bounds", e.z_bounds, start[1])):
+            raise ProblemValueError("truth.gamma_l", f"{self.truth.gamma_l:g} lies outside "
+                                    f"estimator.gamma_bounds {list(e.gamma_bounds)}")
+        bounds = (("estimator.y_bounds", e.y_bounds, start[0]), ("estimator.z_bounds", e.z_bounds, start[1]))
+        for name, (lo, hi), v in bounds:
             if not lo <= v <= hi:
                 raise ProblemValueError(name, f"the start {start.tolist()} lies outside the filter's bounds {[lo, hi]}")
         (y0, y1), (z0, z1) = self.cost.axis[[0, -1]], self.cost.axis[[0, -1]]

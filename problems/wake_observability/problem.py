@@ -29,7 +29,14 @@ import numpy as np
 from problems.adaptive.problem import file_fields
 from problems.spec import GridSpec, decision_values
 from trajopt.errors import ProblemValueError
-from trajopt.flows.lifting_line import C17_ASPECT_RATIO, C17_CRUISE_SPEED, C17_SPAN_M, DEFAULT_N_VORTICES, STATE_NAMES, LiftingLine
+from trajopt.flows.lifting_line import (
+    C17_ASPECT_RATIO,
+    C17_CRUISE_SPEED,
+    C17_SPAN_M,
+    DEFAULT_N_VORTICES,
+    STATE_NAMES,
+    LiftingLine,
+)
 from trajopt.flows.wake import LeaderWake
 from trajopt.wake_observability import (
     MAP_RTOL,
@@ -173,12 +180,15 @@ class WakeValidation:
             _positive(getattr(self, name), name)
         lo_hi = tuple(float(v) for v in self.growth_orders)
         if len(lo_hi) != 2 or not lo_hi[0] < lo_hi[1]:
-            raise ProblemValueError("growth_orders", f"expected [min, max] with min < max, got {list(self.growth_orders)}")
+            raise ProblemValueError("growth_orders",
+                                    f"expected [min, max] with min < max, got {list(self.growth_orders)}")
         bad = [s for s in self.least_observable if s not in STATE_NAMES]
         if bad or not self.least_observable:
-            raise ProblemValueError("least_observable", f"name states among {', '.join(STATE_NAMES)}, got {list(self.least_observable)}")
+            raise ProblemValueError("least_observable",
+                                    f"name states among {', '.join(STATE_NAMES)}, got {list(self.least_observable)}")
         if not 0 < self.least_observable_fraction <= 1:
-            raise ProblemValueError("least_observable_fraction", f"must be in (0, 1], got {self.least_observable_fraction}")
+            raise ProblemValueError("least_observable_fraction",
+                                    f"must be in (0, 1], got {self.least_observable_fraction}")
 
 
 @dataclass(frozen=True)

@@ -65,6 +65,7 @@ def rhc_solve() -> dict:
     law = RecedingHorizonLaw(planner, target, problem.t_execute, kappa)
     record = run_closed_loop(law, problem.closed_loop(), problem.t_final).record
     warm = [r.solve_seconds for r in record.records if r.warm]
+    warm_iterations = [r.iterations for r in record.records if r.warm]
     rebuilt = []
     for estimate in record.estimates:
         begin = time.perf_counter()
@@ -79,7 +80,7 @@ def rhc_solve() -> dict:
         "first_iterations": first.iterations,
         "warm_median_seconds": warm_median,
         "warm_max_seconds": float(np.max(warm)) if warm else float("nan"),
-        "warm_iterations_median": float(np.median([r.iterations for r in record.records if r.warm])) if warm else float("nan"),
+        "warm_iterations_median": float(np.median(warm_iterations)) if warm else float("nan"),
         "converged_fraction": record.converged_fraction,
         "baseline_seconds": baseline,
         "ratio": baseline / warm_median,

@@ -260,7 +260,8 @@ def run_closed_loop(law: GuidanceLaw, loop: SensingLoop, t_final: float) -> Clos
     ClosedLoopResult
     """
     if not isinstance(law, GuidanceLaw):
-        raise ProblemValueError("law", f"expected a guidance law with name and fly(loop, t_final), got {type(law).__name__}")
+        raise ProblemValueError("law",
+                                f"expected a guidance law with name and fly(loop, t_final), got {type(law).__name__}")
     if not isinstance(loop, SensingLoop):
         raise ProblemValueError("loop", f"expected a sensing loop, got {type(loop).__name__}")
     record = law.fly(loop, t_final)
