@@ -177,7 +177,8 @@ class FilterSpec:
 
     Rheotaxis: ``U`` (m/s) × ``alpha_deg`` (degrees), ``process_var = (σ²_U (m/s)², σ²_α (rad/s)²)``;
     station-holding: ``y_obs`` × ``d`` (cm), ``process_var`` in (cm/s)². The per-step std is
-    ``sqrt(Σ_p dt)``.
+    ``sqrt(Σ_p dt)``. ``boundary``: mass blurred or shifted past an edge is kept in the edge
+    cells (``"clamp"``) or lost (``"drop"``).
     """
 
     U: GridSpec = GridSpec(0.01, 0.6, 60)
@@ -185,6 +186,7 @@ class FilterSpec:
     y_obs: GridSpec = GridSpec(-10.0, 10.0, 81)
     d: GridSpec = GridSpec(1.0, 10.0, 37)
     process_var: tuple[float, ...] = (0.025, 0.05)
+    boundary: Literal["clamp", "drop"] = "clamp"
 
     def __post_init__(self) -> None:
         for name in ("U", "alpha_deg", "y_obs", "d"):
@@ -221,18 +223,23 @@ class LoopValidation:
     ``transient`` (s): the window after it is the steady state; ``steady_tol``: the largest
     accepted mean ``|q − target|`` over the steady state (degrees or cm); ``estimate_tol``: the
     largest accepted median error of the auxiliary estimate (Û in m/s, or d̂ in cm, on top of the
-    model-error bias computed by the validation); ``zeta_max``: the largest accepted filter
-    error ``max |ψ|`` over the steady state.
+    model-error bias computed by the validation); ``estimate_sigmas``: that tolerance grows by this
+    many of the filter's own posterior std of the auxiliary axis (median over the steady state),
+    for estimates the measurements determine only loosely; ``zeta_max``: the largest accepted
+    filter error ``max |ψ|`` over the steady state.
     """
 
     transient: float = 20.0
     steady_tol: float = 2.0
     estimate_tol: float = 0.05
+    estimate_sigmas: float = 0.0
     zeta_max: float = 12.0
 
     def __post_init__(self) -> None:
         for name in ("transient", "steady_tol", "estimate_tol", "zeta_max"):
             _positive(name, getattr(self, name))
+        if not (np.isfinite(self.estimate_sigmas) and self.estimate_sigmas >= 0):
+            raise ProblemValueError("estimate_sigmas", f"must be >= 0, got {self.estimate_sigmas}")
 
 
 @dataclass(frozen=True)

@@ -82,7 +82,8 @@ def fly_one(problem, s: LoopSetup, q0: float, seed: int) -> LoopTrace:
     return run_estimation_loop(lambda q: s.probe.measure(s.truth_flow, s.truth_theta(q)), s.likelihood,
                                GridFilter(s.grid), axis=problem.q_axis, q0=q0, law=s.law, sign=s.sign,
                                steps=problem.loop.steps, dt=problem.loop.dt, measurement_std=problem.sensors.sigmas(),
-                               process_std=s.process_std, rng=rng, command_axis=s.command_axis)
+                               process_std=s.process_std, rng=rng, command_axis=s.command_axis,
+                               boundary=problem.filter.boundary)
 
 
 def run_summary(trace: LoopTrace, target: float, gain: float, transient: float, aux_axis: str) -> dict:

@@ -65,7 +65,7 @@ def validate(result) -> Validation:
     p = result.problem
     traces = result.details["traces"]
     lp, val = p.loop, p.validation
-    ratios, zetas, finals, steady, aux = [], [], [], [], []
+    ratios, zetas, finals, steady, aux, aux_std = [], [], [], [], [], []
     for tr in traces:
         r, z, f = bound_ratio(tr, lp.target, lp.gain, val.transient)
         ratios.append(r)
@@ -74,18 +74,22 @@ def validate(result) -> Validation:
         w = tr.t >= val.transient
         steady.append(float(np.mean(np.abs(tr.q[w] - lp.target))))
         aux.append(float(np.median(tr.estimate[p.aux_axis][w])))
+        aux_std.append(float(np.median(tr.std[p.aux_axis][w])))
     unit = "deg" if p.scenario == "rheotaxis" else "cm"
     truth_aux = p.truth_values()[p.aux_axis]
     aux_err = float(np.max(np.abs(np.asarray(aux) - truth_aux)))
+    spread = val.estimate_sigmas * float(np.median(aux_std))
     if p.scenario == "rheotaxis":
-        aux_tol = val.estimate_tol
-        aux_detail = f"worst |median Û − U| over the runs, m/s (true U = {truth_aux} m/s)"
+        aux_tol = val.estimate_tol + spread
+        aux_detail = (f"worst |median Û − U| over the runs, m/s (true U = {truth_aux} m/s); tolerance "
+                      f"{val.estimate_tol} + {val.estimate_sigmas} × the filter's median posterior std")
         d_star = None
     else:
         d_star = model_error_diameter(p)
-        aux_tol = abs(d_star - truth_aux) + val.estimate_tol
-        aux_detail = (f"worst |median d̂ − d| over the runs, cm; tolerance |d* − d| + {val.estimate_tol} with the "
-                      f"model-error fit d* = {d_star:.3g} cm (true d = {truth_aux} cm)")
+        aux_tol = abs(d_star - truth_aux) + val.estimate_tol + spread
+        aux_detail = (f"worst |median d̂ − d| over the runs, cm; tolerance |d* − d| + {val.estimate_tol} + "
+                      f"{val.estimate_sigmas} × the filter's median posterior std of d ({np.median(aux_std):.3g} cm), "
+                      f"with the model-error fit d* = {d_star:.3g} cm (true d = {truth_aux} cm)")
     checks = [
         at_most("within_ultimate_bound", max(ratios), 1.0 + 1e-9,
                 f"worst |e_k| / ((1−K dt)^j |e_k0| + ζ(1−(1−K dt)^j)) after t = {val.transient} s, ζ from each run's own filter error"),
@@ -96,7 +100,7 @@ def validate(result) -> Validation:
         at_least("seeded_runs", len(traces) - 1, 20, "seeded initial conditions besides the nominal run"),
     ]
     summary = {"runs": len(traces), "zeta": zetas, "bound_ratio": ratios, "steady_state_error": steady,
-               "median_auxiliary_estimate": aux, "worst_steady_state_error": max(steady), "worst_zeta": max(zetas),
+               "median_auxiliary_estimate": aux, "median_auxiliary_std": aux_std, "worst_steady_state_error": max(steady), "worst_zeta": max(zetas),
                "settling_time": [r["settling_time"] for r in result.details["runs"]]}
     if d_star is not None:
         summary["model_error_diameter"] = d_star

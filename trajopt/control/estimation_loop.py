@@ -89,6 +89,7 @@ def run_estimation_loop(
     rng: np.random.Generator,
     gantry: FoilGantry | None = None,
     command_axis: int = 1,
+    boundary: str = "clamp",
 ) -> LoopTrace:
     """Run the loop of the module notes.
 
@@ -120,6 +121,9 @@ def run_estimation_loop(
         Actuator limits (default: none).
     command_axis : {0, 1}
         Which gantry input ``u`` is: 0 for ``u_1`` (cm/s), 1 for ``u_2`` (degrees/s).
+    boundary : {"clamp", "drop"}
+        What the motion update does with mass pushed or blurred past the grid's edge
+        (:meth:`GridFilter.motion_update`).
 
     Returns
     -------
@@ -157,6 +161,6 @@ def run_estimation_loop(
         qs[k], cmd[k] = q, u
         move = sign * u * dt
         q = q + move
-        filt.motion_update({axis: move}, noise_std=dict(process_std), boundary="clamp")
+        filt.motion_update({axis: move}, noise_std=dict(process_std), boundary=boundary)
     return LoopTrace(t=dt * np.arange(n), q=qs, estimate=est, std=sd, command=cmd, marginals=marg, final_q=q,
                      axis=axis, dt=float(dt))
