@@ -1,0 +1,157 @@
+"""The lateral-line closed loops (§7.4, Figs 7.9–7.10): library pieces, convergence from seeded
+starts with model error, and the verdict failing on broken runs.
+
+The default runs use 30 s per run (20 time constants of the K = 1 loops after a 10 s transient)
+to stay fast; the shipped 60 s files run under ``slow``.
+"""
+
+import dataclasses
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from problems import STUDIES, load_problem
+from problems.lateral_line_loop.validate import validate
+from solvers import solve
+from trajopt.control.station_holding import discrete_bound, station_holding_velocity, ultimate_bound
+from trajopt.errors import ProblemValueError
+from trajopt.flows.foil import FoilObstacleFlow, FoilUniformFlow
+from trajopt.lateral_line import LateralLine
+from trajopt.lateral_line.probe import SensorProbe
+from trajopt.vehicles.foil_gantry import FoilGantry, GantryState
+
+SHORT = ["loop.duration=30.0", "validation.transient=10.0"]
+
+
+# ---------------------------------------------------------------------- library pieces
+def test_gantry_kinematics_7_11():
+    g = FoilGantry(max_speed=2.0, max_rate=5.0)
+    s = g.step(GantryState(1.0, 3.0), 1.5, -10.0, 0.1)
+    assert (s.y, s.alpha) == pytest.approx((1.15, 2.5))  # u2 clipped to −5°/s
+    with pytest.raises(ProblemValueError, match="dt"):
+        g.step(s, 0.0, 0.0, 0.0)
+    with pytest.raises(ProblemValueError, match="max_rate"):
+        FoilGantry(max_rate=-1.0)
+
+
+def test_station_holding_law_and_bounds():
+    assert station_holding_velocity(2.5, 0.8) == pytest.approx(2.0)
+    assert ultimate_bound(3.0, 1.0) == 3.0 and ultimate_bound(3.0, 0.5) == 6.0 and ultimate_bound(3.0, 2.0) == 3.0
+    # the discrete bound is attained by the worst constant perturbation
+    k, dt, zeta, e = 1.0, 0.1, 0.7, 4.0
+    for _ in range(50):
+        e = (1 - k * dt) * e + k * dt * zeta
+    assert e == pytest.approx(discrete_bound(zeta, k, dt, 4.0, 50))
+    with pytest.raises(ProblemValueError, match="dt"):
+        discrete_bound(1.0, 20.0, 0.1, 1.0, 3)
+
+
+@pytest.mark.parametrize("flow, theta", [(FoilUniformFlow(), [0.3, 0.12]), (FoilObstacleFlow(), [0.2, 0.0, -12.0, 1.5, 4.0])])
+def test_probe_equals_lateral_line(flow, theta):
+    line = LateralLine(flow_angles_deg=(84.9, -105.6, 161.0), pressure_angles_deg=(156.3, -170.7, 170.7))
+    np.testing.assert_allclose(SensorProbe(line).measure(flow, np.array(theta)), line.measurements(flow, np.array(theta)),
+                               rtol=1e-12, atol=1e-15)
+
+
+# ---------------------------------------------------------------------- problem files
+def test_registered_and_bad_fields_named():
+    assert STUDIES["lateral_line_closed_loop"].methods == ("simulate",)
+    with pytest.raises(ProblemValueError, match="loop.gain"):
+        load_problem("problems/rheotaxis.toml", overrides=["loop.gain=20.0"])
+    with pytest.raises(ProblemValueError, match="seeds.q0_range"):
+        load_problem("problems/rheotaxis.toml", overrides=["seeds.q0_range=[-30.0, 5.0]"])
+    with pytest.raises(ProblemValueError, match="truth.d"):
+        load_problem("problems/station_holding_high_re.toml", overrides=["truth.d=12.0"])
+    with pytest.raises(ProblemValueError, match="flow.x_obs"):
+        load_problem("problems/station_holding_high_re.toml", overrides=["flow.x_obs=-8.0"])
+
+
+def _model_error(p):
+    t = p.truth
+    return (t.xi0 != p.foil.xi0) + (t.flow_length != p.sensors.length) + (t.flow_offset_deg != 0.0) + (t.U != p.flow.U)
+
+
+@pytest.fixture(scope="module")
+def rheotaxis_short():
+    p = load_problem("problems/rheotaxis.toml", overrides=SHORT)
+    return solve(p, "simulate")
+
+
+@pytest.fixture(scope="module")
+def station_short():
+    p = load_problem("problems/station_holding_high_re.toml", overrides=SHORT)
+    return solve(p, "simulate")
+
+
+def test_rheotaxis_converges_from_20_seeded_starts_with_model_error(rheotaxis_short):
+    r = rheotaxis_short
+    p = r.problem
+    assert _model_error(p) >= 3 and p.seeds.n >= 20
+    traces = r.details["traces"]
+    starts = np.array([t.q[0] for t in traces[1:]])
+    assert len(traces) == 21 and np.ptp(starts) > 10.0
+    v = validate(r)
+    assert v.passed, v.verdict.reasons()
+    for t in traces:  # the bound computed here from the filter's own error, not a library flag
+        w = t.t >= p.validation.transient
+        zeta = np.max(np.abs(t.estimate[p.q_axis][w] - t.q[w]))
+        assert abs(t.final_q - p.loop.target) <= zeta / p.loop.gain
+        assert np.mean(np.abs(t.q[w])) <= 2.0
+    for key in ("final_state", "final_estimate", "truth", "settling_time", "steady_state_error"):
+        assert key in r.extra
+
+
+def test_station_holding_converges_from_20_seeded_starts_with_model_error(station_short):
+    r = station_short
+    p = r.problem
+    assert _model_error(p) >= 3 and p.truth.x_obs != p.flow.x_obs
+    v = validate(r)
+    assert v.passed, v.verdict.reasons()
+    d_hat = np.array(v.summary["median_auxiliary_estimate"])
+    assert np.all(np.abs(d_hat - p.truth.d) <= abs(v.summary["model_error_diameter"] - p.truth.d) + 0.5)
+    for t in r.details["traces"]:
+        w = t.t >= p.validation.transient
+        zeta = np.max(np.abs(t.estimate["y_obs"][w] - t.q[w]))
+        assert abs(t.final_q) <= zeta / p.loop.gain
+        assert abs(t.q[0]) > 0 and np.mean(np.abs(t.q[w])) <= p.validation.steady_tol
+
+
+def test_verdict_fails_on_broken_runs(rheotaxis_short):
+    r = rheotaxis_short
+    # the foil held 5° off α_des (its estimates unchanged): the steady state and the filter error fail
+    shifted = [dataclasses.replace(t, q=t.q + 5.0, final_q=t.final_q + 5.0) for t in r.details["traces"]]
+    broken = dataclasses.replace(r, details={**r.details, "traces": shifted})
+    v = validate(broken)
+    failed = {c.name for c in v.verdict.failed}
+    assert {"filter_error", "steady_state_error"} <= failed
+    # a filter that lost the speed estimate fails the auxiliary check
+    lost = [dataclasses.replace(t, estimate={**t.estimate, "U": t.estimate["U"] * 0 + 0.5}) for t in r.details["traces"]]
+    v = validate(dataclasses.replace(r, details={**r.details, "traces": lost}))
+    assert "auxiliary_estimate" in {c.name for c in v.verdict.failed}
+
+
+def test_law_with_the_wrong_sign_fails(monkeypatch):
+    import problems.lateral_line_loop.scenarios as sc
+
+    monkeypatch.setattr(sc, "rheotaxis_rate", lambda a_hat, a_des, k: -k * (a_des - a_hat))
+    p = load_problem("problems/rheotaxis.toml", overrides=["loop.duration=15.0", "validation.transient=5.0", "seeds.n=2"])
+    v = validate(solve(p, "simulate"))
+    assert not v.passed and "steady_state_error" in {c.name for c in v.verdict.failed}
+
+
+# ---------------------------------------------------------------------- shipped files end to end
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["rheotaxis", "station_holding_high_re"])
+def test_problem_files_end_to_end(tmp_path, name):
+    out = tmp_path / name
+    proc = subprocess.run([sys.executable, "-m", "trajopt.cli", "run", f"problems/{name}.toml", "--out", str(out)],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    doc = json.loads((out / "result.json").read_text())
+    for key in ("final_state", "final_estimate", "truth", "settling_time", "steady_state_error"):
+        assert key in doc
+    assert doc["validation"]["passed"] and len(doc["runs"]) == 21
+    assert (out / "marginals.png").exists() and (out / "runs.png").exists()
