@@ -17,6 +17,7 @@ from problems.formation import STUDY as FORMATION
 from problems.lateral_line_loop import STUDY as LATERAL_LINE_LOOP
 from problems.registry import Study
 from problems.sensor import STUDY as SENSOR
+from problems.shear import STUDY as SHEAR
 from problems.wake_guidance import STUDY as WAKE_GUIDANCE
 from problems.wake_observability import STUDY as WAKE_OBSERVABILITY
 from problems.spec import apply_overrides, build, read_toml
@@ -27,7 +28,7 @@ __all__ = ["STUDIES", "Study", "study_of", "load_problem", "problem_from_table",
 PROBLEM_DIR = Path(__file__).resolve().parent
 
 #: study name -> its registry entry
-STUDIES: dict[str, Study] = {s.name: s for s in (FORMATION, ADAPTIVE, SENSOR, WAKE_OBSERVABILITY, WAKE_GUIDANCE, LATERAL_LINE_LOOP)}
+STUDIES: dict[str, Study] = {s.name: s for s in (FORMATION, ADAPTIVE, SENSOR, WAKE_OBSERVABILITY, WAKE_GUIDANCE, LATERAL_LINE_LOOP, SHEAR)}
 
 
 def study_of(problem) -> Study:

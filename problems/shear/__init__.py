@@ -1,0 +1,12 @@
+"""Study: altitude-induced speed regulation in shear flow (Chapter 4; Figs 4.3–4.6)."""
+
+from problems.registry import Study
+from problems.shear.figures import figures
+from problems.shear.problem import ShearStudy
+from problems.shear.validate import validate
+
+__all__ = ["ShearStudy", "STUDY"]
+
+STUDY = Study(name="shear_speed_regulation", problem=ShearStudy, validate=validate, figures=figures,
+              methods=("simulate", "grid"),
+              summary="speed regulation by altitude in shear flow: feasibility, parallel, splay, estimated (Figs 4.3-4.6)")

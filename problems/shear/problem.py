@@ -1,0 +1,376 @@
+"""Study: altitude-induced speed regulation in shear flow (Chapter 4; Figs 4.3–4.6).
+
+Vehicles that hold their flow-relative speed regulate their ground speed by changing altitude
+in the log wind profile (4.4). Four scenarios, one problem file each:
+
+* ``feasibility`` (``shear_feasibility.toml``, Fig 4.3): the Theorem 5 map of straight
+  trajectories over (γ0, s0) in a uniform shear flow, solved by ``method="grid"`` (map.nc);
+  the circle map of Fig 4.3(c) and closed-loop checks are the validation;
+* ``parallel`` (``speed_regulation_parallel.toml``, Fig 4.4): Corollary 3 / Proposition 1;
+* ``splay`` (``splay_aerosonde.toml``, Fig 4.5; ``splay_estimated_flow.toml``, Fig 4.6):
+  Corollary 4 / Proposition 2, on the Aerosonde-like model (4.1), with the grid Bayes filter
+  in the loop when ``estimation.enabled``.
+
+Bad input fails on construction with the field named: altitudes at or below ``flow.h0``,
+climb-rate limits ≤ 0, and speed targets Theorem 5 rules out (``control.speed``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from problems.spec import GridSpec, decision_values
+from solvers.scenario import ScenarioOutcome
+from trajopt.control.parallel import ParallelFormation
+from trajopt.control.speed_regulation import ClimbRateControl, SpeedConsensus
+from trajopt.control.splay import PhasePotential, SplaySteering, phase_spacing_error
+from trajopt.errors import ProblemValueError
+from trajopt.feasibility_shear import circle_feasibility, point_feasibility, straight_feasibility
+from trajopt.flows import RankineVortex, UniformFlow
+from trajopt.flows.shear import LogShearFlow
+from trajopt.shear_estimation import SHEAR_PARAMETERS, ShearFlowEstimator
+from trajopt.shear_loop import ShearController, ShearStart, ShearTrace, fly_shear
+from trajopt.vehicles.aerosonde import Aerosonde
+from trajopt.vehicles.shear3d import ShearParticles
+
+__all__ = ["ShearFlowSpec", "VehicleSpec", "ControlSpec", "StartSpec", "SimulationSpec", "EstimationSpec",
+           "MapSpec", "ValidationSpec", "SolverSpec", "ShearStudy"]
+
+
+@dataclass(frozen=True)
+class ShearFlowSpec:
+    """The flow (4.3): log profile (4.4) times a uniform flow or a unit-peak Rankine vortex."""
+
+    horizontal: Literal["uniform", "rankine"] = "uniform"
+    w_ref: float = 25.7
+    h0: float = 12.0
+    h_ref: float = 1000.0
+    psi: float = 1.0
+    heading: float = 0.0
+    r_max: float = 20_100.0
+    mu: float = 0.6
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.w_ref) and self.w_ref > 0):
+            raise ProblemValueError("flow.w_ref", f"must be finite and > 0, got {self.w_ref}")
+        try:
+            self.build()
+        except ProblemValueError as exc:
+            raise ProblemValueError(f"flow.{exc.field}", str(exc).split(": ", 1)[-1]) from None
+
+    def build(self) -> LogShearFlow:
+        hor = (UniformFlow(psi=self.psi, heading=self.heading) if self.horizontal == "uniform"
+               else RankineVortex(r_max=self.r_max, v_max=1.0, mu=self.mu))
+        return LogShearFlow(w_ref=self.w_ref, h0=self.h0, h_ref=self.h_ref, horizontal=hor)
+
+    def truth(self) -> dict[str, float]:
+        return {"W_ref": self.w_ref, "h0": self.h0, "r_max": self.r_max, "mu": self.mu}
+
+
+@dataclass(frozen=True)
+class VehicleSpec:
+    """``n`` vehicles; flow-relative speeds ``speed`` or drawn from ``speed_range`` (m/s)."""
+
+    n: int = 6
+    model: Literal["kinematic", "aerosonde"] = "kinematic"
+    speed: float = 25.7
+    speed_range: tuple[float, float] | None = None
+    climb_rate_max: float = 5.0
+    turn_rate_max: float = 0.5
+    speed_hold_gain: float = 0.2
+
+    def __post_init__(self) -> None:
+        if self.n < 1:
+            raise ProblemValueError("vehicles.n", f"must be >= 1, got {self.n}")
+        if not self.climb_rate_max > 0:
+            raise ProblemValueError("vehicles.climb_rate_max", f"must be > 0, got {self.climb_rate_max}")
+        if not self.turn_rate_max > 0:
+            raise ProblemValueError("vehicles.turn_rate_max", f"must be > 0, got {self.turn_rate_max}")
+        if not self.speed > 0:
+            raise ProblemValueError("vehicles.speed", f"must be > 0, got {self.speed}")
+        if self.speed_range is not None and not 0 < self.speed_range[0] <= self.speed_range[1]:
+            raise ProblemValueError("vehicles.speed_range", f"need 0 < low <= high, got {self.speed_range}")
+
+    def speeds(self, rng: np.random.Generator) -> np.ndarray:
+        if self.speed_range is None:
+            return np.full(self.n, float(self.speed))
+        return rng.uniform(self.speed_range[0], self.speed_range[1], self.n)
+
+
+@dataclass(frozen=True)
+class ControlSpec:
+    """Laws: (3.55) or (4.29) steering, (4.22) speed consensus, (4.25) climb-rate control."""
+
+    speed: float = 35.98
+    speed_gain: float = 0.1
+    course_gain: float = 0.1
+    climb_gain: float = 0.1
+    informed: int = 3
+    course: float = 0.7853981633974483
+    radius: float = 20_100.0
+    center_x: float = 6_700.0
+    center_y: float = 0.0
+    phase_gain: float = 3e5
+    altitude_band: tuple[float, float] = (100.0, 5000.0)
+
+    def __post_init__(self) -> None:
+        for name in ("speed", "speed_gain", "course_gain", "climb_gain", "radius"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ProblemValueError(f"control.{name}", f"must be finite and > 0, got {v}")
+        if self.informed < 1:
+            raise ProblemValueError("control.informed", "at least one vehicle must be informed (Corollaries 3, 4)")
+        if self.phase_gain < 0:
+            raise ProblemValueError("control.phase_gain", f"must be >= 0, got {self.phase_gain}")
+        if not 0 < self.altitude_band[0] < self.altitude_band[1]:
+            raise ProblemValueError("control.altitude_band", f"need 0 < low < high, got {self.altitude_band}")
+
+    @property
+    def center(self) -> complex:
+        return complex(self.center_x, self.center_y)
+
+
+@dataclass(frozen=True)
+class StartSpec:
+    """Initial state: altitude (m), position spread (m) about the formation, seed."""
+
+    altitude: float = 300.0
+    spread: float = 2000.0
+    seed: int = 1
+
+
+@dataclass(frozen=True)
+class SimulationSpec:
+    """RK4 step and duration (s)."""
+
+    t_final: float = 3000.0
+    dt: float = 0.5
+    record_every: int = 10
+
+    def __post_init__(self) -> None:
+        if not (self.t_final > 0 and self.dt > 0 and self.dt <= self.t_final):
+            raise ProblemValueError("simulation.dt", f"need 0 < dt <= t_final, got dt={self.dt}, t_final={self.t_final}")
+        if self.record_every < 1:
+            raise ProblemValueError("simulation.record_every", "must be >= 1")
+
+
+@dataclass(frozen=True)
+class EstimationSpec:
+    """The 4-D grid Bayes filter over (W_ref, h0, r_max, μ) and the flow noise (Fig 4.6)."""
+
+    enabled: bool = False
+    points: int = 25
+    every: float = 180.0
+    sigma_horizontal: float = 2.0
+    sigma_vertical: float = 1.0
+    w_ref: tuple[float, float] = (10.0, 40.0)
+    h0: tuple[float, float] = (2.0, 30.0)
+    r_max: tuple[float, float] = (5_000.0, 40_000.0)
+    mu: tuple[float, float] = (0.2, 1.0)
+
+    def __post_init__(self) -> None:
+        if not self.every > 0:
+            raise ProblemValueError("estimation.every", f"must be > 0, got {self.every}")
+        if not (self.sigma_horizontal > 0 and self.sigma_vertical >= 0):
+            raise ProblemValueError("estimation.sigma_horizontal", "need sigma_horizontal > 0, sigma_vertical >= 0")
+        if self.points < 2:
+            raise ProblemValueError("estimation.points", f"must be >= 2, got {self.points}")
+        for name in ("w_ref", "h0", "r_max", "mu"):
+            lo, hi = getattr(self, name)
+            if not lo < hi:
+                raise ProblemValueError(f"estimation.{name}", f"need low < high, got {(lo, hi)}")
+        if not self.h0[0] > 0:
+            raise ProblemValueError("estimation.h0", "roughness heights must be > 0")
+
+    def build(self, h_ref: float) -> ShearFlowEstimator:
+        bounds = dict(zip(SHEAR_PARAMETERS, (self.w_ref, self.h0, self.r_max, self.mu)))
+        return ShearFlowEstimator(bounds, self.points, (self.sigma_horizontal, self.sigma_horizontal), h_ref)
+
+
+@dataclass(frozen=True)
+class MapSpec:
+    """Fig 4.3 grids: straight (γ0, s0) and circle centres (x, y) at speed ``circle_speed``."""
+
+    gamma0: GridSpec = field(default_factory=lambda: GridSpec(0.0, 2 * math.pi, 73))
+    s0: GridSpec = field(default_factory=lambda: GridSpec(5.0, 55.0, 51))
+    v0: float = 25.7
+    altitude_max: float = 5000.0
+    circle_speed: float = 42.662
+    circle_x: GridSpec = field(default_factory=lambda: GridSpec(-40_000.0, 40_000.0, 41))
+    circle_y: GridSpec = field(default_factory=lambda: GridSpec(-40_000.0, 40_000.0, 41))
+    check_feasible: tuple[float, float] = (5.497787143782138, 30.0)
+    check_infeasible: tuple[float, float] = (3.141592653589793, 30.0)
+
+    def __post_init__(self) -> None:
+        if not self.v0 > 0:
+            raise ProblemValueError("map.v0", f"must be > 0, got {self.v0}")
+        if np.any(decision_values(self.s0) <= 0):
+            raise ProblemValueError("map.s0", "speeds must be > 0")
+
+
+@dataclass(frozen=True)
+class ValidationSpec:
+    """Tolerances of the verdict (see :mod:`problems.shear.validate`)."""
+
+    speed_tol: float = 0.05
+    course_tol: float = 0.01
+    phase_tol: float = 0.1
+    center_tol: float = 1000.0
+    estimate_rtol: float = 0.1
+    settle_fraction: float = 0.5
+
+
+@dataclass(frozen=True)
+class SolverSpec:
+    method: Literal["simulate", "grid"] = "simulate"
+
+
+@dataclass(frozen=True)
+class ShearStudy:
+    """A Chapter 4 scenario (see the module docstring)."""
+
+    study: str = "shear_speed_regulation"
+    scenario: Literal["feasibility", "parallel", "splay"] = "parallel"
+    flow: ShearFlowSpec = field(default_factory=ShearFlowSpec)
+    vehicles: VehicleSpec = field(default_factory=VehicleSpec)
+    control: ControlSpec = field(default_factory=ControlSpec)
+    start: StartSpec = field(default_factory=StartSpec)
+    simulation: SimulationSpec = field(default_factory=SimulationSpec)
+    estimation: EstimationSpec = field(default_factory=EstimationSpec)
+    map: MapSpec = field(default_factory=MapSpec)
+    validation: ValidationSpec = field(default_factory=ValidationSpec)
+    solver: SolverSpec = field(default_factory=SolverSpec)
+
+    def __post_init__(self) -> None:
+        flow = self.flow.build()
+        if not self.start.altitude > flow.h0:
+            raise ProblemValueError("start.altitude", f"must be above the roughness height flow.h0 = {flow.h0} m "
+                                                      f"(the log profile (4.4) is undefined there), got {self.start.altitude}")
+        if not self.control.altitude_band[0] > flow.h0:
+            raise ProblemValueError("control.altitude_band", f"low end must be above flow.h0 = {flow.h0} m")
+        if self.scenario == "feasibility":
+            if self.solver.method != "grid":
+                raise ProblemValueError("solver.method", "the feasibility scenario is a map: use 'grid'")
+            return
+        if self.solver.method != "simulate":
+            raise ProblemValueError("solver.method", f"the {self.scenario} scenario is a closed loop: use 'simulate'")
+        if self.control.informed > self.vehicles.n:
+            raise ProblemValueError("control.informed", f"at most vehicles.n = {self.vehicles.n}")
+        self._check_theorem5(flow)
+
+    # ------------------------------------------------------------------ Theorem 5 on the target
+    def _speeds_bounds(self) -> tuple[float, float]:
+        v = self.vehicles
+        return (v.speed, v.speed) if v.speed_range is None else v.speed_range
+
+    def _check_theorem5(self, flow: LogShearFlow) -> None:
+        band = self.control.altitude_band
+        for v0 in self._speeds_bounds():
+            if self.scenario == "parallel":
+                res = straight_feasibility(flow, self.control.speed, self.control.course, v0, band)
+                ok = bool(np.all(res.feasible))
+            else:
+                ok = bool(circle_feasibility(flow, self.control.center, self.control.radius, self.control.speed, v0,
+                                             altitude_band=band))
+                res = None
+            if not ok:
+                what = "straight course control.course" if self.scenario == "parallel" else "circle control.center/radius"
+                raise ProblemValueError("control.speed", f"{self.control.speed:g} m/s is infeasible on the {what} for "
+                                                         f"flow-relative speed {v0:g} m/s (Theorem 5: no altitude in "
+                                                         f"{band} gives a flow speed of (4.16) that is real, positive "
+                                                         f"and below v0)")
+
+    # ------------------------------------------------------------------ grid (Fig 4.3 map)
+    @property
+    def objective_metric(self) -> str:
+        return "altitude"
+
+    @property
+    def sense(self) -> str:
+        return "min"
+
+    def decision_grid(self) -> dict[str, np.ndarray]:
+        return {"gamma0": decision_values(self.map.gamma0), "s0": decision_values(self.map.s0)}
+
+    def evaluate(self, points: dict[str, np.ndarray]) -> tuple[dict[str, np.ndarray], np.ndarray]:
+        res = straight_feasibility(self.flow.build(), points["s0"], points["gamma0"], self.map.v0, self.map_band())
+        alt = np.where(res.feasible, res.altitude, np.inf)
+        return {"altitude": alt, "feasible": res.feasible.astype(float)}, np.zeros(alt.shape, dtype=int)
+
+    def map_band(self) -> tuple[float, float]:
+        """Altitudes the maps admit: ``control.altitude_band[0]`` to ``map.altitude_max`` (m)."""
+        return (self.control.altitude_band[0], self.map.altitude_max)
+
+    def circle_map(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Fig 4.3(c): circles of radius ``control.radius`` at ``map.circle_speed`` in the sheared Rankine
+        vortex of ``flow`` (``flow.r_max``, ``flow.mu``, whatever ``flow.horizontal`` is)."""
+        xs, ys = decision_values(self.map.circle_x), decision_values(self.map.circle_y)
+        cen = xs[None, :] + 1j * ys[:, None]
+        f = self.flow
+        rankine = LogShearFlow(w_ref=f.w_ref, h0=f.h0, h_ref=f.h_ref, horizontal=RankineVortex(r_max=f.r_max, v_max=1.0, mu=f.mu))
+        ok = circle_feasibility(rankine, cen, self.control.radius, self.map.circle_speed, self.map.v0,
+                                altitude_band=self.map_band())
+        return xs, ys, ok
+
+    # ------------------------------------------------------------------ closed loop
+    def build_loop(self, n: int | None = None, speeds: np.ndarray | None = None, course: float | None = None,
+                   speed: float | None = None):
+        """Vehicles, controller and start of the scenario (optionally overridden, for the validation)."""
+        rng = np.random.default_rng(self.start.seed)
+        n = self.vehicles.n if n is None else n
+        v0 = self.vehicles.speeds(rng)[:n] if speeds is None else np.asarray(speeds, float)
+        flow = self.flow.build()
+        veh = ShearParticles(flow, speed=v0, climb_rate_max=self.vehicles.climb_rate_max,
+                             turn_rate_max=self.vehicles.turn_rate_max)
+        c = self.control
+        informed = np.arange(n) < min(c.informed, n)
+        s_ref = c.speed if speed is None else speed
+        if self.scenario == "splay":
+            steer = SplaySteering(radius=c.radius, center=c.center, gain=c.course_gain, phase=PhasePotential(n),
+                                  phase_gain=c.phase_gain, informed=informed, nu_max=self.vehicles.turn_rate_max)
+            ang = rng.uniform(0, 2 * np.pi, n)
+            r0 = c.center + c.radius * np.exp(1j * ang) + rng.normal(0, self.start.spread, n)
+            th0 = ang + np.pi / 2
+        else:
+            steer = ParallelFormation(course=c.course if course is None else course, gain=c.course_gain,
+                                      informed=informed, nu_max=self.vehicles.turn_rate_max)
+            r0 = rng.normal(0, self.start.spread, n) + 1j * rng.normal(0, self.start.spread, n)
+            th0 = rng.uniform(0, 2 * np.pi, n)
+        ctl = ShearController(steer, SpeedConsensus(s_ref, c.speed_gain, informed), ClimbRateControl(c.climb_gain),
+                              c.altitude_band)
+        start = ShearStart(r=r0, theta=th0, z1=np.full(n, self.start.altitude), z2=np.zeros(n))
+        return veh, ctl, start
+
+    def aerosonde(self) -> Aerosonde | None:
+        if self.vehicles.model != "aerosonde":
+            return None
+        return Aerosonde(cruise_speed=self.vehicles.speed, speed_hold_gain=self.vehicles.speed_hold_gain)
+
+    def fly(self, **overrides) -> ShearTrace:
+        veh, ctl, start = self.build_loop(**overrides)
+        e = self.estimation
+        return fly_shear(veh, ctl, start, t_final=self.simulation.t_final, dt=self.simulation.dt,
+                         record_every=self.simulation.record_every, aerosonde=self.aerosonde(),
+                         estimator=e.build(self.flow.h_ref) if e.enabled else None, estimate_every=e.every,
+                         vertical_noise=e.sigma_vertical if e.enabled else 0.0, seed=self.start.seed)
+
+    def simulate(self) -> ScenarioOutcome:
+        """Fly the scenario (``method="simulate"``)."""
+        tr = self.fly()
+        s0 = self.control.speed
+        speed_err = float(np.max(np.abs(tr.speed[-1] - s0)))
+        extra: dict = {"final_speed_consensus_error": speed_err,
+                       "truth": self.flow.truth() if self.flow.horizontal == "rankine" else
+                       {"W_ref": self.flow.w_ref, "h0": self.flow.h0, "psi": self.flow.psi},
+                       "final_estimate": ({p: float(tr.estimates[p][-1]) for p in SHEAR_PARAMETERS}
+                                          if tr.estimates else None),
+                       "final_altitudes": tr.z1[-1].tolist()}
+        if self.scenario == "splay":
+            extra["final_phase_spacing_error"] = float(phase_spacing_error(tr.course[-1]))
+        x = {"final_speed": tr.speed[-1].tolist(), "final_altitude": tr.z1[-1].tolist()}
+        msg = f"{self.scenario} flown for {self.simulation.t_final:g} s: speed consensus error {speed_err:.3g} m/s"
+        return ScenarioOutcome(x=x, objective=speed_err, message=msg, extra=extra, details=tr)

@@ -1,0 +1,121 @@
+"""Verdict on a Chapter 4 run: speed consensus, phase spacing, climb-rate bound, estimate error.
+
+Closed-loop scenarios (``parallel``, ``splay``) are held to, at the end of the run:
+
+* ``speed_consensus`` — ``max_k |s_k − s0| ≤ validation.speed_tol`` (default 0.05 m/s;
+  Theorem 6 / Corollaries 3–4: the speeds converge to ``s0``);
+* ``course`` (parallel) — ``max_k |γ_k − γ0| ≤ validation.course_tol`` (0.01 rad);
+* ``altitudes_theorem5`` (parallel) — each final altitude within 2 % of the Theorem 5 altitude
+  for its flow-relative speed (the vehicles settle at different altitudes, Fig 4.4);
+* ``phase_spacing`` (splay) — sorted phase gaps within ``validation.phase_tol`` (0.1 rad) of
+  ``2π/n`` (Theorem 7);
+* ``centres`` (splay) — every circle centre within ``validation.center_tol`` (1 km) of ``c0``;
+* ``climb_rate_bound`` — ``max |λ_k| ≤ z2_max / K_λ`` over the whole run (Propositions 1–2);
+* ``estimate`` (with estimation) — each MAP estimate within ``estimate_rtol`` (10 %) of the
+  truth (Fig 4.6: the marginals converge to the truth).
+
+The feasibility map (Fig 4.3) is held to Theorem 5 by simulation: the straight trajectory at
+``map.check_feasible`` (γ0, s0) is flown by one vehicle under the closed loop and reaches
+``s0`` within ``speed_tol``; the one at ``map.check_infeasible`` stays at least 1 m/s away; the
+map agrees with both; and the circle map of Fig 4.3(c) says the circle about ``c0`` is feasible.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from trajopt.control.splay import phase_spacing_error
+from trajopt.feasibility_shear import straight_feasibility
+from trajopt.shear_estimation import SHEAR_PARAMETERS
+from trajopt.verdict import Validation, Verdict, at_least, at_most, holds
+
+__all__ = ["validate", "FeasibilityTrace"]
+
+
+@dataclass(frozen=True)
+class FeasibilityTrace:
+    """What the Fig 4.3 figures draw beyond the map: the circle map and the two checked runs."""
+
+    circle_x: np.ndarray
+    circle_y: np.ndarray
+    circle_feasible: np.ndarray
+    feasible_run: object
+    infeasible_run: object
+
+
+def _validate_map(result) -> Validation:
+    p = result.problem
+    m = p.map
+    flow = p.flow.build()
+    band = p.map_band()
+    runs, checks = [], []
+    for label, (g0, s0) in (("feasible", m.check_feasible), ("infeasible", m.check_infeasible)):
+        theorem = bool(straight_feasibility(flow, s0, g0, m.v0, band).feasible)
+        tr = p.fly(n=1, speeds=[m.v0], course=g0, speed=s0)
+        err = float(np.abs(tr.speed[-1, 0] - s0))
+        runs.append(tr)
+        checks.append(holds(f"theorem5_{label}", theorem == (label == "feasible"),
+                            f"Theorem 5 at (γ0, s0) = ({g0:.3f}, {s0:g}) says {'feasible' if theorem else 'infeasible'}"))
+        if label == "feasible":
+            checks.append(at_most("reached_feasible", err, p.validation.speed_tol,
+                                  "closed loop reaches the feasible speed (m/s)"))
+        else:
+            checks.append(at_least("not_reached_infeasible", err, 1.0, "closed loop misses the infeasible speed (m/s)"))
+    feas = np.asarray(result.map["feasible"].values) if result.map is not None else np.zeros(0)
+    checks.append(holds("map_mixed", bool(feas.size and 0 < feas.mean() < 1), "the map has feasible and infeasible cells"))
+    xs, ys, ok = p.circle_map()
+    ic = int(np.argmin(np.abs(xs - p.control.center_x)))
+    jc = int(np.argmin(np.abs(ys - p.control.center_y)))
+    checks.append(holds("circle_about_c0_feasible", bool(ok[jc, ic]),
+                        f"Fig 4.3(c): circle of radius {p.control.radius:g} m about c0 at {p.map.circle_speed:g} m/s"))
+    summary = {"feasible_fraction": float(feas.mean()) if feas.size else None,
+               "circle_feasible_fraction": float(ok.mean())}
+    return Validation(Verdict(tuple(checks)), summary, FeasibilityTrace(xs, ys, ok, runs[0], runs[1]))
+
+
+def _validate_loop(result) -> Validation:
+    p = result.problem
+    tr = result.details
+    tol = p.validation
+    s0 = p.control.speed
+    checks = []
+    speed_err = float(np.max(np.abs(tr.speed[-1] - s0)))
+    checks.append(at_most("speed_consensus", speed_err, tol.speed_tol, "max_k |s_k - s0| at the end (m/s)"))
+    lam = float(np.max(np.abs(tr.climb_error)))
+    bound = p.vehicles.climb_rate_max / p.control.climb_gain
+    checks.append(at_most("climb_rate_bound", lam, bound, "max |λ_k| over the run vs z2_max/K_λ (m/s)"))
+    summary = {"final_speed_consensus_error": speed_err, "max_climb_rate_error": lam, "climb_rate_bound": bound}
+    if p.scenario == "parallel":
+        course_err = float(np.max(np.abs(np.angle(np.exp(1j * (tr.course[-1] - p.control.course))))))
+        checks.append(at_most("course", course_err, tol.course_tol, "max_k |γ_k - γ0| at the end (rad)"))
+        veh, _, _ = p.build_loop()
+        v0 = np.broadcast_to(np.asarray(veh.speed, float), tr.z1[-1].shape)
+        expect = np.array([float(straight_feasibility(veh.flow, s0, p.control.course, v).altitude) for v in v0])
+        rel = float(np.max(np.abs(tr.z1[-1] - expect) / expect))
+        checks.append(at_most("altitudes_theorem5", rel, 0.02, "final altitudes vs the Theorem 5 altitudes (relative)"))
+        summary.update(course_error=course_err, theorem5_altitudes=expect.tolist(), altitude_rel_error=rel)
+    else:
+        spacing = float(phase_spacing_error(tr.course[-1]))
+        checks.append(at_most("phase_spacing", spacing, tol.phase_tol, "sorted phase gaps vs 2π/n (rad)"))
+        cen = tr.r[-1] + 1j * p.control.radius * np.exp(1j * tr.course[-1])
+        cerr = float(np.max(np.abs(cen - p.control.center)))
+        checks.append(at_most("centres", cerr, tol.center_tol, "max_k |c_k - c0| (m)"))
+        summary.update(final_phase_spacing_error=spacing, center_error=cerr)
+    if tr.estimates:
+        truth = p.flow.truth()
+        rel = {k: abs(float(tr.estimates[k][-1]) - truth[k]) / abs(truth[k]) for k in SHEAR_PARAMETERS}
+        worst = max(rel, key=rel.get)
+        checks.append(at_most("estimate", rel[worst], tol.estimate_rtol,
+                              f"largest relative MAP error ({worst}) against the truth"))
+        summary.update(final_estimate={k: float(tr.estimates[k][-1]) for k in SHEAR_PARAMETERS}, truth=truth,
+                       estimate_rel_error=rel)
+    return Validation(Verdict(tuple(checks)), summary, tr)
+
+
+def validate(result) -> Validation:
+    """Closed-loop verdict of a Chapter 4 run (see the module docstring)."""
+    if result.problem.scenario == "feasibility":
+        return _validate_map(result)
+    return _validate_loop(result)

@@ -1,0 +1,172 @@
+"""Symmetric (splay) circular formations with speed regulation, §4.3.2: U^{m,n}, (4.27)–(4.29).
+
+The phase of vehicle ``k`` is its course, ``ψ_k = γ_k`` (constant speed on the circle). The
+(m, n)-pattern potential is minimised by ``m`` evenly spaced clusters of ``n/m`` vehicles;
+``m = n`` is the splay formation (phase spacing ``2π/n``, Theorem 7).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from trajopt.control.circle import circle_center
+from trajopt.errors import ProblemValueError
+from trajopt.geometry import inner, sat
+
+__all__ = ["PhasePotential", "SplaySteering", "phase_spacing_error"]
+
+
+@dataclass(frozen=True)
+class PhasePotential:
+    """The (m, n)-pattern phase potential ``U^{m,n} = Σ_{j=1}^{m} K_j U_j`` (§4.3.2).
+
+    Parameters
+    ----------
+    n : int
+        Number of vehicles, ≥ 1.
+    m : int, optional
+        Number of clusters, divides ``n`` (default ``n``: the splay formation).
+    gains : sequence of float, optional
+        ``K_1 … K_M``, one per harmonic. For ``m < n``, ``M = m`` with ``K_j > 0`` for ``j < m`` and
+        ``K_m < 0`` (default ``K_j = 1``, ``K_m = −1``). For the splay formation (``m = n``) the
+        harmonics ``j = 1 … ⌊n/2⌋`` suffice (those above ``n/2`` vanish in the splay state too) and
+        all gains are positive (default 1), so that the splay state is the only minimum.
+
+    Notes
+    -----
+    ``U_j = (n/2) |p_jγ|²`` with ``p_jγ = (1/(j n)) Σ_l e^{i j ψ_l}``, so that
+    ``∂U_j/∂ψ_k = <p_jγ, i e^{i j ψ_k}>``.
+    """
+
+    n: int
+    m: int | None = None
+    gains: tuple[float, ...] | None = None
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.n, (int, np.integer)) and self.n >= 1):
+            raise ProblemValueError("n", f"must be an integer >= 1, got {self.n}")
+        m = self.clusters
+        if not (1 <= m <= self.n and self.n % m == 0):
+            raise ProblemValueError("m", f"must divide n = {self.n}, got {m}")
+        k = self.coefficients
+        if len(k) != self.harmonics:
+            raise ProblemValueError("gains", f"needs one gain per harmonic 1..{self.harmonics}, got {len(k)}")
+        if m == self.n:
+            if np.any(k <= 0):
+                raise ProblemValueError("gains", "the splay potential (m = n) needs K_j > 0")
+        elif np.any(k[:-1] <= 0) or (m > 1 and k[-1] >= 0):
+            raise ProblemValueError("gains", "need K_j > 0 for j < m and K_m < 0")
+
+    @property
+    def clusters(self) -> int:
+        return int(self.n if self.m is None else self.m)
+
+    @property
+    def harmonics(self) -> int:
+        """Number of harmonics ``M`` in the sum."""
+        m = self.clusters
+        return max(1, self.n // 2) if m == self.n else m
+
+    @property
+    def coefficients(self) -> NDArray:
+        if self.gains is not None:
+            return np.asarray(self.gains, dtype=float)
+        k = np.ones(self.harmonics)
+        if self.clusters < self.n and self.clusters > 1:
+            k[-1] = -1.0
+        return k
+
+    def _p(self, psi: NDArray) -> NDArray:
+        j = np.arange(1, self.harmonics + 1)
+        return np.exp(1j * j[:, None] * psi[..., None, :]).sum(axis=-1) / (j * self.n)  # (..., m)
+
+    def value(self, psi: ArrayLike) -> NDArray:
+        """``U^{m,n}(ψ)`` for phases of shape ``(..., n)``."""
+        p = self._p(np.asarray(psi, dtype=float))
+        return (self.coefficients * (self.n / 2.0) * np.abs(p) ** 2).sum(axis=-1)
+
+    def gradient(self, psi: ArrayLike) -> NDArray:
+        """``∂U/∂ψ_k``, shape of ``psi``."""
+        psi = np.asarray(psi, dtype=float)
+        p = self._p(psi)  # (..., m)
+        j = np.arange(1, self.harmonics + 1)
+        rot = 1j * np.exp(1j * j[:, None] * psi[..., None, :])  # (..., m, n)
+        return (self.coefficients[:, None] * inner(p[..., :, None], rot)).sum(axis=-2)
+
+
+def phase_spacing_error(psi: ArrayLike) -> NDArray:
+    """Largest deviation of the sorted phase gaps from ``2π/n`` (rad), over the last axis."""
+    psi = np.mod(np.asarray(psi, dtype=float), 2 * np.pi)
+    n = psi.shape[-1]
+    srt = np.sort(psi, axis=-1)
+    gaps = np.diff(np.concatenate([srt, srt[..., :1] + 2 * np.pi], axis=-1), axis=-1)
+    return np.max(np.abs(gaps - 2 * np.pi / n), axis=-1)
+
+
+@dataclass(frozen=True)
+class SplaySteering:
+    """Steering to a symmetric circular formation about ``c0`` (4.29).
+
+    Parameters
+    ----------
+    radius : float
+        ``|ω0|⁻¹`` (m), > 0.
+    center : complex
+        ``c0``.
+    gain : float
+        ``K_γ`` (> 0).
+    phase : PhasePotential
+        The phase potential ``U``.
+    phase_gain : float
+        Weight of ``U`` in the composite potential (4.27), ≥ 0 (in the units of ``s·|c|``).
+    informed : array of bool, shape (n,), optional
+        ``a_k0``: which vehicles know ``c0`` (default: all).
+    direction : {+1, -1}
+        +1 counter-clockwise.
+    nu_max : float
+        Saturation of the course rate (rad/s).
+
+    Notes
+    -----
+    ``ν_k = ω0 s_k [1 + K_γ (s_k <e^{iγ_k}, P_k c> + a_k0 s_k <e^{iγ_k}, c_k − c0> − ∂U/∂ψ_k)]`` (4.29)
+    with ``c_k = r_k + i ω0⁻¹ e^{iγ_k}`` (3.49) and ``P = I − 1 1ᵀ/n``.
+    """
+
+    radius: float
+    center: complex = 0j
+    gain: float = 1e-4
+    phase: PhasePotential | None = None
+    phase_gain: float = 1.0
+    informed: ArrayLike | None = None
+    direction: int = 1
+    nu_max: float = 0.5
+
+    def __post_init__(self) -> None:
+        if not self.radius > 0:
+            raise ProblemValueError("radius", f"must be > 0, got {self.radius}")
+        if not (np.isfinite(self.gain) and self.gain > 0):
+            raise ProblemValueError("gain", f"must be finite and > 0, got {self.gain}")
+        if not self.phase_gain >= 0:
+            raise ProblemValueError("phase_gain", f"must be >= 0, got {self.phase_gain}")
+        if self.direction not in (1, -1):
+            raise ProblemValueError("direction", f"must be +1 or -1, got {self.direction}")
+        if self.informed is not None and not np.any(np.asarray(self.informed, dtype=bool)):
+            raise ProblemValueError("informed", "at least one vehicle must know the centre (Corollary 4)")
+
+    @property
+    def omega0(self) -> float:
+        return self.direction / self.radius
+
+    def __call__(self, r: NDArray, e_gamma: NDArray, s: NDArray) -> NDArray:
+        """Course rate ``ν`` (4.29) for arrays of shape ``(..., n)``."""
+        w0 = self.omega0
+        c = circle_center(r, e_gamma, w0)
+        n = c.shape[-1]
+        a = np.ones(n) if self.informed is None else np.asarray(self.informed, dtype=float)
+        term = s * inner(e_gamma, c - c.mean(axis=-1, keepdims=True)) + a * s * inner(e_gamma, c - self.center)
+        if self.phase is not None and self.phase_gain > 0:
+            term = term - self.phase_gain * self.phase.gradient(np.angle(e_gamma))
+        return sat(w0 * s * (1.0 + self.gain * term), self.nu_max)
