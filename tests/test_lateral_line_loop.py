@@ -155,3 +155,50 @@ def test_problem_files_end_to_end(tmp_path, name):
         assert key in doc
     assert doc["validation"]["passed"] and len(doc["runs"]) == 21
     assert (out / "marginals.png").exists() and (out / "runs.png").exists()
+
+
+# ---------------------------------------------------------------------- the fast filter
+@pytest.mark.parametrize("boundary", ["clamp", "drop"])
+def test_matrix_filter_matches_grid_filter(boundary):
+    """One update and one motion step of MatrixGridFilter against GridFilter (same model, same data)."""
+    from trajopt.estimation import Grid, GridFilter, PrecomputedGaussian
+    from trajopt.estimation.matrix_filter import MatrixGridFilter
+
+    rng = np.random.default_rng(4)
+    a0, a1 = np.linspace(0.0, 1.0, 41), np.linspace(-5.0, 5.0, 51)
+    pred = rng.normal(size=(3, 41, 51)).cumsum(axis=1).cumsum(axis=2) * 0.05
+    sig = np.array([0.4, 0.5, 0.6])
+    beta = pred[:, 20, 30] + rng.normal(0, sig)
+    grid = Grid({"a": a0, "b": a1})
+    g = GridFilter(grid).update(PrecomputedGaussian(pred, sig, points_shape=grid.shape), beta)
+    m = MatrixGridFilter((a0, a1), pred, sig, (0.05, 0.6), boundary=boundary)
+    m.update(beta)
+    np.testing.assert_allclose(m.prob, g.posterior, rtol=1e-9, atol=1e-15)
+    g.motion_update({"b": 0.73}, noise_std={"a": 0.05, "b": 0.6}, boundary=boundary, compensate_interpolation=False)
+    m.motion(1, 0.73)
+    # total variation: the two blur discretisations, and at the edges GridFilter's "clamp" reflects
+    # blurred mass while the matrix kernel renormalises its columns (this posterior has mass there)
+    assert np.abs(m.prob - g.posterior).sum() < (2e-2 if boundary == "drop" else 6e-2)
+    assert m.mode() == pytest.approx(tuple(g.map_estimate().values()), abs=0.21)
+
+
+def test_fast_rheotaxis_loop_agrees_with_the_grid_filter_loop():
+    """run_matrix_loop (the benchmark's path) and the study's GridFilter loop: same statistics."""
+    from problems.lateral_line_loop.scenarios import fly_one, setup
+    from trajopt.control.estimation_loop import run_matrix_loop
+    from trajopt.estimation.matrix_filter import MatrixGridFilter
+
+    p = load_problem("problems/rheotaxis.toml", overrides=["loop.duration=30.0"])
+    s = setup(p)
+    sig = p.sensors.sigmas()
+    errs = {"matrix": [], "grid": []}
+    for k in range(4):
+        f = MatrixGridFilter(s.grid.axes, s.likelihood.prediction, sig, (s.process_std["U"], s.process_std["alpha_deg"]))
+        tm = run_matrix_loop(lambda q: s.probe.measure(s.truth_flow, s.truth_theta(q)), f, axis=1, names=s.grid.names,
+                             q0=8.0, law=s.law, sign=1.0, steps=p.loop.steps, dt=p.loop.dt, measurement_std=sig,
+                             rng=np.random.default_rng(k))
+        tg = fly_one(p, s, 8.0, k)
+        for name, t in (("matrix", tm), ("grid", tg)):
+            errs[name].append(np.mean(np.abs(t.q[t.t >= 10.0])))
+    assert np.mean(errs["matrix"]) == pytest.approx(np.mean(errs["grid"]), rel=0.35)
+    assert max(errs["matrix"]) < 2.0

@@ -26,9 +26,10 @@ from numpy.typing import ArrayLike, NDArray
 
 from trajopt.errors import ProblemValueError
 from trajopt.estimation import GridFilter, Likelihood
+from trajopt.estimation.matrix_filter import MatrixGridFilter
 from trajopt.vehicles.foil_gantry import FoilGantry
 
-__all__ = ["LoopTrace", "run_estimation_loop"]
+__all__ = ["LoopTrace", "run_estimation_loop", "run_matrix_loop"]
 
 
 @dataclass(frozen=True)
@@ -164,3 +165,54 @@ def run_estimation_loop(
         filt.motion_update({axis: move}, noise_std=dict(process_std), boundary=boundary)
     return LoopTrace(t=dt * np.arange(n), q=qs, estimate=est, std=sd, command=cmd, marginals=marg, final_q=q,
                      axis=axis, dt=float(dt))
+
+
+def run_matrix_loop(
+    measure: Callable[[float], NDArray],
+    filt: MatrixGridFilter,
+    *,
+    axis: int,
+    names: tuple[str, str],
+    q0: float,
+    law: Callable[[float], float],
+    sign: float,
+    steps: int,
+    dt: float,
+    measurement_std: ArrayLike,
+    rng: np.random.Generator,
+) -> LoopTrace:
+    """The loop of :func:`run_estimation_loop` on a :class:`MatrixGridFilter` (the fast path).
+
+    ``axis`` is the index (0 or 1) of ``q``'s grid axis, ``names`` the two axes' names; the
+    process noise and the boundary are the filter's own. Same steps, same trace.
+    """
+    if int(steps) < 1:
+        raise ProblemValueError("steps", f"must be >= 1, got {steps}")
+    if not (np.isfinite(dt) and dt > 0):
+        raise ProblemValueError("dt", f"must be > 0 s, got {dt}")
+    n = int(steps)
+    m0 = np.asarray(measure(float(q0)))
+    std = np.broadcast_to(np.asarray(measurement_std, dtype=float), m0.shape)
+    noise = rng.normal(0.0, 1.0, (n,) + m0.shape) * std
+    ax = filt.axes
+    qs, cmd = np.empty(n), np.empty(n)
+    est = np.empty((n, 2))
+    sd = np.empty((n, 2))
+    marg = [np.empty((n, ax[0].size)), np.empty((n, ax[1].size))]
+    q = float(q0)
+    for k in range(n):
+        filt.update((m0 if k == 0 else measure(q)) + noise[k])
+        est[k] = filt.mode()
+        m_a, m_b = filt.marginals()
+        marg[0][k], marg[1][k] = m_a, m_b
+        for i, mm in enumerate((m_a, m_b)):
+            mu = mm @ ax[i]
+            sd[k, i] = np.sqrt(max(mm @ (ax[i] - mu) ** 2, 0.0))
+        u = law(est[k, axis])
+        qs[k], cmd[k] = q, u
+        move = sign * u * dt
+        q += move
+        filt.motion(axis, move)
+    return LoopTrace(t=dt * np.arange(n), q=qs, estimate={names[0]: est[:, 0], names[1]: est[:, 1]},
+                     std={names[0]: sd[:, 0], names[1]: sd[:, 1]}, command=cmd,
+                     marginals={names[0]: marg[0], names[1]: marg[1]}, final_q=q, axis=names[axis], dt=float(dt))
