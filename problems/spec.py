@@ -10,6 +10,8 @@ import dataclasses
 import tomllib
 import types
 import typing
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -18,7 +20,7 @@ import numpy as np
 
 from trajopt.errors import ProblemTypeError, ProblemValueError
 
-__all__ = ["GridSpec", "decision_values", "build", "apply_overrides", "parse_override", "read_toml"]
+__all__ = ["GridSpec", "decision_values", "build", "file_fields", "apply_overrides", "parse_override", "read_toml"]
 
 
 @dataclass(frozen=True)
@@ -125,6 +127,25 @@ def build(cls: type, table: dict, prefix: str = "") -> Any:
         if prefix and not exc.field.startswith(prefix):
             raise ProblemValueError(f"{prefix}.{exc.field.split('.')[-1]}", str(exc).split(": ", 1)[-1]) from None
         raise
+
+
+@contextmanager
+def file_fields(names: Mapping[str, str]) -> Iterator[None]:
+    """Re-raise a library error under the problem file's name of the field.
+
+    Parameters
+    ----------
+    names : mapping
+        Library parameter name (the error's ``field``) to the file's field name; names not in
+        it are kept.
+    """
+    try:
+        yield
+    except (ProblemValueError, ProblemTypeError) as exc:
+        where = names.get(exc.field, exc.field)
+        if where == exc.field:
+            raise
+        raise type(exc)(where, str(exc)[len(exc.field) + 2:]) from None
 
 
 def parse_override(text: str) -> tuple[list[str], Any]:

@@ -17,40 +17,19 @@ Problem files: ``adaptive_moderate.toml`` (Fig 5.8), ``adaptive_strong.toml`` (F
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator, Mapping
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
 
-from problems.spec import GridSpec, decision_values
+from problems.spec import GridSpec, decision_values, file_fields
 from trajopt import adaptive
-from trajopt.errors import ProblemTypeError, ProblemValueError
+from trajopt.errors import ProblemValueError
 from trajopt.estimation import Grid
 from trajopt.flows import RankineVortex
 
 __all__ = ["TrueFlow", "Estimator", "Decision", "Vehicles", "Steering", "Observability", "Algorithm", "MonteCarlo",
-           "Simulation", "SolverSpec", "AdaptiveSampling", "file_fields"]
-
-
-@contextmanager
-def file_fields(names: Mapping[str, str]) -> Iterator[None]:
-    """Re-raise a library error under the problem file's name of the field.
-
-    Parameters
-    ----------
-    names : mapping
-        Library parameter name (the error's ``field``) to the file's field name; names not in
-        it are kept.
-    """
-    try:
-        yield
-    except (ProblemValueError, ProblemTypeError) as exc:
-        where = names.get(exc.field, exc.field)
-        if where == exc.field:
-            raise
-        raise type(exc)(where, str(exc)[len(exc.field) + 2:]) from None
+           "Simulation", "SolverSpec", "AdaptiveSampling"]
 
 
 def _built(obj: Any, value: Any) -> None:

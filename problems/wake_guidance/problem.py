@@ -38,7 +38,7 @@ from trajopt.wake_estimation import pressure_table, wake_grid
 from trajopt.wake_observability import perturbation_sizes
 from trajopt.wake_tracking import WakeSensingLoop
 
-from problems.adaptive.problem import file_fields
+from problems.spec import file_fields
 from problems.wake_observability.problem import WakeModel
 
 if TYPE_CHECKING:  # the guidance library imports CasADi: built on construction, not on import

@@ -26,7 +26,7 @@ from typing import Literal
 
 import numpy as np
 
-from problems.adaptive.problem import file_fields
+from problems.spec import file_fields
 from problems.spec import GridSpec, decision_values
 from trajopt.errors import ProblemValueError
 from trajopt.flows.lifting_line import (
