@@ -87,7 +87,8 @@ class ShearController:
 
 @dataclass
 class ShearTrace:
-    """Recorded traces (every ``record_every`` steps) and the estimator's history."""
+    """Recorded traces (every ``record_every`` steps) and the estimator's history (MAP estimates,
+    marginals per update, grid axes and the final 95 % credible intervals)."""
 
     t: NDArray
     r: NDArray
@@ -101,6 +102,7 @@ class ShearTrace:
     estimates: dict = field(default_factory=dict)
     marginals: dict = field(default_factory=dict)
     axes: dict = field(default_factory=dict)
+    intervals: dict = field(default_factory=dict)
 
 
 def fly_shear(vehicles: ShearParticles, controller: ShearController, start: ShearStart, *, t_final: float,
@@ -199,4 +201,5 @@ def fly_shear(vehicles: ShearParticles, controller: ShearController, start: Shea
         trace.estimates = {p: np.asarray(v) for p, v in est.items()}
         trace.marginals = {p: np.asarray(v) for p, v in marg.items()}
         trace.axes = {p: np.asarray(filt.grid.axes[filt.grid.axis_index(p)]) for p in SHEAR_PARAMETERS}
+        trace.intervals = {p: tuple(float(b) for b in filt.credible_interval(p, 0.95)) for p in SHEAR_PARAMETERS}
     return trace

@@ -10,9 +10,15 @@ Closed-loop scenarios (``parallel``, ``splay``) are held to, at the end of the r
 * ``phase_spacing`` (splay) — sorted phase gaps within ``validation.phase_tol`` (0.1 rad) of
   ``2π/n`` (Theorem 7);
 * ``centres`` (splay) — every circle centre within ``validation.center_tol`` (1 km) of ``c0``;
-* ``climb_rate_bound`` — ``max |λ_k| ≤ z2_max / K_λ`` over the whole run (Propositions 1–2);
-* ``estimate`` (with estimation) — each MAP estimate within ``estimate_rtol`` (10 %) of the
-  truth (Fig 4.6: the marginals converge to the truth).
+* ``climb_rate_bound`` — ``max |λ_k| ≤ z2_max / K_λ`` over the second part of the run (after
+  ``settle_fraction`` of it): Propositions 1–2 make the set ``|λ| ≤ z2_max/K_λ`` attracting
+  and invariant, so the bound holds once it is entered (|λ| can reach 2 z2_max at the start);
+* ``estimate`` (with estimation) — the MAP estimates of ``W_ref``, ``r_max`` and ``μ`` within
+  ``estimate_rtol`` (10 %) of the truth, and ``h0_credible`` — the true ``h0`` inside the final
+  95 % credible interval (Fig 4.6: the marginals converge to the truth). ``h0`` enters (4.4)
+  only through ``ln(z/h0)/ln(h_ref/h0)`` and trades off against ``W_ref``, so with σ = 2 m/s its
+  posterior stays a few metres wide (measured: 95 % interval about (11, 20) m after 240
+  measurements) and a relative-error check on it would test the grid, not the filter.
 
 The feasibility map (Fig 4.3) is held to Theorem 5 by simulation: the straight trajectory at
 ``map.check_feasible`` (γ0, s0) is flown by one vehicle under the closed loop and reaches
@@ -83,9 +89,10 @@ def _validate_loop(result) -> Validation:
     checks = []
     speed_err = float(np.max(np.abs(tr.speed[-1] - s0)))
     checks.append(at_most("speed_consensus", speed_err, tol.speed_tol, "max_k |s_k - s0| at the end (m/s)"))
-    lam = float(np.max(np.abs(tr.climb_error)))
+    settle = tr.t >= tol.settle_fraction * tr.t[-1]
+    lam = float(np.max(np.abs(tr.climb_error[settle])))
     bound = p.vehicles.climb_rate_max / p.control.climb_gain
-    checks.append(at_most("climb_rate_bound", lam, bound, "max |λ_k| over the run vs z2_max/K_λ (m/s)"))
+    checks.append(at_most("climb_rate_bound", lam, bound, "max |λ_k| after settling vs z2_max/K_λ (m/s)"))
     summary = {"final_speed_consensus_error": speed_err, "max_climb_rate_error": lam, "climb_rate_bound": bound}
     if p.scenario == "parallel":
         course_err = float(np.max(np.abs(np.angle(np.exp(1j * (tr.course[-1] - p.control.course))))))
@@ -106,11 +113,15 @@ def _validate_loop(result) -> Validation:
     if tr.estimates:
         truth = p.flow.truth()
         rel = {k: abs(float(tr.estimates[k][-1]) - truth[k]) / abs(truth[k]) for k in SHEAR_PARAMETERS}
-        worst = max(rel, key=rel.get)
+        strong = [k for k in SHEAR_PARAMETERS if k != "h0"]
+        worst = max(strong, key=rel.get)
         checks.append(at_most("estimate", rel[worst], tol.estimate_rtol,
-                              f"largest relative MAP error ({worst}) against the truth"))
+                              f"largest relative MAP error of W_ref, r_max, mu ({worst}) against the truth"))
+        lo, hi = tr.intervals["h0"]
+        checks.append(holds("h0_credible", lo <= truth["h0"] <= hi,
+                            f"true h0 = {truth['h0']:g} in the 95 % credible interval ({lo:.3g}, {hi:.3g})"))
         summary.update(final_estimate={k: float(tr.estimates[k][-1]) for k in SHEAR_PARAMETERS}, truth=truth,
-                       estimate_rel_error=rel)
+                       estimate_rel_error=rel, credible_intervals=tr.intervals)
     return Validation(Verdict(tuple(checks)), summary, tr)
 
 
