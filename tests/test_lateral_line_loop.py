@@ -202,3 +202,23 @@ def test_fast_rheotaxis_loop_agrees_with_the_grid_filter_loop():
             errs[name].append(np.mean(np.abs(t.q[t.t >= 10.0])))
     assert np.mean(errs["matrix"]) == pytest.approx(np.mean(errs["grid"]), rel=0.35)
     assert max(errs["matrix"]) < 2.0
+
+
+# ---------------------------------------------------------------------- Fig 7.11
+def test_vortex_observability_map_fig_7_11():
+    p = load_problem("vortex_observability")
+    r = solve(p, "grid")
+    assert r.map is not None and set(r.map.coords) >= {"x", "y"}
+    v = validate(r)
+    assert v.passed, v.verdict.reasons()
+    assert v.summary["growth"] >= 10.0 and v.summary["front_minus_nose"] > 0.0
+    # a map that does not come from the model fails its recomputation
+    broken = dataclasses.replace(r, map=r.map.assign(unobservability_index=r.map["unobservability_index"] * 1.01))
+    assert "map_recomputed" in {c.name for c in validate(broken).verdict.failed}
+
+
+def test_vortex_map_method_and_scenario_must_match():
+    with pytest.raises(ProblemValueError, match="solver.method"):
+        load_problem("vortex_observability", overrides=["solver.method='simulate'"])
+    with pytest.raises(ProblemValueError, match="solver.method"):
+        load_problem("problems/rheotaxis.toml").decision_grid()

@@ -16,5 +16,5 @@ from problems.registry import Study
 __all__ = ["LateralLineLoop", "STUDY"]
 
 STUDY = Study(name="lateral_line_closed_loop", problem=LateralLineLoop, validate=validate, figures=figures,
-              methods=("simulate",),
-              summary="rheotaxis and station-holding closed through the lateral line's grid Bayes filter (Figs 7.9-7.10)")
+              methods=("simulate", "grid"),
+              summary="rheotaxis and station-holding closed through the lateral line's grid Bayes filter; one vortex's observability map (Figs 7.9-7.11)")

@@ -19,6 +19,8 @@ def figures(result, out_dir: Path) -> list[tuple[str, Path]]:
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     p = result.problem
+    if p.scenario == "vortex_observability":
+        return _map_figure(result, out_dir, plt)
     tr = result.validation.traces["nominal"]
     grid = result.details["setup"].grid
     out = []
@@ -52,3 +54,32 @@ def figures(result, out_dir: Path) -> list[tuple[str, Path]]:
     plt.close(fig)
     out.append((f"{p.scenario}: error of every run (nominal and seeded) against the worst filter error ζ", path))
     return out
+
+
+def _map_figure(result, out_dir: Path, plt) -> list[tuple[str, Path]]:
+    """Fig 7.11: log10 ξ of one vortex around the foil, with the sensors."""
+    p = result.problem
+    ds = result.map
+    xi = np.asarray(ds["unobservability_index"].values, dtype=float)
+    with np.errstate(divide="ignore"):
+        lg = np.where(np.isfinite(xi), np.log10(xi), np.nan)
+    fig, ax = plt.subplots(figsize=(8, 5), constrained_layout=True)
+    m = ax.pcolormesh(ds["x"].values, ds["y"].values, lg.T, shading="auto", cmap="viridis")
+    fig.colorbar(m, ax=ax, label="log10 ξ")
+    foil = p.model_foil()
+    s = foil.surface(np.linspace(0.0, 2 * np.pi, 400))
+    ax.fill(s.real, s.imag, color="k")
+    line = p.model_line()
+    tips, _, _ = line.flow_geometry()
+    base = foil.surface_point(np.asarray(line.flow_angles_deg))
+    for a, b in zip(base, tips):
+        ax.plot([a.real, b.real], [a.imag, b.imag], "w-", lw=1.5)
+    pp = line.pressure_positions()
+    ax.plot(pp.real, pp.imag, "o", color="r", ms=4)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (cm)")
+    ax.set_ylabel("y (cm)")
+    path = out_dir / "vortex_observability.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return [("Fig 7.11: unobservability index of one vortex around the foil (flow sensors white, pressure red)", path)]

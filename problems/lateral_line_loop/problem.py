@@ -10,6 +10,10 @@ proportional law steers one coordinate on the estimate:
 * ``scenario = "station_holding_high_re"`` (§7.4.2, Fig 7.10): a source obstacle upstream (7.6),
   filter over ``(y_obs, d)`` with ``Ψ = Δt diag(0, u_1)``, law (7.30) steering ``y_obs`` to 0.
 
+* ``scenario = "vortex_observability"`` (Fig 7.11): no loop; ξ (2.20) of one stationary vortex's
+  ``(x, y, Γ)`` from one measurement of the line, over a grid of vortex positions
+  (``method = "grid"``, the map in ``map.nc``).
+
 The truth and the filter's model differ (``[truth]``: the foil's offset ``ξ0``, the flow
 sensors' protrusion, a mounting error of every flow sensor, the free-stream speed), as the
 experiments of §7.6 do; each problem file states its model error.
@@ -32,10 +36,10 @@ from trajopt.flows.foil import FoilObstacleFlow, FoilUniformFlow, JoukowskiFoil
 from trajopt.lateral_line import LateralLine
 
 __all__ = ["FoilSpec", "SensorSpec", "FlowSpec", "TruthSpec", "LoopSpec", "FilterSpec", "SeedSpec",
-           "LoopValidation", "SolverSpec", "LateralLineLoop", "SCENARIOS"]
+           "LoopValidation", "VortexSpec", "SolverSpec", "LateralLineLoop", "SCENARIOS"]
 
 #: The scenarios this study flies.
-SCENARIOS = ("rheotaxis", "station_holding_high_re")
+SCENARIOS = ("rheotaxis", "station_holding_high_re", "vortex_observability")
 
 
 def _finite(name: str, value: float) -> float:
@@ -243,10 +247,38 @@ class LoopValidation:
 
 
 @dataclass(frozen=True)
-class SolverSpec:
-    """Default method of ``trajopt run``."""
+class VortexSpec:
+    """The single-vortex map (Fig 7.11): candidate positions ``x``, ``y`` (cm), circulation
+    ``gamma`` ((m/s)·cm), perturbations ``eps`` of (x, y, Γ) for the Gramian (2.15), and the
+    clearances (cm from the surface) of the rings the verdict samples (``validate.py``)."""
 
-    method: Literal["simulate"] = "simulate"
+    x: GridSpec = GridSpec(-20.0, 20.0, 81)
+    y: GridSpec = GridSpec(-12.0, 12.0, 49)
+    gamma: float = 2.0
+    eps: tuple[float, ...] = (0.05, 0.05, 0.05)
+    rings: tuple[float, ...] = (1.0, 3.0, 6.0)
+    far_ring: float = 8.0
+    growth_min: float = 10.0
+
+    def __post_init__(self) -> None:
+        for name in ("x", "y"):
+            if not isinstance(getattr(self, name), GridSpec):
+                raise ProblemValueError(name, "needs a grid {start, stop, num}")
+        _positive("gamma", self.gamma)
+        if len(self.eps) != 3 or not all(np.isfinite(v) and v > 0 for v in self.eps):
+            raise ProblemValueError("eps", f"expected three perturbations > 0, got {list(self.eps)}")
+        if not self.rings or not all(np.isfinite(v) and v > 0 for v in self.rings):
+            raise ProblemValueError("rings", f"expected clearances > 0 cm, got {list(self.rings)}")
+        if not self.far_ring > min(self.rings):
+            raise ProblemValueError("far_ring", "must be farther than the nearest ring")
+        _positive("growth_min", self.growth_min)
+
+
+@dataclass(frozen=True)
+class SolverSpec:
+    """Default method of ``trajopt run``: ``simulate`` for the loops, ``grid`` for the vortex map."""
+
+    method: Literal["simulate", "grid"] = "simulate"
 
 
 @dataclass(frozen=True)
@@ -255,7 +287,7 @@ class LateralLineLoop:
 
     study: Literal["lateral_line_closed_loop"] = "lateral_line_closed_loop"
     title: str = ""
-    scenario: Literal["rheotaxis", "station_holding_high_re"] = "rheotaxis"
+    scenario: Literal["rheotaxis", "station_holding_high_re", "vortex_observability"] = "rheotaxis"
     foil: FoilSpec = field(default_factory=FoilSpec)
     sensors: SensorSpec = field(default_factory=SensorSpec)
     flow: FlowSpec = field(default_factory=FlowSpec)
@@ -264,6 +296,7 @@ class LateralLineLoop:
     filter: FilterSpec = field(default_factory=FilterSpec)
     seeds: SeedSpec = field(default_factory=SeedSpec)
     validation: LoopValidation = field(default_factory=LoopValidation)
+    vortex: VortexSpec = field(default_factory=VortexSpec)
     solver: SolverSpec = field(default_factory=SolverSpec)
 
     def __post_init__(self) -> None:
@@ -273,6 +306,11 @@ class LateralLineLoop:
             raise ProblemTypeError("title", f"expected a string, got {self.title!r}")
         if self.scenario not in SCENARIOS:
             raise ProblemValueError("scenario", f"must be one of {', '.join(SCENARIOS)}, got {self.scenario!r}")
+        wanted = "grid" if self.scenario == "vortex_observability" else "simulate"
+        if self.solver.method != wanted:
+            raise ProblemValueError("solver.method", f"scenario {self.scenario!r} runs with method {wanted!r}, got {self.solver.method!r}")
+        if self.scenario == "vortex_observability":
+            return
         _foil(self.foil.R, self.truth.xi0, "truth.xi0")
         ax = self.q_axis_values()
         lo, hi = self.seeds.q0_range
@@ -344,7 +382,34 @@ class LateralLineLoop:
         """Fly every run (:func:`problems.lateral_line_loop.scenarios.fly`)."""
         from problems.lateral_line_loop.scenarios import fly
 
+        if self.scenario == "vortex_observability":
+            raise ProblemValueError("solver.method", "the vortex map is a grid problem: use method 'grid'")
         return fly(self)
+
+    # --- the vortex map (GridProblem) -------------------------------------------------------
+    @property
+    def objective_metric(self) -> str:
+        return "unobservability_index"
+
+    @property
+    def sense(self) -> str:
+        return "min"
+
+    def decision_grid(self) -> dict[str, np.ndarray]:
+        """Candidate vortex positions ``{"x": (n_x,), "y": (n_y,)}``, cm."""
+        if self.scenario != "vortex_observability":
+            raise ProblemValueError("solver.method", f"scenario {self.scenario!r} is a closed loop: use method 'simulate'")
+        return {"x": self.vortex.x.values(), "y": self.vortex.y.values()}
+
+    def evaluate(self, points: dict[str, np.ndarray]) -> tuple[dict[str, np.ndarray], np.ndarray]:
+        """ξ and the condition number at vortex positions (status 1 inside or against the foil)."""
+        from trajopt.lateral_line.vortex_observability import vortex_observability
+
+        v = self.vortex
+        out = vortex_observability(self.model_line(), self.flow.U, 0.0, points["x"], points["y"], v.gamma, tuple(v.eps),
+                                   self.sensors.sigmas())
+        status = out.pop("status")
+        return out, status
 
     def describe(self) -> dict:
         return {"scenario": self.scenario, "truth": dict(vars(self.truth)), "seeds": self.seeds.n + 1}

@@ -25,6 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from problems.lateral_line_loop.scenarios import setup
+from problems.lateral_line_loop.validate_map import validate_map
 from trajopt.control.station_holding import discrete_bound, ultimate_bound
 from trajopt.verdict import Validation, Verdict, at_least, at_most
 
@@ -61,8 +62,10 @@ def model_error_diameter(problem) -> float:
 
 
 def validate(result) -> Validation:
-    """The verdict of the module notes on ``result.details["traces"]``."""
+    """The verdict of the module notes on ``result.details["traces"]`` (the vortex map: :func:`validate_map`)."""
     p = result.problem
+    if p.scenario == "vortex_observability":
+        return validate_map(result)
     traces = result.details["traces"]
     lp, val = p.loop, p.validation
     ratios, zetas, finals, steady, aux, aux_std = [], [], [], [], [], []
