@@ -222,3 +222,22 @@ def test_vortex_map_method_and_scenario_must_match():
         load_problem("vortex_observability", overrides=["solver.method='simulate'"])
     with pytest.raises(ProblemValueError, match="solver.method"):
         load_problem("problems/rheotaxis.toml").decision_grid()
+
+
+# ---------------------------------------------------------------------- the street in the foil's frame
+def test_moving_street_matches_karman_street_and_shifts():
+    from trajopt.flows.foil import JoukowskiFoil, KarmanStreet
+    from trajopt.flows.moving_street import MovingStreet
+
+    ks = KarmanStreet(foil=JoukowskiFoil(), U=0.2, x_obs=-30.0, y_obs=1.0, d=5.87, x_end=15.0)
+    assert ks.shedding_frequency == pytest.approx(0.75, abs=1e-3)  # Fig 7.12: 0.75 Hz at 0.2 m/s
+    m = MovingStreet(ks, substep=0.05)
+    for _ in range(100):
+        m.advance(0.1)
+    ref = ks.simulate(10.0, dt=0.05)[-1]
+    np.testing.assert_allclose(m.positions, ref.positions, atol=1e-9)
+    np.testing.assert_allclose(m.gammas, ref.gammas)
+    before = m.positions.copy()
+    m.shift(2.0)  # the foil moved +2 cm: everything else moved −2 cm in its frame
+    assert m.y_obs == pytest.approx(-1.0)
+    np.testing.assert_allclose(m.positions, before - 2.0j)
