@@ -15,6 +15,7 @@ from pathlib import Path
 from problems.adaptive import STUDY as ADAPTIVE
 from problems.formation import STUDY as FORMATION
 from problems.lateral_line_loop import STUDY as LATERAL_LINE_LOOP
+from problems.levelset_guidance import STUDY as LEVELSET_GUIDANCE
 from problems.registry import Study
 from problems.sensor import STUDY as SENSOR
 from problems.shear import STUDY as SHEAR
@@ -28,7 +29,8 @@ __all__ = ["STUDIES", "Study", "study_of", "load_problem", "problem_from_table",
 PROBLEM_DIR = Path(__file__).resolve().parent
 
 #: study name -> its registry entry
-STUDIES: dict[str, Study] = {s.name: s for s in (FORMATION, ADAPTIVE, SENSOR, WAKE_OBSERVABILITY, WAKE_GUIDANCE, LATERAL_LINE_LOOP, SHEAR)}
+STUDIES: dict[str, Study] = {s.name: s for s in (FORMATION, ADAPTIVE, SENSOR, WAKE_OBSERVABILITY, WAKE_GUIDANCE, LATERAL_LINE_LOOP, SHEAR,
+                                                LEVELSET_GUIDANCE)}
 
 
 def study_of(problem) -> Study:

@@ -21,17 +21,19 @@ from solvers.greedy import solve_greedy
 from solvers.grid import solve_grid
 from solvers.guidance import solve_guidance
 from solvers.ipopt import solve_ipopt
+from solvers.levelset import solve_levelset
 from solvers.milp import solve_milp
 from solvers.mission import solve_mission
 from solvers.parallel import solve_parallel
-from solvers.protocols import GridProblem, GuidanceProblem, MissionProblem, ScenarioProblem, SubsetProblem
+from solvers.protocols import (GridProblem, GuidanceProblem, LevelSetProblem, MissionProblem, ScenarioProblem,
+                               SubsetProblem)
 from solvers.result import Result, Status
 from solvers.scenario import solve_scenario
 from solvers.subset import solve_subset_enumeration
 from trajopt.errors import BackendError, ProblemValueError, SolverFailure
 
 __all__ = ["solve", "Result", "Status", "METHODS", "backend_for", "GridProblem", "SubsetProblem", "MissionProblem", "ScenarioProblem",
-           "GuidanceProblem"]
+           "GuidanceProblem", "LevelSetProblem"]
 
 Backend = Callable[..., Result]
 
@@ -45,6 +47,7 @@ METHODS: dict[str, tuple[tuple[type, Backend], ...]] = {
     "milp": ((SubsetProblem, solve_milp),),
     "mission": ((MissionProblem, solve_mission),),
     "simulate": ((ScenarioProblem, solve_scenario),),
+    "levelset": ((LevelSetProblem, solve_levelset),),
 }
 
 

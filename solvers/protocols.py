@@ -10,7 +10,8 @@ protocol the problem satisfies (:data:`solvers.METHODS`).
 * :class:`MissionProblem` — an adaptive mission or a Monte Carlo of missions (``mission``);
 * :class:`GuidanceProblem` — observability-weighted guidance on a cost map: open-loop horizon
   plans, or the receding-horizon law flown in closed loop with an estimator (``ipopt``);
-* :class:`ScenarioProblem` — a closed-loop scenario flown as specified (``simulate``).
+* :class:`ScenarioProblem` — a closed-loop scenario flown as specified (``simulate``);
+* :class:`LevelSetProblem` — guidance down a fast-marched cost-to-go (``levelset``).
 """
 
 from __future__ import annotations
@@ -19,7 +20,8 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["GridProblem", "SubsetProblem", "MissionProblem", "GuidanceProblem", "ScenarioProblem"]
+__all__ = ["GridProblem", "SubsetProblem", "MissionProblem", "GuidanceProblem", "ScenarioProblem",
+           "LevelSetProblem"]
 
 
 @runtime_checkable
@@ -128,3 +130,44 @@ class ScenarioProblem(Protocol):
     study: str
 
     def simulate(self) -> Any: ...
+
+
+@runtime_checkable
+class LevelSetProblem(Protocol):
+    """Guidance down a cost-to-go fast-marched once (2.7), by the feedback law (2.8)/(6.15).
+
+    ``run_kind`` is ``"cost_to_go"`` (the field and the path followed down it from the start),
+    ``"closed_loop"`` (the law flown on ``closed_loop()``'s estimates for ``t_final`` s) or
+    ``"comparison"`` (the law and the receding-horizon law over ``seeds()``).
+
+    * ``cost_to_go()`` — the field (:class:`trajopt.levelset.CostToGo`);
+    * ``feedback()`` — the law on it (:class:`trajopt.levelset.LevelSetFeedback`);
+    * ``endpoints()`` — ``(start, target)``, arrays of shape (2,);
+    * ``closed_loop(seed)`` — a fresh sensing loop, its noise seeded;
+    * ``receding_problem(seed)`` — a :class:`GuidanceProblem` closed loop of the same settings;
+    * ``log_xi()``, ``high_log_xi()`` — the cost table and the level counted as poorly observed.
+    """
+
+    study: str
+
+    @property
+    def run_kind(self) -> str: ...
+
+    @property
+    def t_final(self) -> float: ...
+
+    def cost_to_go(self) -> Any: ...
+
+    def feedback(self) -> Any: ...
+
+    def endpoints(self) -> tuple[np.ndarray, np.ndarray]: ...
+
+    def closed_loop(self, seed: int | None = None) -> Any: ...
+
+    def receding_problem(self, seed: int | None = None) -> Any: ...
+
+    def seeds(self) -> list[int]: ...
+
+    def log_xi(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
+
+    def high_log_xi(self) -> float: ...
