@@ -27,8 +27,8 @@ from trajopt.flows.shear import LogShearFlow
 from trajopt.shear_estimation import SHEAR_PARAMETERS, ShearFlowEstimator
 from trajopt.simulate import rk4_step
 from trajopt.vehicles.aerosonde import Aerosonde
-from trajopt.vehicles.shear3d import (ShearParticles, desired_climb_rate, sample_flow, speed_rate_coefficients,
-                                      total_velocity, turn_rate_from_course_rate)
+from trajopt.vehicles.shear3d import (FlowSample, ShearParticles, desired_climb_rate, flow_and_derivatives, sample_flow,
+                                      speed_rate_coefficients, total_velocity, turn_rate_from_course_rate)
 
 __all__ = ["ShearController", "ShearTrace", "ShearStart", "fly_shear"]
 
@@ -71,12 +71,20 @@ class ShearController:
             raise ProblemValueError("altitude_band", f"need 0 < low < high, got {self.altitude_band}")
 
     def __call__(self, model: LogShearFlow, v: NDArray, r: NDArray, theta: NDArray, z1: NDArray, z2: NDArray,
-                 z2_max: float, truth: LogShearFlow) -> tuple[NDArray, NDArray, NDArray, NDArray, NDArray]:
-        """``(u1, u2, z2^d, s, e^{iγ})``: ground velocity from ``truth``, mappings from ``model``."""
-        s, e = total_velocity(v, theta, truth.velocity(r, altitude=z1))
+                 z2_max: float, truth: LogShearFlow,
+                 f_true: NDArray | None = None) -> tuple[NDArray, NDArray, NDArray, NDArray, NDArray]:
+        """``(u1, u2, z2^d, s, e^{iγ})``: ground velocity from ``truth`` (or its value ``f_true`` at
+        the vehicles), mappings from ``model``."""
+        if f_true is None:
+            f_true = truth.velocity(r, altitude=z1)
+        s, e = total_velocity(v, theta, f_true)
         nu = self.steering(r, e, s)
         xi = self.speed(s)
-        fs = sample_flow(model, r, z1, e)
+        if model is truth:
+            f, fx, fy, fz = flow_and_derivatives(model, r, z1)
+            fs = FlowSample(f=f_true, d_gamma=fx * e.real + fy * e.imag, f_z=fz)
+        else:
+            fs = sample_flow(model, r, z1, e)
         u1 = turn_rate_from_course_rate(nu, s, e, z2, fs)
         a, b = speed_rate_coefficients(nu, s, e, fs)
         zd = desired_climb_rate(xi, a, b, z2_max)
@@ -153,8 +161,9 @@ def fly_shear(vehicles: ShearParticles, controller: ShearController, start: Shea
 
     def rhs(t, x):
         r, th, z1, z2, v = x
-        u1, u2, _, _, _ = controller(model, v0, r, th, z1, z2, z2_max, truth)
-        dr, dth, dz1, dz2 = vehicles.rhs(r, th, z1, z2, u1, u2, gust, v)
+        f_true, _, _, _ = flow_and_derivatives(truth, r, z1)
+        u1, u2, _, _, _ = controller(model, v0, r, th, z1, z2, z2_max, truth, f_true)
+        dr, dth, dz1, dz2 = vehicles.rhs(r, th, z1, z2, u1, u2, gust, v, f_true)
         dv = aerosonde.airspeed_rate(v, z2) if aerosonde is not None else np.zeros_like(v)
         return dr, dth, dz1, dz2, dv
 

@@ -17,10 +17,11 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from trajopt.errors import ProblemValueError
-from trajopt.flows.shear import LogShearFlow
+from trajopt.flows.rankine import RankineVortex, rankine_components
+from trajopt.flows.shear import LogShearFlow, log_profile
 from trajopt.geometry import inner
 
-__all__ = ["FlowSample", "sample_flow", "climb_saturation", "total_velocity", "course_rate",
+__all__ = ["FlowSample", "flow_and_derivatives", "sample_flow", "climb_saturation", "total_velocity", "course_rate",
            "turn_rate_from_course_rate", "speed_rate_coefficients", "desired_climb_rate", "ShearParticles"]
 
 
@@ -43,6 +44,25 @@ class FlowSample:
     f_z: NDArray
 
 
+def flow_and_derivatives(flow: LogShearFlow, r: NDArray, z1: NDArray) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+    """``(f, ∂f/∂x, ∂f/∂y, ∂f/∂z1)`` of (4.3)–(4.4) at the flow's nominal parameters, in one pass.
+
+    The horizontal part is evaluated once (by :func:`rankine_components` for a Rankine vortex,
+    else by the flow's ``velocity`` and ``jacobian``) and scaled by the profile (4.4) and its
+    derivative ``W_ref / (z1 ln(h_ref/h0))``.
+    """
+    hor = flow.horizontal
+    if type(hor) is RankineVortex:
+        u, v, ux, uy, vx, vy = rankine_components(r.real, r.imag, hor.r_max, hor.v_max, hor.mu)
+        fh, fhx, fhy = u + 1j * v, ux + 1j * vx, uy + 1j * vy
+    else:
+        fh = hor.velocity(r)
+        fhx, fhy = hor.jacobian(r)
+    lg = np.log(flow.h_ref / flow.h0)
+    vert = flow.w_ref * np.log(z1 / flow.h0) / lg
+    return vert * fh, vert * fhx, vert * fhy, (flow.w_ref / (z1 * lg)) * fh
+
+
 def sample_flow(flow: LogShearFlow, r: ArrayLike, z1: ArrayLike, e_gamma: ArrayLike,
                 theta: ArrayLike | None = None) -> FlowSample:
     """Evaluate the flow (4.3), its directional derivative along ``e^{iγ}`` and ``∂f/∂z1``.
@@ -61,9 +81,12 @@ def sample_flow(flow: LogShearFlow, r: ArrayLike, z1: ArrayLike, e_gamma: ArrayL
         Flow parameter vector (default: the flow's own), as in :meth:`LogShearFlow.velocity`.
     """
     r = np.asarray(r, dtype=complex)
+    e = np.asarray(e_gamma, dtype=complex)
+    if theta is None:
+        f, fx, fy, fz = flow_and_derivatives(flow, r, np.asarray(z1, dtype=float))
+        return FlowSample(f=f, d_gamma=fx * e.real + fy * e.imag, f_z=fz)
     f = flow.velocity(r, theta, altitude=z1)
     fx, fy = flow.jacobian(r, theta, altitude=z1)
-    e = np.asarray(e_gamma, dtype=complex)
     return FlowSample(f=f, d_gamma=fx * e.real + fy * e.imag, f_z=flow.altitude_derivative(r, theta, altitude=z1))
 
 
@@ -200,12 +223,14 @@ class ShearParticles:
                                            f"(the log profile (4.4) is undefined there); got min {np.min(z)}")
 
     def rhs(self, r: NDArray, theta: NDArray, z1: NDArray, z2: NDArray, u1: ArrayLike, u2: ArrayLike,
-            vertical_wind: ArrayLike = 0.0, speed: ArrayLike | None = None) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+            vertical_wind: ArrayLike = 0.0, speed: ArrayLike | None = None,
+            flow_at: NDArray | None = None) -> tuple[NDArray, NDArray, NDArray, NDArray]:
         """Time derivative of ``(r, θ, z1, z2)`` under (4.5) with the limits applied.
 
-        ``speed`` overrides the constant flow-relative speed (the airspeed of (4.1)).
+        ``speed`` overrides the constant flow-relative speed (the airspeed of (4.1));
+        ``flow_at`` is the flow at ``(r, z1)`` when the caller has it already.
         """
-        f = self.flow.velocity(r, altitude=z1)
+        f = self.flow.velocity(r, altitude=z1) if flow_at is None else flow_at
         v = np.asarray(self.speed if speed is None else speed)
         rdot = v * np.exp(1j * theta) + f
         thdot = np.clip(u1, -self.turn_rate_max, self.turn_rate_max)
