@@ -1,0 +1,98 @@
+"""Reproduction tests of the shear-flow study (Chapter 4, Figs 4.3–4.6) and its bad-input paths.
+
+Expected numbers are in ``EXPECTED`` with their tolerances; each cites the figure.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from problems import load_problem
+from trajopt.cli import main, run_study
+from trajopt.errors import ProblemValueError
+
+EXPECTED = {
+    # Fig 4.3(a): (γ0, s0) = (7π/4, 30 m/s) is feasible, (π, 30) is not; about a third of the
+    # (γ0, s0) ∈ [0, 2π] × [5, 55] map is feasible (measured 0.317); tolerance 0.05
+    "fig43_feasible_fraction": (0.317, 0.05),
+    # Fig 4.4: speeds reach s0 = 1.4 v0 = 35.98 m/s (tolerance 0.05 m/s), courses π/4 (0.01 rad),
+    # altitudes those of Theorem 5 for each v0 (2 %), spread by more than 10 m
+    "fig44_speed_tol": 0.05,
+    "fig44_altitude_spread_min": 10.0,
+    # Figs 4.5/4.6: speed consensus of the Aerosonde-like vehicles within 1 m/s, climb-rate error
+    # after settling within z2_max/K_λ = 2/1.5 m/s, estimates of W_ref, r_max, μ within 10 %
+    "fig45_speed_tol": 1.0,
+    "fig46_estimate_rtol": 0.1,
+}
+
+
+def test_fig43_feasibility_map(tmp_path):
+    assert main(["run", "problems/shear_feasibility.toml", "--out", str(tmp_path)]) == 0
+    doc = json.loads((tmp_path / "result.json").read_text())
+    frac, tol = EXPECTED["fig43_feasible_fraction"]
+    assert doc["validation"]["feasible_fraction"] == pytest.approx(frac, abs=tol)
+    assert (tmp_path / "map.nc").exists()
+    checks = {c["name"]: c for c in doc["validation"]["checks"]}
+    assert checks["reached_feasible"]["passed"] and checks["not_reached_infeasible"]["passed"]
+    assert checks["circle_about_c0_feasible"]["passed"]
+
+
+def test_fig44_parallel_speed_regulation(tmp_path):
+    assert main(["run", "problems/speed_regulation_parallel.toml", "--out", str(tmp_path)]) == 0
+    doc = json.loads((tmp_path / "result.json").read_text())
+    assert doc["final_speed_consensus_error"] <= EXPECTED["fig44_speed_tol"]
+    assert np.ptp(doc["final_altitudes"]) > EXPECTED["fig44_altitude_spread_min"]
+    assert doc["truth"]["W_ref"] == 25.7 and "final_estimate" in doc
+    assert doc["validation"]["passed"]
+
+
+def test_validation_fails_on_a_broken_run():
+    """A run too short to settle fails its verdict (exit 3 through the CLI)."""
+    problem = load_problem("speed_regulation_parallel", ["simulation.t_final=60"])
+    result = run_study(problem)
+    assert not result.validation.passed
+    assert "speed_consensus" in [c.name for c in result.validation.verdict.failed]
+
+
+@pytest.mark.parametrize("override,field", [
+    ("start.altitude=12.0", "start.altitude"),
+    ("start.altitude=5.0", "start.altitude"),
+    ("vehicles.climb_rate_max=0", "vehicles.climb_rate_max"),
+    ("vehicles.climb_rate_max=-1", "vehicles.climb_rate_max"),
+    ("control.speed=60.0", "control.speed"),
+    ("control.course=3.5", "control.speed"),
+])
+def test_bad_input_one_line_naming_the_field(override, field, capsys):
+    assert main(["run", "problems/speed_regulation_parallel.toml", "--set", override]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and field in err[0]
+    if field == "control.speed":
+        assert "Theorem 5" in err[0]
+
+
+def test_infeasible_circle_speed_is_rejected():
+    with pytest.raises(ProblemValueError, match="Theorem 5"):
+        load_problem("splay_aerosonde", ["control.speed=80.0"])
+
+
+@pytest.mark.slow
+def test_fig45_splay_aerosonde():
+    """Fig 4.5 (slow, ~15 s): the speed consensus and climb bound hold on the Aerosonde model."""
+    result = run_study(load_problem("splay_aerosonde"))
+    checks = {c.name: c for c in result.validation.verdict.checks}
+    assert result.extra["final_speed_consensus_error"] <= EXPECTED["fig45_speed_tol"]
+    assert checks["climb_rate_bound"].passed
+    assert "final_phase_spacing_error" in result.extra
+
+
+@pytest.mark.slow
+def test_fig46_estimated_flow():
+    """Fig 4.6 (slow, ~15 s): W_ref, r_max and μ are estimated within 10 %; h0 within its interval."""
+    result = run_study(load_problem("splay_estimated_flow"))
+    checks = {c.name: c for c in result.validation.verdict.checks}
+    assert checks["estimate"].value <= EXPECTED["fig46_estimate_rtol"]
+    assert checks["h0_credible"].passed
+    assert set(result.extra["final_estimate"]) == {"W_ref", "h0", "r_max", "mu"}
