@@ -13,12 +13,14 @@ Closed-loop scenarios (``parallel``, ``splay``) are held to, at the end of the r
 * ``climb_rate_bound`` — ``max |λ_k| ≤ z2_max / K_λ`` over the second part of the run (after
   ``settle_fraction`` of it): Propositions 1–2 make the set ``|λ| ≤ z2_max/K_λ`` attracting
   and invariant, so the bound holds once it is entered (|λ| can reach 2 z2_max at the start);
-* ``estimate`` (with estimation) — the MAP estimates of ``W_ref``, ``r_max`` and ``μ`` within
-  ``estimate_rtol`` (10 %) of the truth, and ``h0_credible`` — the true ``h0`` inside the final
-  95 % credible interval (Fig 4.6: the marginals converge to the truth). ``h0`` enters (4.4)
-  only through ``ln(z/h0)/ln(h_ref/h0)`` and trades off against ``W_ref``, so with σ = 2 m/s its
-  posterior stays a few metres wide (measured: 95 % interval about (11, 20) m after 240
-  measurements) and a relative-error check on it would test the grid, not the filter.
+* ``estimate`` (with estimation) — the MAP estimates of ``W_ref`` and ``r_max`` within
+  ``estimate_rtol`` (10 %) of the truth, and ``<name>_credible`` — each true parameter inside
+  its final 95 % credible interval (Fig 4.6: the marginals converge to the truth). ``h0`` enters
+  (4.4) only through ``ln(z/h0)/ln(h_ref/h0)`` and trades off against ``W_ref``, and ``μ`` only
+  shapes the flow outside ``r_max``, which the 20.1 km circle about 6.7 km barely leaves; with
+  σ = 2 m/s their posteriors stay wide (measured on ``splay_estimated_flow.toml``: h0 in
+  (5.7, 13.8) m, μ in (0.37, 0.78)), so a relative-error check on their MAP would test the
+  grid and the orbit, not the filter.
 
 The feasibility map (Fig 4.3) is held to Theorem 5 by simulation: the straight trajectory at
 ``map.check_feasible`` (γ0, s0) is flown by one vehicle under the closed loop and reaches
@@ -113,13 +115,13 @@ def _validate_loop(result) -> Validation:
     if tr.estimates:
         truth = p.flow.truth()
         rel = {k: abs(float(tr.estimates[k][-1]) - truth[k]) / abs(truth[k]) for k in SHEAR_PARAMETERS}
-        strong = [k for k in SHEAR_PARAMETERS if k != "h0"]
-        worst = max(strong, key=rel.get)
+        worst = max(("W_ref", "r_max"), key=rel.get)
         checks.append(at_most("estimate", rel[worst], tol.estimate_rtol,
-                              f"largest relative MAP error of W_ref, r_max, mu ({worst}) against the truth"))
-        lo, hi = tr.intervals["h0"]
-        checks.append(holds("h0_credible", lo <= truth["h0"] <= hi,
-                            f"true h0 = {truth['h0']:g} in the 95 % credible interval ({lo:.3g}, {hi:.3g})"))
+                              f"largest relative MAP error of W_ref, r_max ({worst}) against the truth"))
+        for k in SHEAR_PARAMETERS:
+            lo, hi = tr.intervals[k]
+            checks.append(holds(f"{k}_credible", lo <= truth[k] <= hi,
+                                f"true {k} = {truth[k]:g} in the final 95 % credible interval ({lo:.4g}, {hi:.4g})"))
         summary.update(final_estimate={k: float(tr.estimates[k][-1]) for k in SHEAR_PARAMETERS}, truth=truth,
                        estimate_rel_error=rel, credible_intervals=tr.intervals)
     return Validation(Verdict(tuple(checks)), summary, tr)
