@@ -241,3 +241,36 @@ def test_moving_street_matches_karman_street_and_shifts():
     m.shift(2.0)  # the foil moved +2 cm: everything else moved −2 cm in its frame
     assert m.y_obs == pytest.approx(-1.0)
     np.testing.assert_allclose(m.positions, before - 2.0j)
+
+
+# ---------------------------------------------------------------------- §7.5.3–7.5.4
+def test_zero_difference_angles_fig_7_15():
+    from trajopt.flows.foil import JoukowskiFoil
+    from trajopt.lateral_line.calibration import affine_fit, zero_difference_angle
+
+    foil = JoukowskiFoil()
+    got = [zero_difference_angle(foil, pair) for pair in ((156.3, -156.3), (170.7, -156.3), (156.3, -170.7))]
+    assert got == pytest.approx([0.0, 4.95, -4.95], abs=0.3)  # targets.md 7.15
+    assert affine_fit([1.0, 2.0, 4.0], [2.5, 4.5, 8.5]) == pytest.approx((2.0, 0.5))
+
+
+@pytest.fixture(scope="module")
+def calibration():
+    return solve(load_problem("calibration_bootstrap"), "simulate")
+
+
+def test_calibration_recovers_the_synthetic_coefficients(calibration):
+    r = calibration
+    v = validate(r)
+    assert v.passed, v.verdict.reasons()
+    co = r.extra["coefficients"]
+    assert len(co) == 8 and {"a_fit", "b_fit", "a_true", "b_true"} <= set(co[0])
+    for f in co:
+        assert f["a_fit"] == pytest.approx(f["a_true"], rel=0.05) and abs(f["b_fit"] - f["b_true"]) <= 0.005
+
+
+def test_calibration_verdict_fails_on_a_wrong_reference(calibration):
+    r = calibration
+    bad = [dict(f, a_fit=f["a_fit"] * 1.2) for f in r.details["coefficients"]]
+    v = validate(dataclasses.replace(r, details={**r.details, "coefficients": bad}))
+    assert "gain_fit" in {c.name for c in v.verdict.failed}

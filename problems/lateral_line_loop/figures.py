@@ -21,6 +21,8 @@ def figures(result, out_dir: Path) -> list[tuple[str, Path]]:
     p = result.problem
     if p.scenario == "vortex_observability":
         return _map_figure(result, out_dir, plt)
+    if p.scenario == "calibration_bootstrap":
+        return _calibration_figure(result, out_dir, plt)
     tr = result.validation.traces["nominal"]
     grid = result.details["setup"].grid
     out = []
@@ -83,3 +85,25 @@ def _map_figure(result, out_dir: Path, plt) -> list[tuple[str, Path]]:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return [("Fig 7.11: unobservability index of one vortex around the foil (flow sensors white, pressure red)", path)]
+
+
+def _calibration_figure(result, out_dir: Path, plt) -> list[tuple[str, Path]]:
+    """§7.5.4: the held angles under (7.35) and the fitted against the true coefficients."""
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True)
+    for tr in result.validation.traces["all"]:
+        ax.plot(tr["t"], tr["alpha_deg"], lw=0.7)
+    for a in result.extra["zero_difference_angles_deg"]:
+        ax.axhline(a, color="k", ls="--", lw=0.8)
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("α (degrees)")
+    co = result.validation.summary["coefficients"]
+    at = [f["a_true"] for f in co]
+    bx.plot(at, [f["a_fit"] for f in co], "o")
+    bx.plot([min(at), max(at)], [min(at), max(at)], "k-", lw=0.8)
+    bx.set_xlabel("true a_k")
+    bx.set_ylabel("fitted a_k (7.34)")
+    path = out_dir / "calibration.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return [("§7.5.4: angle of attack under pressure differencing (7.35) at every speed and pair (dashed: the analytic "
+             "zero-difference angles); fitted against true gains", path)]

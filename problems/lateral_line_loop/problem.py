@@ -14,6 +14,10 @@ proportional law steers one coordinate on the estimate:
   ``(x, y, Γ)`` from one measurement of the line, over a grid of vortex positions
   (``method = "grid"``, the map in ``map.nc``).
 
+* ``scenario = "calibration_bootstrap"`` (§7.5.3–7.5.4): synthetic flow sensors with unknown
+  affine outputs; the pressure-differencing law (7.35) holds the foil at each pair's zero-difference
+  angle, a pressure-only grid filter estimates U, and the fit (7.34) recovers the coefficients.
+
 The truth and the filter's model differ (``[truth]``: the foil's offset ``ξ0``, the flow
 sensors' protrusion, a mounting error of every flow sensor, the free-stream speed), as the
 experiments of §7.6 do; each problem file states its model error.
@@ -36,10 +40,10 @@ from trajopt.flows.foil import FoilObstacleFlow, FoilUniformFlow, JoukowskiFoil
 from trajopt.lateral_line import LateralLine
 
 __all__ = ["FoilSpec", "SensorSpec", "FlowSpec", "TruthSpec", "LoopSpec", "FilterSpec", "SeedSpec",
-           "LoopValidation", "VortexSpec", "SolverSpec", "LateralLineLoop", "SCENARIOS"]
+           "LoopValidation", "VortexSpec", "CalibrationSpec", "SolverSpec", "LateralLineLoop", "SCENARIOS"]
 
 #: The scenarios this study flies.
-SCENARIOS = ("rheotaxis", "station_holding_high_re", "vortex_observability")
+SCENARIOS = ("rheotaxis", "station_holding_high_re", "vortex_observability", "calibration_bootstrap")
 
 
 def _finite(name: str, value: float) -> float:
@@ -275,6 +279,56 @@ class VortexSpec:
 
 
 @dataclass(frozen=True)
+class CalibrationSpec:
+    """The bootstrapping experiment (§7.5.4) on synthetic sensors.
+
+    Sensor ``k`` outputs ``χ_k = (|f_n,k|² − b_k)/a_k + noise`` (std ``sigma_chi``), with the true
+    ``a_k`` uniform in ``a_range`` and ``b_k`` in ``b_range`` ((m/s)²), drawn with ``seed``.
+    At each speed of ``speeds`` (m/s) and each pressure pair of ``pairs`` (polar angles, degrees)
+    the law (7.35) runs ``duration`` s from ``alpha0_deg`` with gain ``gain`` (degrees/(s·kPa)),
+    the outputs are averaged over the last ``collect`` s, and the fit (7.34) uses the estimated
+    speed and the pair's analytic zero-difference angle. The verdict: the angles within
+    ``angle_tol`` of the targets (0°, ±4.95°), the controlled angle's mean within ``angle_tol`` of
+    them, and the fitted coefficients within ``a_rtol`` (relative) and ``b_tol`` ((m/s)²).
+    """
+
+    speeds: tuple[float, ...] = (0.2, 0.3, 0.4, 0.5)
+    pairs: tuple[tuple[float, float], ...] = ((156.3, -156.3), (170.7, -156.3), (156.3, -170.7))
+    target_angles_deg: tuple[float, ...] = (0.0, 4.95, -4.95)
+    gain: float = 20.0
+    duration: float = 60.0
+    collect: float = 30.0
+    alpha0_deg: float = 6.0
+    sigma_chi: float = 0.002
+    a_range: tuple[float, ...] = (0.5, 2.0)
+    b_range: tuple[float, ...] = (-0.01, 0.01)
+    seed: int = 0
+    angle_tol: float = 0.3
+    hold_tol: float = 1.0
+    speed_rtol: float = 0.15
+    a_rtol: float = 0.05
+    b_tol: float = 0.005
+
+    def __post_init__(self) -> None:
+        if len(self.speeds) < 2 or not all(np.isfinite(u) and u > 0 for u in self.speeds):
+            raise ProblemValueError("speeds", f"need two or more speeds > 0, got {list(self.speeds)}")
+        if not self.pairs or any(len(p) != 2 for p in self.pairs):
+            raise ProblemValueError("pairs", "need pairs of two polar angles")
+        if len(self.target_angles_deg) != len(self.pairs):
+            raise ProblemValueError("target_angles_deg", "need one target angle per pair")
+        for name in ("gain", "duration", "collect", "sigma_chi", "angle_tol", "hold_tol", "speed_rtol", "a_rtol", "b_tol"):
+            _positive(name, getattr(self, name))
+        if not self.collect < self.duration:
+            raise ProblemValueError("collect", "must be shorter than duration")
+        for name in ("a_range", "b_range"):
+            r = getattr(self, name)
+            if len(r) != 2 or not r[0] < r[1]:
+                raise ProblemValueError(name, f"expected [low, high] with low < high, got {list(r)}")
+        if not self.a_range[0] > 0:
+            raise ProblemValueError("a_range", "gains a must be > 0")
+
+
+@dataclass(frozen=True)
 class SolverSpec:
     """Default method of ``trajopt run``: ``simulate`` for the loops, ``grid`` for the vortex map."""
 
@@ -287,7 +341,7 @@ class LateralLineLoop:
 
     study: Literal["lateral_line_closed_loop"] = "lateral_line_closed_loop"
     title: str = ""
-    scenario: Literal["rheotaxis", "station_holding_high_re", "vortex_observability"] = "rheotaxis"
+    scenario: Literal["rheotaxis", "station_holding_high_re", "vortex_observability", "calibration_bootstrap"] = "rheotaxis"
     foil: FoilSpec = field(default_factory=FoilSpec)
     sensors: SensorSpec = field(default_factory=SensorSpec)
     flow: FlowSpec = field(default_factory=FlowSpec)
@@ -297,6 +351,7 @@ class LateralLineLoop:
     seeds: SeedSpec = field(default_factory=SeedSpec)
     validation: LoopValidation = field(default_factory=LoopValidation)
     vortex: VortexSpec = field(default_factory=VortexSpec)
+    calibration: CalibrationSpec = field(default_factory=CalibrationSpec)
     solver: SolverSpec = field(default_factory=SolverSpec)
 
     def __post_init__(self) -> None:
@@ -309,7 +364,7 @@ class LateralLineLoop:
         wanted = "grid" if self.scenario == "vortex_observability" else "simulate"
         if self.solver.method != wanted:
             raise ProblemValueError("solver.method", f"scenario {self.scenario!r} runs with method {wanted!r}, got {self.solver.method!r}")
-        if self.scenario == "vortex_observability":
+        if self.scenario in ("vortex_observability", "calibration_bootstrap"):
             return
         _foil(self.foil.R, self.truth.xi0, "truth.xi0")
         ax = self.q_axis_values()
@@ -384,6 +439,10 @@ class LateralLineLoop:
 
         if self.scenario == "vortex_observability":
             raise ProblemValueError("solver.method", "the vortex map is a grid problem: use method 'grid'")
+        if self.scenario == "calibration_bootstrap":
+            from problems.lateral_line_loop.calibration import fly_calibration
+
+            return fly_calibration(self)
         return fly(self)
 
     # --- the vortex map (GridProblem) -------------------------------------------------------

@@ -66,6 +66,10 @@ def validate(result) -> Validation:
     p = result.problem
     if p.scenario == "vortex_observability":
         return validate_map(result)
+    if p.scenario == "calibration_bootstrap":
+        from problems.lateral_line_loop.calibration import validate_calibration
+
+        return validate_calibration(result)
     traces = result.details["traces"]
     lp, val = p.loop, p.validation
     ratios, zetas, finals, steady, aux, aux_std = [], [], [], [], [], []
