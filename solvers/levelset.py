@@ -11,8 +11,9 @@ The back-end of ``method="levelset"`` for a :class:`solvers.protocols.LevelSetPr
   interval, and reports the keys of the receding-horizon closed loop (``final_position``,
   ``final_estimate``, ``filter_convergence_time``, ``control_effort``, ``slot_miss``) and the
   law's compute time per command;
-* ``run_kind == "comparison"`` — flies the seeds of the problem by both laws (the receding
-  horizon one by :func:`solvers.guidance.solve_guidance` on ``receding_problem(seed)``), the
+* ``run_kind == "comparison"`` — flies the seeds of the problem (``seeded(seed)``) by both laws
+  (the receding-horizon one by :func:`solvers.guidance.solve_guidance` on its
+  ``receding_problem()``), the
   seeds in parallel through :func:`trajopt.sweep.parallel_map`, and reduces every run to
   :func:`loop_metrics`. Each run depends only on its seed, so the results do not depend on
   ``n_jobs`` (compute times aside).
@@ -123,12 +124,12 @@ def loop_metrics(history: Any, target: np.ndarray, log_xi: tuple[np.ndarray, np.
     }
 
 
-def _fly_levelset(problem: LevelSetProblem, seed: int | None):
+def _fly_levelset(problem: LevelSetProblem):
     """The level-set law flown on a fresh loop: ``(ClosedLoopResult, command seconds)``."""
     from trajopt.guidance.closed_loop import CommandLaw, run_closed_loop
 
     timed = TimedFeedback(problem.feedback())
-    outcome = run_closed_loop(CommandLaw(timed, name="levelset"), problem.closed_loop(seed), problem.t_final)
+    outcome = run_closed_loop(CommandLaw(timed, name="levelset"), problem.closed_loop(), problem.t_final)
     return outcome, np.array(timed.seconds)
 
 
@@ -150,18 +151,19 @@ def fly_seed(item: tuple[Any, int, str, bool]) -> dict:
     """
     from solvers.guidance import solve_guidance
 
-    problem, seed, law, warm_start = item
+    base, seed, law, warm_start = item
+    problem = base.seeded(seed)
     _, target = problem.endpoints()
     cells = float(problem.validation.convergence_cells)
     if law == "levelset":
-        outcome, seconds = _fly_levelset(problem, seed)
+        outcome, seconds = _fly_levelset(problem)
         history, status = outcome.history, Status.FEASIBLE.value
         cycle_seconds, cycle = float(np.median(seconds)), float(history.times[1] - history.times[0])
     else:
-        result = solve_guidance(problem.receding_problem(seed), warm_start=warm_start)
+        result = solve_guidance(problem.receding_problem(), warm_start=warm_start)
         history, status = result.details.history, result.status.value
         cycle_seconds, cycle = float(result.stats["median_solve_seconds"]), float(problem.guidance.t_execute)
-    out = {"seed": int(seed), "law": law, "status": status, "cycle_seconds": cycle_seconds, "cycle": cycle}
+    out = {"seed": int(seed), "law": law, "start": problem.endpoints()[0].tolist(), "status": status, "cycle_seconds": cycle_seconds, "cycle": cycle}
     out.update(loop_metrics(history, target, problem.log_xi(), problem.high_log_xi(), cells))
     out.update(times=history.times.copy(), truth=history.truth[:, :2].copy(), estimate=history.estimate[:, :2].copy())
     return out
@@ -192,7 +194,7 @@ def _closed_loop(problem: LevelSetProblem, stats: dict, t0: float) -> Result:
         message = f"infeasible: the target is unreachable from r0={start.tolist()} (masked or cut-off cell)"
         return Result(Status.INFEASIBLE, message, stats=stats, problem=problem)
     begin = time.perf_counter()
-    outcome, seconds = _fly_levelset(problem, None)
+    outcome, seconds = _fly_levelset(problem)
     run_seconds = time.perf_counter() - begin
     h = outcome.history
     summary = outcome.summary(cells=float(problem.validation.convergence_cells))

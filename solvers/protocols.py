@@ -143,8 +143,9 @@ class LevelSetProblem(Protocol):
     * ``cost_to_go()`` — the field (:class:`trajopt.levelset.CostToGo`);
     * ``feedback()`` — the law on it (:class:`trajopt.levelset.LevelSetFeedback`);
     * ``endpoints()`` — ``(start, target)``, arrays of shape (2,);
-    * ``closed_loop(seed)`` — a fresh sensing loop, its noise seeded;
-    * ``receding_problem(seed)`` — a :class:`GuidanceProblem` closed loop of the same settings;
+    * ``closed_loop()`` — a fresh sensing loop;
+    * ``receding_problem()`` — a :class:`GuidanceProblem` closed loop of the same settings;
+    * ``seeded(seed)`` — the closed-loop problem of one comparison seed;
     * ``log_xi()``, ``high_log_xi()`` — the cost table and the level counted as poorly observed.
     """
 
@@ -162,9 +163,11 @@ class LevelSetProblem(Protocol):
 
     def endpoints(self) -> tuple[np.ndarray, np.ndarray]: ...
 
-    def closed_loop(self, seed: int | None = None) -> Any: ...
+    def closed_loop(self) -> Any: ...
 
-    def receding_problem(self, seed: int | None = None) -> Any: ...
+    def receding_problem(self) -> Any: ...
+
+    def seeded(self, seed: int) -> Any: ...
 
     def seeds(self) -> list[int]: ...
 

@@ -11,8 +11,10 @@ wake study's cost grid, and the follower steers by ``u = −K_W ∇J_W(r̂)``, `
   loop (true leader, noisy ``ΔC_p`` and sign readings, 5 Hz grid filter) for ``guidance.t_final``;
 * ``run = "comparison"``: ``comparison.runs`` seeded closed loops of the level-set law and as
   many of the receding-horizon law of :mod:`problems.wake_guidance` on the same settings
-  (seed ``comparison.first_seed + k``: the measurement noise, hence the first readings and the
-  initial estimate the filter draws from its uniform prior, vary with the seed).
+  (seed ``comparison.first_seed + k``: it sets the measurement noise and a Gaussian offset of
+  ``comparison.start_jitter`` wingspans of the true start, so that the initial estimate varies
+  too: with ``ΔC_p`` noise of 1e-5 the first readings alone put the MAP of the uniform prior on
+  the same node for almost every seed, and the runs would repeat one another).
 
 Why a method of its own. The level-set law has nothing to solve per cycle: its "solve" is one
 fast march and a closed loop of look-ups, with its own statuses (a start the march cannot
@@ -103,9 +105,11 @@ class LevelSetSpec:
 class ComparisonSpec:
     """The seeded comparison: ``runs`` seeds from ``first_seed``, flown ``n_jobs`` at a time by
     :func:`trajopt.sweep.parallel_map` (``backend`` a joblib backend, "" for the default);
+    ``start_jitter`` the standard deviation (wingspans) of the seeded offset of the true start;
     "ξ high" is ξ above its ``high_xi_quantile`` over the cost map."""
 
     runs: int = 20
+    start_jitter: float = 0.1
     first_seed: int = 0
     n_jobs: int = 2
     backend: str = ""
@@ -119,6 +123,8 @@ class ComparisonSpec:
         if self.backend not in ("", "loky", "threading", "multiprocessing", "dask"):
             raise ProblemValueError("backend", f"must be '', loky, threading, multiprocessing or dask, got "
                                     f"{self.backend!r}")
+        if not (math.isfinite(self.start_jitter) and self.start_jitter >= 0):
+            raise ProblemValueError("start_jitter", f"must be a finite number >= 0, got {self.start_jitter}")
         if not 0.0 < self.high_xi_quantile < 1.0:
             raise ProblemValueError("high_xi_quantile", f"must be in (0, 1), got {self.high_xi_quantile}")
 
@@ -258,18 +264,22 @@ class LevelSetGuidance:
         """The log ξ above which a position counts as poorly observed (``comparison.high_xi_quantile``)."""
         return float(np.quantile(self._receding.cost_map().values, self.comparison.high_xi_quantile))
 
-    def closed_loop(self, seed: int | None = None) -> WakeSensingLoop:
-        """A fresh sensing loop (the receding-horizon files'), its noise seeded by ``seed``
-        (``truth.seed`` when None)."""
-        if seed is None:
-            return self._receding.closed_loop()
-        return replace(self._receding, truth=replace(self.truth, seed=int(seed))).closed_loop()
+    def closed_loop(self) -> WakeSensingLoop:
+        """A fresh sensing loop (the receding-horizon files'), its noise seeded by ``truth.seed``."""
+        return self._receding.closed_loop()
 
-    def receding_problem(self, seed: int | None = None) -> WakeGuidance:
-        """The receding-horizon closed loop of the same settings (for the comparison), seeded."""
-        if seed is None:
-            return self._receding
-        return replace(self._receding, truth=replace(self.truth, seed=int(seed)))
+    def receding_problem(self) -> WakeGuidance:
+        """The receding-horizon closed loop of the same settings (for the comparison)."""
+        return self._receding
+
+    def seeded(self, seed: int) -> LevelSetGuidance:
+        """The closed loop of one comparison seed: ``truth.seed = seed`` and the start moved by a
+        Gaussian offset of ``comparison.start_jitter`` wingspans drawn from ``seed``."""
+        offset = np.random.default_rng([int(seed), 1]).normal(0.0, self.comparison.start_jitter, 2)
+        start = tuple(float(v) for v in np.asarray(self.guidance.start) + offset)
+        with file_fields({"guidance.start": "comparison.start_jitter"}):
+            return replace(self, run="closed_loop", truth=replace(self.truth, seed=int(seed)),
+                           guidance=replace(self.guidance, start=start))
 
     def seeds(self) -> list[int]:
         """The comparison's seeds."""
