@@ -58,7 +58,7 @@ def test_probe_equals_lateral_line(flow, theta):
 
 # ---------------------------------------------------------------------- problem files
 def test_registered_and_bad_fields_named():
-    assert STUDIES["lateral_line_closed_loop"].methods == ("simulate",)
+    assert STUDIES["lateral_line_closed_loop"].methods == ("simulate", "grid")
     with pytest.raises(ProblemValueError, match="loop.gain"):
         load_problem("problems/rheotaxis.toml", overrides=["loop.gain=20.0"])
     with pytest.raises(ProblemValueError, match="seeds.q0_range"):
