@@ -90,11 +90,16 @@ class PhasePotential:
 
     def gradient(self, psi: ArrayLike) -> NDArray:
         """``∂U/∂ψ_k``, shape of ``psi``."""
-        psi = np.asarray(psi, dtype=float)
-        p = self._p(psi)  # (..., m)
+        return self.gradient_from_directions(np.exp(1j * np.asarray(psi, dtype=float)))
+
+    def gradient_from_directions(self, e_psi: ArrayLike) -> NDArray:
+        """``∂U/∂ψ_k`` from the unit phasors ``e^{iψ_k}`` (no trigonometry), shape of ``e_psi``."""
+        e = np.asarray(e_psi, dtype=complex)
         j = np.arange(1, self.harmonics + 1)
-        rot = 1j * np.exp(1j * j[:, None] * psi[..., None, :])  # (..., m, n)
-        return (self.coefficients[:, None] * inner(p[..., :, None], rot)).sum(axis=-2)
+        powers = e[..., None, :] ** j[:, None]  # e^{i j ψ_k}, (..., M, n)
+        p = powers.sum(axis=-1, keepdims=True) / (j[:, None] * self.n)  # p_jγ, (..., M, 1)
+        # <p_j, i e^{i j ψ_k}> = Re(conj(p_j) i e^{i j ψ_k}) = -Im(conj(p_j) e^{i j ψ_k})
+        return -(self.coefficients[:, None] * (np.conj(p) * powers).imag).sum(axis=-2)
 
 
 def phase_spacing_error(psi: ArrayLike) -> NDArray:
@@ -168,5 +173,5 @@ class SplaySteering:
         a = np.ones(n) if self.informed is None else np.asarray(self.informed, dtype=float)
         term = s * inner(e_gamma, c - c.mean(axis=-1, keepdims=True)) + a * s * inner(e_gamma, c - self.center)
         if self.phase is not None and self.phase_gain > 0:
-            term = term - self.phase_gain * self.phase.gradient(np.angle(e_gamma))
+            term = term - self.phase_gain * self.phase.gradient_from_directions(e_gamma)
         return sat(w0 * s * (1.0 + self.gain * term), self.nu_max)
