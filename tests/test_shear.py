@@ -306,3 +306,18 @@ def test_library_errors_name_parameters():
         PhasePotential(6, gains=(1.0, -1.0, 1.0))
     with pytest.raises(ProblemValueError, match="m"):
         PhasePotential(6, m=4)
+
+
+def test_theorem5_excludes_b_zero():
+    """Where B = 0 (4.12) the speed does not respond to the climb rate: Theorem 5 rules it out."""
+    flow = LogShearFlow(w_ref=25.7, h0=12.0, h_ref=1000.0, horizontal=UniformFlow(psi=1.0, heading=0.0))
+    # B = <f_z,e> - <f,ie><f_z,ie>/(s - <f,e>) with f = F, f_z = F' along x, e = e^{iγ}:
+    # B = F' [cos γ - F sin² γ / (s - F cos γ)] vanishes for s = F / cos γ; pick γ and F and
+    # close the triangle with v0 = |s e^{iγ} - F|
+    gamma, fmag = 1.0, 10.0
+    s0 = fmag / np.cos(gamma)
+    v0 = abs(s0 * np.exp(1j * gamma) - fmag)
+    res = straight_feasibility(flow, s0, gamma, v0, (13.0, 1e6))
+    assert not bool(res.feasible)
+    near = straight_feasibility(flow, s0 * 0.95, gamma, v0, (13.0, 1e6))
+    assert bool(near.feasible)

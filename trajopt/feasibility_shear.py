@@ -6,8 +6,8 @@ triangle ``s0 e^{iγ} = v0 e^{iθ} + f``: by the law of cosines
 
     ``|f| = s0 cos φ ± (v0² − s0² sin² φ)^{1/2}``,  ``φ = γ − arg f``               (4.16)
 
-must be real, positive and below ``v0``, and the altitude must be reachable, which for the log
-profile (4.4) is ``z1 = h0 (h_ref/h0)^{|f| / (W_ref |f_hor|)}``.
+must be real, positive and below ``v0``, the altitude must be reachable, which for the log
+profile (4.4) is ``z1 = h0 (h_ref/h0)^{|f| / (W_ref |f_hor|)}``, and ``B(x) ≠ 0`` there (4.12).
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from trajopt.errors import ProblemValueError
 from trajopt.flows.shear import LogShearFlow
+from trajopt.geometry import inner
 
 __all__ = ["required_flow_speeds", "altitude_for_flow_speed", "PointFeasibility", "point_feasibility",
            "straight_feasibility", "circle_feasibility"]
@@ -67,7 +68,8 @@ class PointFeasibility:
     Attributes
     ----------
     feasible : ndarray of bool
-        A root of (4.16) is real, positive, below ``v0`` and reachable in the altitude band.
+        A root of (4.16) is real, positive, below ``v0``, reachable in the altitude band, and
+        ``B(x) ≠ 0`` (4.12) there (the speed responds to the climb rate).
     altitude : ndarray
         The lowest admissible altitude (m), NaN where infeasible.
     reason : str
@@ -109,17 +111,25 @@ def point_feasibility(flow: LogShearFlow, r: ArrayLike, e_gamma: ArrayLike, s0: 
     f_hor = flow.horizontal.velocity(r)
     hs = np.abs(f_hor)
     phi = np.angle(np.asarray(e_gamma, dtype=complex)) - np.angle(f_hor)
+    e = np.asarray(e_gamma, dtype=complex)
+    unit = np.where(hs > 0, f_hor / np.where(hs > 0, hs, 1.0), 0.0)
+    s0a = np.asarray(s0, dtype=float)
     best = np.full(np.broadcast_shapes(r.shape, np.shape(s0)), np.nan)
     for root in required_flow_speeds(s0, phi, v0):
         alt = altitude_for_flow_speed(root, hs, flow.w_ref, flow.h0, flow.h_ref)
-        ok = np.isfinite(root) & (root > 0) & (root < v0) & (alt > lo) & (alt <= hi)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            # B(x) of (4.12) at that altitude: f = |f| û, ∂f/∂z1 = W_ref |f_hor| û / (z1 ln(h_ref/h0))
+            fz = flow.w_ref * hs / (alt * np.log(flow.h_ref / flow.h0)) * unit
+            f = root * unit
+            b = inner(fz, e) - inner(f, 1j * e) * inner(fz, 1j * e) / (s0a - inner(f, e))
+        ok = np.isfinite(root) & (root > 0) & (root < v0) & (alt > lo) & (alt <= hi) & (np.abs(b) > 1e-12)
         best = np.where(ok & ~(best <= alt), alt, best)
     feasible = np.isfinite(best)
     reason = ""
     if not np.all(feasible):
         reason = ("Theorem 5: no altitude gives a flow speed |f| of (4.16) that is real, positive, below "
-                  f"v0 = {v0:g} m/s and within altitudes ({lo:g}, {hi:g}] m at {int((~feasible).sum())} of "
-                  f"{feasible.size} points")
+                  f"v0 = {v0:g} m/s and within altitudes ({lo:g}, {hi:g}] m with B != 0 (4.12) at "
+                  f"{int((~feasible).sum())} of {feasible.size} points")
     return PointFeasibility(feasible=feasible, altitude=best, reason=reason)
 
 
