@@ -48,6 +48,8 @@ def _plans(plt, trace, out: Path) -> list[tuple[str, Path]]:
 
 
 def _closed_loop(plt, trace, out: Path) -> list[tuple[str, Path]]:
+    from trajopt.report.figures import plot_marginals_over_time
+
     h = trace.run.history
     fig, axes = plt.subplots(2, 2, figsize=(11, 8.4), dpi=110)
     ax = axes[0, 0]
@@ -59,18 +61,8 @@ def _closed_loop(plt, trace, out: Path) -> list[tuple[str, Path]]:
     ax.plot(*trace.target, "w*", mec="k", ms=11, label="slot")
     ax.legend(fontsize=7, loc="upper right")
     ax.set_title("(a) trajectory of the leader relative to the follower", fontsize=10)
-    for ax, k, name, label in ((axes[0, 1], 0, "y_L", "(b) y_L"), (axes[1, 0], 1, "z_L", "(c) z_L"),
-                               (axes[1, 1], 2, "Gamma_L", "(d) Gamma_L")):
-        marg = h.marginals[name]
-        mesh = ax.pcolormesh(h.times, h.axes[k], marg.T, shading="nearest", cmap="magma",
-                             vmin=0.0, vmax=max(float(marg.max()), 1e-12))
-        fig.colorbar(mesh, ax=ax, label="posterior mass")
-        ax.plot(h.times, h.truth[:, k], "w-", lw=1.2, label="truth")
-        ax.plot(h.times, h.estimate[:, k], "c--", lw=1.0, label="MAP")
-        ax.set_xlabel("t (s)")
-        ax.set_ylabel(name)
-        ax.set_title(f"{label} marginal against time", fontsize=10)
-        ax.legend(fontsize=7, loc="upper right")
+    plot_marginals_over_time(((axes[0, 1], 0, "y_L", "(b) y_L"), (axes[1, 0], 1, "z_L", "(c) z_L"),
+                               (axes[1, 1], 2, "Gamma_L", "(d) Gamma_L")), h)
     fig.tight_layout()
     path = out / "closed_loop.png"
     fig.savefig(path)

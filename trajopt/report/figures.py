@@ -10,7 +10,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-__all__ = ["plot_map"]
+__all__ = ["plot_map", "plot_marginals_over_time"]
 
 
 def plot_map(ds, variable: str, path: Path, *, best: dict | None = None, log10: bool = True,
@@ -62,3 +62,28 @@ def plot_map(ds, variable: str, path: Path, *, best: dict | None = None, log10: 
     fig.savefig(path)
     plt.close(fig)
     return path
+
+
+def plot_marginals_over_time(panels, history) -> None:
+    """Each state's posterior marginal against time, with the truth and the MAP estimate.
+
+    Parameters
+    ----------
+    panels : iterable of (axes, index, name, label)
+        Where to draw the marginal of state ``name`` (column ``index`` of ``history.truth`` and
+        ``history.estimate``), titled ``label``.
+    history : object
+        With ``times`` (T,), ``axes`` (the filter's axes per state), ``marginals`` (name →
+        (T, n) posterior mass), ``truth`` and ``estimate`` (T, ≥ index + 1).
+    """
+    for ax, k, name, label in panels:
+        marg = history.marginals[name]
+        mesh = ax.pcolormesh(history.times, history.axes[k], marg.T, shading="nearest", cmap="magma",
+                             vmin=0.0, vmax=max(float(marg.max()), 1e-12))
+        ax.figure.colorbar(mesh, ax=ax, label="posterior mass")
+        ax.plot(history.times, history.truth[:, k], "w-", lw=1.2, label="truth")
+        ax.plot(history.times, history.estimate[:, k], "c--", lw=1.0, label="MAP")
+        ax.set_xlabel("t (s)")
+        ax.set_ylabel(name)
+        ax.set_title(f"{label} marginal against time", fontsize=10)
+        ax.legend(fontsize=7, loc="upper right")
