@@ -3,8 +3,9 @@
 For every candidate formation ``b`` (centre or centre distance, radius, initial positions),
 the 2G perturbed closed loops of the flow parameters are simulated and the empirical Gramian
 (2.15) of the flow measured at the vehicles (5.3) is accumulated. Two engines compute the same
-thing: ``"fused"`` (the compiled kernel of :mod:`trajopt.kernels.planar_circle`, for the flows it
-knows) and ``"numpy"`` (the batched :class:`~trajopt.vehicles.PlanarParticles` model with
+thing: ``"fused"`` (the compiled lane-parallel kernel of :mod:`trajopt.kernels.planar_circle_soa`,
+for the flows it knows; ``"fused_reference"`` is the per-candidate kernel of
+:mod:`trajopt.kernels.planar_circle` it is tested against) and ``"numpy"`` (the batched :class:`~trajopt.vehicles.PlanarParticles` model with
 :class:`~trajopt.gramian.GramianAccumulator`, for any flow).
 """
 
@@ -20,6 +21,7 @@ from trajopt.flows.rankine import RankineVortex
 from trajopt.flows.uniform import UniformFlow
 from trajopt.gramian import GramianAccumulator, perturbation_batch
 from trajopt.kernels.planar_circle import FLOW_IDS, circle_gramians
+from trajopt.kernels.planar_circle_soa import circle_gramians_soa
 from trajopt.simulate import integrate
 from trajopt.vehicles.planar import PlanarParticles, heading_for_course
 from trajopt.vehicles.rotating import RotatingParticles
@@ -92,7 +94,11 @@ def formation_gramians(
         Prescribed centre (3.71) or centre distance (3.77) per candidate.
     horizon, dt : float
         Horizon T and RK4 step.
-    engine : {"fused", "numpy"}
+    engine : {"fused", "fused_reference", "numpy"}
+        ``"fused"``: the lane-parallel kernel of :mod:`trajopt.kernels.planar_circle_soa`;
+        ``"fused_reference"``: the per-candidate kernel of :mod:`trajopt.kernels.planar_circle`
+        it is tested against; ``"numpy"``: the batched model (any flow). The fused engines fall
+        back to ``"numpy"`` for flows they do not evaluate natively.
 
     Returns
     -------
@@ -109,14 +115,15 @@ def formation_gramians(
         raise ProblemValueError("dt", f"must divide the horizon {horizon} into whole steps, got {dt}")
     radius = np.broadcast_to(np.asarray(radius, dtype=float), (b,)).copy()
     model = fused_flow_model(flow)
-    if engine == "fused" and model is not None and FLOW_IDS.get(model) is not None:
-        return circle_gramians(
+    fused = {"fused": circle_gramians_soa, "fused_reference": circle_gramians}
+    if engine in fused and model is not None and FLOW_IDS.get(model) is not None:
+        return fused[engine](
             model, th, ep, r0, heading0, radius, center=center, distance=distance, direction=direction,
             gain=gain, informed=informed, u_max=u_max, nu_max=nu_max, dt=dt, nsteps=nsteps,
             stall_time=stall_time,
         )
-    if engine not in ("fused", "numpy"):
-        raise ProblemValueError("engine", f"must be 'fused' or 'numpy', got {engine!r}")
+    if engine not in ("fused", "fused_reference", "numpy"):
+        raise ProblemValueError("engine", f"must be 'fused', 'fused_reference' or 'numpy', got {engine!r}")
     pts, ep = perturbation_batch(th, ep)
     m = b * g * 2
     rep = lambda a: np.repeat(np.asarray(a), 2 * g, axis=0)  # noqa: E731 - candidate → its 2G runs

@@ -11,7 +11,7 @@ studies from :mod:`problems` and call :mod:`solvers`.
 
 from __future__ import annotations
 
-from trajopt.bench.core import REGISTRY, benchmark, best_time
+from trajopt.bench.core import REGISTRY, benchmark, best_time, run_entry
 
 from trajopt.bench import adaptive, estimation, gramian, lateral_loop, levelset, sensors, shear, wake  # noqa: E402,F401  (register their entries)
 
@@ -24,9 +24,12 @@ def available() -> list[str]:
 
 
 def run(names: list[str] | None = None) -> dict[str, dict]:
-    """Run the named entries (all when ``names`` is empty) and return their reports."""
+    """Run the named entries (all when ``names`` is empty) and return their reports.
+
+    Each report gets ``peak_rss_mb`` and ``machine`` (:func:`trajopt.bench.core.run_entry`).
+    """
     chosen = names or sorted(REGISTRY)
     unknown = [n for n in chosen if n not in REGISTRY]
     if unknown:
         raise KeyError(f"unknown benchmark(s) {', '.join(unknown)}; available: {', '.join(sorted(REGISTRY))}")
-    return {n: REGISTRY[n]() for n in chosen}
+    return {n: run_entry(n) for n in chosen}

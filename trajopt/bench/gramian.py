@@ -1,10 +1,13 @@
 """Benchmark ``rankine_map``: the Fig 5.4/5.6 observability map (81 × 40 candidates, T = 150).
 
-Times the library's batched Gramian path (the fused compiled kernel, all candidates in one
-call, after a warm-up call that compiles it) against a plain per-candidate
-``scipy.integrate.solve_ivp`` loop measured in the same run on a subset and extrapolated, and
-reports the largest error in log10 ξ against a step-refined (dt = 0.025) reference on a sample
-of observable candidates.
+Times the library's batched Gramian path (the default ``"fused"`` engine: the lane-parallel
+kernel, all candidates in one call, after a warm-up call that compiles it or loads it from the
+cache) and, in the same run, the per-candidate reference kernel (``"fused_reference"``) and a
+plain per-candidate ``scipy.integrate.solve_ivp`` loop on 32 candidates spread over the grid
+(a stratified 8 × 4 sub-grid of centre distances and radii: unobservable candidates inside
+r_max as well as observable ones), extrapolated to the whole map. Reports the largest error in
+log10 ξ of the default engine against a step-refined (dt = 0.025) reference over every
+observable candidate of the map, and the largest difference from the reference kernel.
 """
 
 from __future__ import annotations
@@ -32,9 +35,9 @@ def _candidates(flow):
     return d, a, r0, h0
 
 
-def _map(flow, d, a, r0, h0, dt):
+def _map(flow, d, a, r0, h0, dt, engine="fused"):
     th = flow.params
-    return formation_gramians(flow, th, 0.2 * th, r0, h0, a, distance=d, horizon=HORIZON, dt=dt)
+    return formation_gramians(flow, th, 0.2 * th, r0, h0, a, distance=d, horizon=HORIZON, dt=dt, engine=engine)
 
 
 def _solve_ivp_candidate(flow, d, a, r0, h0):
@@ -58,34 +61,54 @@ def _solve_ivp_candidate(flow, d, a, r0, h0):
     return empirical_observability_gramian(observe, flow.params, 0.2 * flow.params, t)
 
 
+def _spread(nd: int, na: int, per_d: int, per_a: int) -> np.ndarray:
+    """Flat indices of a stratified ``per_d × per_a`` sub-grid of the ``nd × na`` candidate grid."""
+    di = np.round(np.linspace(0, nd - 1, per_d)).astype(int)
+    ai = np.round(np.linspace(0, na - 1, per_a)).astype(int)
+    return (di[:, None] * na + ai[None, :]).ravel()
+
+
 @benchmark("rankine_map")
-def rankine_map(baseline_candidates: int = 4, sample: int = 40) -> dict:
+def rankine_map(baseline_grid: tuple[int, int] = (8, 4)) -> dict:
     flow = RankineVortex(30.0, 0.6, 0.8)
     d, a, r0, h0 = _candidates(flow)
-    _map(flow, d[:4], a[:4], r0[:4], h0[:4], DT)  # compile outside the timing
+    _map(flow, d[:4], a[:4], r0[:4], h0[:4], DT)  # compile (or load from the cache) outside the timing
+    _map(flow, d[:4], a[:4], r0[:4], h0[:4], DT, engine="fused_reference")
     t0 = time.perf_counter()
     w, status = _map(flow, d, a, r0, h0, DT)
     seconds = time.perf_counter() - t0
-    xi = unobservability_index(w)
-    rng = np.random.default_rng(0)
-    observable = np.flatnonzero(np.isfinite(xi) & (status == 0))
-    pick = rng.choice(observable, size=min(sample, observable.size), replace=False)
-    w_ref, _ = _map(flow, d[pick], a[pick], r0[pick], h0[pick], 0.025)
-    err = np.abs(np.log10(xi[pick]) - np.log10(unobservability_index(w_ref)))
-    sub = rng.choice(observable, size=baseline_candidates, replace=False)
+    t0 = time.perf_counter()
+    w_old, status_old = _map(flow, d, a, r0, h0, DT, engine="fused_reference")
+    seconds_old = time.perf_counter() - t0
+    xi, xi_old = unobservability_index(w), unobservability_index(w_old)
+    observable = np.isfinite(xi) & (status == 0)
+    w_ref, status_ref = _map(flow, d, a, r0, h0, 0.025)
+    xi_ref = unobservability_index(w_ref)
+    both = observable & np.isfinite(xi_ref) & (status_ref == 0)
+    err = np.abs(np.log10(xi[both]) - np.log10(xi_ref[both]))
+    err_old = np.abs(np.log10(xi_old[both]) - np.log10(xi_ref[both]))
+    kernel_diff = np.abs(np.log10(xi[both]) - np.log10(xi_old[both]))
+    sub = _spread(81, 40, *baseline_grid)
     t0 = time.perf_counter()
     for i in sub:
         _solve_ivp_candidate(flow, d[i], a[i], r0[i, 0], h0[i, 0])
-    per = (time.perf_counter() - t0) / baseline_candidates
+    per = (time.perf_counter() - t0) / sub.size
     baseline = per * d.size
     return {
         "seconds": seconds,
         "baseline_seconds": baseline,
         "ratio": baseline / seconds,
+        "reference_kernel_seconds": seconds_old,
+        "speedup_over_reference_kernel": seconds_old / seconds,
         "max_log10_error": float(err.max()),
+        "reference_kernel_max_log10_error": float(err_old.max()),
+        "max_log10_difference_from_reference_kernel": float(kernel_diff.max()),
+        "observability_agrees_with_reference_kernel": bool(np.array_equal(np.isfinite(xi), np.isfinite(xi_old))),
         "candidates": int(d.size),
         "dt": DT,
-        "baseline": f"per-candidate solve_ivp (RK45, rtol 1e-6) loop, {baseline_candidates} candidates measured "
-                    f"({per:.3g} s each), extrapolated to {d.size}",
-        "error_reference": f"dt = 0.025 on {pick.size} observable candidates",
+        "baseline": f"per-candidate solve_ivp (RK45, rtol 1e-6) loop, {sub.size} candidates measured on a stratified "
+                    f"{baseline_grid[0]} x {baseline_grid[1]} sub-grid ({int(observable[sub].sum())} observable, "
+                    f"{int((~observable[sub]).sum())} not; {per:.3g} s each), extrapolated to {d.size}",
+        "reference_kernel": "engine='fused_reference' (the per-candidate kernel), same process, both warmed",
+        "error_reference": f"dt = 0.025 on all {int(both.sum())} observable candidates",
     }
