@@ -8,6 +8,13 @@ stage of RK4 is a handful of branch-free loops over the lanes, and the Rankine p
 :mod:`trajopt.kernels.fastmath` (within 16 ulp of ``numpy.power`` on the map's range) instead of
 scalar ``exp``/``log`` calls. Chunks of candidates run in parallel (numba ``prange``).
 
+LLVM vectorises a lane loop only when it can check at run time that the arrays it touches do
+not overlap, and gives up when a loop stores to too many of them: the general ``n``-vehicle
+right-hand side (flow pass, then the consensus mean, then steering) keeps its flow pass scalar
+for that reason; the one-vehicle Rankine case (the Fig 5.4/5.6 maps) has its own fused loop,
+:func:`_rhs_single`, which stores seven arrays and vectorises (4 doubles a lane with the
+AVX-512 machine's default 256-bit preference).
+
 ``tests/test_fast_kernel.py`` pins this kernel to the reference kernel of
 :mod:`trajopt.kernels.planar_circle` (Gramians, statuses) on a sample of candidates.
 
@@ -21,7 +28,6 @@ from __future__ import annotations
 
 import math
 
-import llvmlite.binding as llvm
 import numba as nb
 import numpy as np
 
@@ -39,10 +45,67 @@ DEFAULT_CHUNK = 64
 #: floating-point contraction (FMA) only: NaN/inf semantics stay IEEE, so the non-finite checks hold.
 FASTMATH = {"contract"}
 
-# The lane loops read and write a dozen distinct arrays; LLVM vectorises such a loop only after
-# run-time checks that the arrays do not overlap, and by default gives up beyond 8 checks.
-# Raising the limit changes nothing but that decision (a compile-time option of this process).
-llvm.set_option("trajopt", "-runtime-memory-check-threshold=256")
+
+@nb.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
+def _rhs_single(L, q0, q1, q2, q3, q4, io, iio, c0x, c0y, dl, mode, gain, inf_k, u_max, nu_max,
+                x, y, hx, hy, dx, dy, dhx, dhy, fu, fv, sp, zb, pw, mb, eb, sb):
+    """:func:`_rhs` for one vehicle in the Rankine flow: flow and steering fused in one lane loop."""
+    for l in range(L):
+        xx = x[l]
+        yy = y[l]
+        zq = (xx * xx + yy * yy) * q4[l]
+        zb[l] = zq if zq > 1.0 else 1.0
+    pow_core(zb, q2, pw, mb, eb, sb, L)
+    sc = sb.view(np.float64)
+    for l in range(L):
+        xx = x[l]
+        yy = y[l]
+        rho2 = xx * xx + yy * yy
+        out = rho2 > q0[l]
+        pl = pw[l] * sc[l]
+        ml = q3[l] / rho2
+        g = q1[l] * (pl if out else 1.0)
+        m = ml if out else 0.0
+        gm = g * m
+        u_ = -g * yy
+        v_ = g * xx
+        ux = gm * xx * yy
+        uy = -g * (1.0 - m * yy * yy)
+        vx_ = g * (1.0 - m * xx * xx)
+        vy_ = -ux
+        hxx = hx[l]
+        hyy = hy[l]
+        wx = hxx + u_
+        wy = hyy + v_
+        s = math.sqrt(wx * wx + wy * wy)
+        pos = s > 0.0
+        inv_s = 1.0 / (s if pos else 1.0)
+        e1 = wx * inv_s if pos else hxx
+        e2 = wy * inv_s if pos else hyy
+        fu[l] = u_
+        fv[l] = v_
+        sp[l] = s
+        dx[l] = wx
+        dy[l] = wy
+        ccx = xx - e2 * io[l]
+        ccy = yy + e1 * io[l]
+        term = 0.0
+        if mode == MODE_CENTER:
+            term = inf_k * (e1 * (ccx - c0x[l]) + e2 * (ccy - c0y[l]))
+        elif mode == MODE_DISTANCE:
+            absc = math.sqrt(ccx * ccx + ccy * ccy)
+            ok = absc > 0.0
+            ratio = dl[l] / (absc if ok else 1.0)
+            term = inf_k * (xx * e1 + yy * e2) * (1.0 - ratio) if ok else 0.0
+        nu = (s + gain * term) * iio[l]
+        nu = nu_max if nu > nu_max else (-nu_max if nu < -nu_max else nu)
+        den = s - (e1 * (s * e1 - hxx) + e2 * (s * e2 - hyy))
+        small = abs(den) < 1e-12
+        den = (-1e-12 if den < 0 else 1e-12) if small else den
+        u = (s * nu - (-e2 * (ux * wx + uy * wy) + e1 * (vx_ * wx + vy_ * wy))) / den
+        u = u_max if u > u_max else (-u_max if u < -u_max else u)
+        dhx[l] = -u * hyy
+        dhy[l] = u * hxx
 
 
 @nb.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
@@ -53,6 +116,10 @@ def _rhs(flow_id, L, n, q0, q1, q2, q3, q4, io, iio, c0x, c0y, dl, mode, gain, i
     Writes the state derivative to ``dx, dy, dhx, dhy`` and the flow at the vehicles (the
     outputs (5.3)) to ``fu, fv``.
     """
+    if n == 1 and flow_id == FLOW_RANKINE:
+        _rhs_single(L, q0, q1, q2, q3, q4, io, iio, c0x, c0y, dl, mode, gain, informed[0], u_max, nu_max,
+                    x, y, hx, hy, dx, dy, dhx, dhy, fu, fv, sp, zb, pw, mb, eb, sb)
+        return
     for l in range(L):
         mcx[l] = 0.0
         mcy[l] = 0.0
@@ -62,7 +129,8 @@ def _rhs(flow_id, L, n, q0, q1, q2, q3, q4, io, iio, c0x, c0y, dl, mode, gain, i
             for l in range(L):
                 xx = x[o + l]
                 yy = y[o + l]
-                zb[l] = max((xx * xx + yy * yy) * q4[l], 1.0)
+                zq = (xx * xx + yy * yy) * q4[l]
+                zb[l] = zq if zq > 1.0 else 1.0
             pow_core(zb, q2, pw, mb, eb, sb, L)
             sc = sb.view(np.float64)
             for l in range(L):
@@ -70,8 +138,10 @@ def _rhs(flow_id, L, n, q0, q1, q2, q3, q4, io, iio, c0x, c0y, dl, mode, gain, i
                 yy = y[o + l]
                 rho2 = xx * xx + yy * yy
                 out = rho2 > q0[l]
-                g = q1[l] * pw[l] * sc[l] if out else q1[l]
-                m = q3[l] / rho2 if out else 0.0
+                pl = pw[l] * sc[l]  # loads outside the select, so the loop if-converts
+                ml = q3[l] / rho2
+                g = q1[l] * (pl if out else 1.0)
+                m = ml if out else 0.0
                 gm = g * m
                 u_ = -g * yy
                 v_ = g * xx
@@ -97,12 +167,13 @@ def _rhs(flow_id, L, n, q0, q1, q2, q3, q4, io, iio, c0x, c0y, dl, mode, gain, i
                 ccy = yy + e1 * io[l]
                 cx[o + l] = ccx
                 cy[o + l] = ccy
-                mcx[l] += ccx
-                mcy[l] += ccy
                 fdx[o + l] = ux * wx + uy * wy
                 fdy[o + l] = vx_ * wx + vy_ * wy
                 dx[o + l] = wx
                 dy[o + l] = wy
+            for l in range(L):
+                mcx[l] += cx[o + l]
+                mcy[l] += cy[o + l]
         else:
             for l in range(L):
                 u_ = q0[l]
@@ -150,14 +221,14 @@ def _rhs(flow_id, L, n, q0, q1, q2, q3, q4, io, iio, c0x, c0y, dl, mode, gain, i
                 ok = absc > 0.0
                 term += inf_k * (x[o + l] * e1 + y[o + l] * e2) * (1.0 - dl[l] / (absc if ok else 1.0)) if ok else 0.0
             nu = (s + gain * term) * iio[l]
-            nu = min(max(nu, -nu_max), nu_max)
+            nu = nu_max if nu > nu_max else (-nu_max if nu < -nu_max else nu)
             hxx = hx[o + l]
             hyy = hy[o + l]
             den = s - (e1 * (s * e1 - hxx) + e2 * (s * e2 - hyy))
             small = abs(den) < 1e-12
             den = (-1e-12 if den < 0 else 1e-12) if small else den
             u = (s * nu - (-e2 * fdx[o + l] + e1 * fdy[o + l])) / den
-            u = min(max(u, -u_max), u_max)
+            u = u_max if u > u_max else (-u_max if u < -u_max else u)
             dhx[o + l] = -u * hyy
             dhy[o + l] = u * hxx
 
