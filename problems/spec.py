@@ -7,6 +7,7 @@ A problem file is a TOML document whose tables mirror the problem's dataclass fi
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import tomllib
 import types
 import typing
@@ -18,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from trajopt.errors import ProblemTypeError, ProblemValueError
+from trajopt.errors import CANDIDATE_BUDGET, ProblemTypeError, ProblemValueError, check_budget
 
 __all__ = ["GridSpec", "decision_values", "build", "file_fields", "apply_overrides", "parse_override", "read_toml"]
 
@@ -26,6 +27,9 @@ __all__ = ["GridSpec", "decision_values", "build", "file_fields", "apply_overrid
 @dataclass(frozen=True)
 class GridSpec:
     """An evenly spaced grid of a decision variable: ``numpy.linspace(start, stop, num)``.
+
+    ``start`` and ``stop`` are finite numbers with ``start <= stop``; ``num`` is an integer in
+    ``[1, trajopt.errors.CANDIDATE_BUDGET]``.
 
     Gradient back-ends (``ipopt``) treat ``[start, stop]`` as the bounds of a continuous decision
     and ``num`` as the resolution of their first surrogate grid.
@@ -36,12 +40,19 @@ class GridSpec:
     num: int = 2
 
     def __post_init__(self) -> None:
-        if not (np.isfinite(self.start) and np.isfinite(self.stop)):
-            raise ProblemValueError("start", "start and stop must be finite")
+        for name in ("start", "stop"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+                raise ProblemTypeError(name, f"expected a number, got {v!r}")
+            if not np.isfinite(v):
+                raise ProblemValueError(name, f"must be finite, got {v!r}")
         if self.stop < self.start:
             raise ProblemValueError("stop", f"must be >= start ({self.start}), got {self.stop}")
-        if not (isinstance(self.num, (int, np.integer)) and self.num >= 1):
+        if isinstance(self.num, bool) or not isinstance(self.num, (int, np.integer)):
+            raise ProblemTypeError("num", f"expected an integer >= 1, got {self.num!r}")
+        if self.num < 1:
             raise ProblemValueError("num", f"must be an integer >= 1, got {self.num!r}")
+        check_budget("num", self.num, limit=CANDIDATE_BUDGET, what="grid points")
 
     def values(self) -> np.ndarray:
         return np.linspace(self.start, self.stop, self.num)
@@ -109,14 +120,23 @@ def _coerce(value: Any, tp: Any, field: str) -> Any:
     return value
 
 
+def _unknown_field(prefix: str, name: str, accepted: list[str]) -> ProblemValueError:
+    """The error for an unknown key, with the closest accepted name when one is close."""
+    where = f"{prefix}.{name}" if prefix else name
+    close = difflib.get_close_matches(name, accepted, n=1, cutoff=0.6)
+    hint = f"did you mean {close[0]!r}? " if close else ""
+    return ProblemValueError(where, f"unknown field; {hint}accepted: {', '.join(accepted)}")
+
+
 def build(cls: type, table: dict, prefix: str = "") -> Any:
     """Build dataclass ``cls`` from a (nested) table; unknown keys are rejected by name."""
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
-    unknown = sorted(set(table) - set(fields))
+    if not isinstance(table, dict):
+        raise ProblemTypeError(prefix or "file", f"expected a table, got {table!r}")
+    unknown = sorted(set(table) - set(fields), key=str)
     if unknown:
-        where = f"{prefix}.{unknown[0]}" if prefix else unknown[0]
-        raise ProblemValueError(where, f"unknown field; accepted: {', '.join(sorted(fields))}")
+        raise _unknown_field(prefix, str(unknown[0]), sorted(fields))
     kwargs = {}
     for name, value in table.items():
         path = f"{prefix}.{name}" if prefix else name
@@ -184,12 +204,26 @@ def apply_overrides(table: dict, overrides: list[str] | tuple[str, ...]) -> dict
 
 
 def read_toml(path: str | Path) -> dict:
-    """Read a problem file, turning syntax errors into a one-line ProblemValueError."""
+    """Read a problem file, turning every way it can be unreadable into a one-line error.
+
+    Raises
+    ------
+    ProblemValueError
+        Field ``file``: missing, a directory, unreadable, not UTF-8, or not valid TOML.
+    """
     p = Path(path)
+    if p.is_dir():
+        raise ProblemValueError("file", f"{p} is a directory, not a problem file (*.toml)")
     try:
-        with p.open("rb") as fh:
-            return tomllib.load(fh)
+        text = p.read_bytes().decode("utf-8")
+        return tomllib.loads(text)
     except FileNotFoundError:
         raise ProblemValueError("file", f"no such problem file: {p}") from None
+    except PermissionError:
+        raise ProblemValueError("file", f"cannot read {p}: permission denied") from None
+    except UnicodeDecodeError as exc:
+        raise ProblemValueError("file", f"{p} is not UTF-8 text (byte {exc.start}: {exc.object[exc.start:exc.start + 1]!r})") from None
     except tomllib.TOMLDecodeError as exc:
         raise ProblemValueError("file", f"{p} is not valid TOML: {exc}") from None
+    except OSError as exc:
+        raise ProblemValueError("file", f"cannot read {p}: {exc.strerror or exc}") from None

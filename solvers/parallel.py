@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from solvers.grid import assemble, mesh
+from solvers.grid import assemble, check_candidates, mesh
 from solvers.options import Options, n_jobs_field, one_of, positive_int
 from solvers.result import Result
 from trajopt.sweep import parallel_map
@@ -65,6 +65,7 @@ def solve_parallel(problem, **options) -> Result:
     opts = ParallelOptions.parse("solve(method='parallel')", options, n_jobs=default_jobs)
     t0 = time.perf_counter()
     grid = problem.decision_grid()
+    check_candidates(grid)
     pts = mesh(grid)
     m = len(next(iter(pts.values())))
     workers = opts.n_jobs if opts.n_jobs > 0 else (os.cpu_count() or 1)

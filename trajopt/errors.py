@@ -13,7 +13,16 @@ __all__ = [
     "UnknownOptionError",
     "SolverFailure",
     "BackendError",
+    "MEMORY_BUDGET",
+    "CANDIDATE_BUDGET",
+    "check_budget",
+    "check_options",
 ]
+
+#: Bytes one array built from user input may take; sizes are checked against it before allocating.
+MEMORY_BUDGET: int = 2 * 1024**3
+#: Candidates one grid search (``grid``/``parallel``) may evaluate.
+CANDIDATE_BUDGET: int = 1_000_000
 
 
 class TrajoptError(Exception):
@@ -70,6 +79,42 @@ class BackendError(TrajoptError, RuntimeError):
     Back-ends raise it with the back-end's words; ``solvers.solve`` turns it into a Result with
     status ``solver_error`` and the message. Programming errors are never wrapped in it.
     """
+
+
+def check_budget(field: str, count: int, *, item_bytes: int = 8, limit: int | None = None,
+                 what: str = "elements") -> int:
+    """Refuse a size before anything of that size is allocated.
+
+    Parameters
+    ----------
+    field : str
+        The field as the problem file spells it, e.g. ``"estimator.cells"``.
+    count : int
+        Number of items the field asks for (Python integers: no overflow).
+    item_bytes : int
+        Bytes per item; ``count * item_bytes`` must not exceed :data:`MEMORY_BUDGET`.
+    limit : int, optional
+        A count limit of its own (e.g. :data:`CANDIDATE_BUDGET`), checked as well.
+    what : str
+        What is counted, for the message.
+
+    Returns
+    -------
+    int
+        ``count``.
+
+    Raises
+    ------
+    ProblemValueError
+        Naming ``field``, the size asked for and the budget.
+    """
+    count = int(count)
+    if limit is not None and count > limit:
+        raise ProblemValueError(field, f"asks for {count:,} {what}; the budget is {limit:,}")
+    if count * item_bytes > MEMORY_BUDGET:
+        raise ProblemValueError(field, f"asks for {count:,} {what} ({count * item_bytes / 1024**3:.3g} GiB); "
+                                f"the memory budget is {MEMORY_BUDGET / 1024**3:g} GiB")
+    return count
 
 
 def check_options(where: str, given: dict, accepted: tuple[str, ...] | list[str]) -> None:

@@ -24,7 +24,7 @@ import numpy as np
 
 from problems.spec import GridSpec, decision_values, file_fields
 from trajopt import adaptive
-from trajopt.errors import ProblemValueError
+from trajopt.errors import ProblemTypeError, ProblemValueError, check_budget
 from trajopt.estimation import Grid
 from trajopt.flows import RankineVortex
 
@@ -54,6 +54,10 @@ class TrueFlow:
         return self._built
 
 
+#: Grid-sized float arrays the filter holds at once (for the memory budget of ``estimator.cells``).
+_FILTER_ARRAYS = 4
+
+
 @dataclass(frozen=True)
 class Estimator:
     """Grid-based recursive Bayesian filter over a uniform prior (2.22)–(2.25), likelihood (4.32).
@@ -79,8 +83,14 @@ class Estimator:
                 raise ProblemValueError(name, f"must be [lower, upper] with lower < upper, got {list(b)}")
             if b[0] < 0:
                 raise ProblemValueError(name, f"lower bound must be >= 0, got {b[0]}")
+        if not isinstance(self.cells, (tuple, list)) or any(isinstance(c, bool) or not isinstance(c, (int, np.integer))
+                                                              for c in self.cells):
+            raise ProblemTypeError("cells", f"expected three integers >= 2, got {self.cells!r}")
         if len(self.cells) != 3 or min(self.cells) < 2:
             raise ProblemValueError("cells", f"must be three integers >= 2, got {list(self.cells)}")
+        # the filter keeps a few arrays of the grid's size (log-posterior, likelihood, workspace)
+        check_budget("cells", math.prod(int(c) for c in self.cells), item_bytes=8 * _FILTER_ARRAYS,
+                     what="filter cells")
         with file_fields({f"axes.{p}": p for p in adaptive.PARAMS}):
             grid = Grid({p: np.linspace(*getattr(self, p), c + 1)[1:] for p, c in zip(adaptive.PARAMS, self.cells)})
         _built(self, adaptive.GridEstimator(grid, self.noise, self.measure_every))

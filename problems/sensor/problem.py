@@ -30,7 +30,7 @@ from typing import Literal
 import numpy as np
 
 from problems.spec import GridSpec, decision_values
-from trajopt.errors import ProblemTypeError, ProblemValueError
+from trajopt.errors import CANDIDATE_BUDGET, ProblemTypeError, ProblemValueError, check_budget
 from trajopt.flows.foil import FoilUniformFlow, JoukowskiFoil
 from trajopt.gramian import METRICS, metric, metric_sense
 from trajopt.lateral_line import (
@@ -316,6 +316,10 @@ class Objective:
             raise ProblemValueError("objective.rtol", f"must be in (0, 1), got {self.rtol}")
 
 
+#: Sensors per random configuration assumed by the size budget of ``validation.n_random``.
+_MAX_CONFIG_SENSORS = 32
+
+
 @dataclass(frozen=True)
 class ValidationSpec:
     """How a design is re-evaluated (``problems/sensor/validate.py``).
@@ -356,6 +360,9 @@ class ValidationSpec:
     def __post_init__(self) -> None:
         self._check_grids()
         _count("validation.n_random", self.n_random)
+        # each configuration holds its sensor indices (at most _MAX_CONFIG_SENSORS) and its KL value
+        check_budget("validation.n_random", self.n_random, item_bytes=8 * (_MAX_CONFIG_SENSORS + 1),
+                     limit=CANDIDATE_BUDGET, what="random configurations")
         lat = _positive("validation.random_lattice_deg", self.random_lattice_deg, "degrees")
         if lat > 10:
             raise ProblemValueError("validation.random_lattice_deg", f"must be in (0, 10] degrees, got {lat}")
