@@ -24,7 +24,7 @@ from problems.wake_observability import STUDY as WAKE_OBSERVABILITY
 from problems.spec import apply_overrides, build, read_toml
 from trajopt.errors import ProblemTypeError, ProblemValueError
 
-__all__ = ["STUDIES", "Study", "study_of", "load_problem", "problem_from_table", "problem_files", "PROBLEM_DIR"]
+__all__ = ["STUDIES", "Study", "study_of", "load_problem", "problem_from_table", "problem_files", "resolve_problem_file", "PROBLEM_DIR"]
 
 PROBLEM_DIR = Path(__file__).resolve().parent
 
@@ -53,15 +53,32 @@ def problem_from_table(table: dict):
     return build(STUDIES[study].problem, table)
 
 
-def problem_files() -> dict[str, Path]:
-    """The ready-made problem files shipped with trajopt, by name."""
-    return {p.stem: p for p in sorted(PROBLEM_DIR.glob("*.toml"))}
+def problem_files(cwd: str | Path | None = None) -> dict[str, Path]:
+    """The problem files a name can refer to, by name.
+
+    Files in ``./problems/`` of the current directory (``cwd``) come first: a user who edits a
+    checkout's problem file and runs it by name gets the edited file; the files installed with
+    trajopt fill in the other names.
+    """
+    files = {p.stem: p for p in sorted(PROBLEM_DIR.glob("*.toml"))}
+    local = Path.cwd() / "problems" if cwd is None else Path(cwd) / "problems"
+    if local.is_dir() and local.resolve() != PROBLEM_DIR:
+        files.update({p.stem: p for p in sorted(local.glob("*.toml"))})
+    return dict(sorted(files.items()))
+
+
+def resolve_problem_file(path: str | Path) -> Path:
+    """The file ``load_problem`` reads for ``path``: the path itself, else a problem file's name."""
+    p = Path(path)
+    if not p.exists() and p.suffix == "":
+        found = problem_files().get(str(path))
+        if found is not None:
+            return found
+    return p
 
 
 def load_problem(path: str | Path, overrides: list[str] | tuple[str, ...] = ()):
-    """Load a problem file (a path, or the name of a shipped file) with ``key.path=value`` overrides."""
-    p = Path(path)
-    if not p.exists() and p.suffix == "" and str(path) in problem_files():
-        p = problem_files()[str(path)]
-    table = apply_overrides(read_toml(p), list(overrides))
+    """Load a problem file (a path, or the name of a problem file, see :func:`problem_files`)
+    with ``key.path=value`` overrides."""
+    table = apply_overrides(read_toml(resolve_problem_file(path)), list(overrides))
     return problem_from_table(table)

@@ -119,3 +119,59 @@ def test_list_names_the_studies_and_what_each_file_answers(capsys):
         first = path.read_text().splitlines()[0]
         assert first.startswith("#"), f"{path.name} must open with a comment naming its figure or question"
         assert name in out
+
+
+def test_rerun_replaces_the_report_as_a_whole(tmp_path):
+    """A stale file of an earlier run into the same folder does not survive the next run."""
+    out = tmp_path / "again"
+    grid = ["--set", "decision.center_distance={start=25.0, stop=30.0, num=2}", "--no-validate"]
+    assert main(["run", "rankine_circle_center", "--out", str(out), *grid]) == 0
+    (out / "map_with_subsets.png").write_bytes(b"stale")
+    assert main(["run", "rankine_circle_center", "--out", str(out), *grid]) == 0
+    assert not (out / "map_with_subsets.png").exists()
+    assert (out / "result.json").exists() and (out / "index.html").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["again"], "no temporary folder is left beside it"
+
+
+def test_a_report_that_fails_while_writing_leaves_the_previous_one(tmp_path, monkeypatch):
+    from trajopt.report import writer
+
+    out = tmp_path / "kept"
+    out.mkdir()
+    (out / "result.json").write_text('{"status": "optimal"}')
+
+    def broken(result, out_dir):
+        (out_dir / "half.png").write_bytes(b"half")
+        raise RuntimeError("figure failed")
+
+    class Done:
+        map = None
+        problem = None
+
+        def to_dict(self):
+            return {}
+
+    with pytest.raises(RuntimeError, match="figure failed"):
+        writer.write_report(Done(), out, figures=broken)
+    assert sorted(p.name for p in out.iterdir()) == ["result.json"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["kept"]
+
+
+def test_a_name_resolves_from_the_current_directory_first(tmp_path, monkeypatch, capsys):
+    """An edited copy in ./problems/ wins over the installed file, and the run says which it used."""
+    from problems import PROBLEM_DIR
+
+    local = tmp_path / "problems"
+    local.mkdir()
+    text = (PROBLEM_DIR / "rankine_circle_center.toml").read_text()
+    text = text.replace("center_distance = { start = 0.0, stop = 80.0, num = 81 }",
+                        "center_distance = { start = 40.0, stop = 45.0, num = 2 }")
+    (local / "rankine_circle_center.toml").write_text(text)
+    monkeypatch.chdir(tmp_path)
+    assert main(["run", "rankine_circle_center", "--no-validate", "--out", str(tmp_path / "r")]) == 0
+    out = capsys.readouterr().out
+    assert f"using {local / 'rankine_circle_center.toml'}" in out
+    doc = json.loads((tmp_path / "r" / "result.json").read_text())
+    assert doc["x"]["center_distance"] in (40.0, 45.0)
+    assert main(["list"]) == 0
+    assert "rankine_circle_map" in capsys.readouterr().out  # installed files fill in the rest

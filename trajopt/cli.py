@@ -5,22 +5,35 @@ study (from the registry :data:`problems.STUDIES`) to a solver (:func:`solvers.s
 
 Exit codes of ``trajopt run``: 0 — solved and validated; 1 — the solver did not succeed
 (status and message printed); 2 — bad input (one line on stderr naming the field);
-3 — solved, but the closed-loop validation failed (the failed checks on stderr).
+3 — solved, but the closed-loop validation failed (the failed checks on stderr);
+130 — interrupted (Ctrl-C): one line ``trajopt: interrupted`` on stderr, no report written.
+
+Ctrl-C is taken by a watcher thread and raised in the main thread as ``KeyboardInterrupt`` at
+the next Python instruction: the signal itself never lands in a thread running compiled code
+(numba's parallel regions crash when it does), and long compiled searches run in chunks
+(:func:`solvers.grid.evaluate_in_chunks`) so the interrupt is seen within about a second.
 """
 
 from __future__ import annotations
 
+import _thread
 import argparse
 import json
 import os
+import signal
 import sys
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 from trajopt.errors import ProblemValueError, TrajoptError
 
-__all__ = ["main", "run_study", "EXIT_OK", "EXIT_SOLVER", "EXIT_INPUT", "EXIT_VALIDATION"]
+__all__ = ["main", "run_study", "EXIT_OK", "EXIT_SOLVER", "EXIT_INPUT", "EXIT_VALIDATION", "EXIT_INTERRUPTED"]
 
 EXIT_OK, EXIT_SOLVER, EXIT_INPUT, EXIT_VALIDATION = 0, 1, 2, 3
+#: 128 + SIGINT, as shells report a process stopped by Ctrl-C
+EXIT_INTERRUPTED = 130
 
 
 def _fmt(value) -> str:
@@ -75,16 +88,46 @@ def _check_out_dir(out: Path) -> None:
         raise ProblemValueError("--out", f"cannot write under {parent}")
 
 
+def _stage(text: str) -> None:
+    """One line per stage of a run, on stdout (stderr carries only errors and progress bars)."""
+    print(f"trajopt: {text}", flush=True)
+
+
+def _set_aside(out: Path) -> None:
+    """Move a previous report out of the way of a run that did not finish.
+
+    Its ``result.json`` would otherwise look like the result of the run that just failed; it is
+    kept, renamed ``<out>.previous``.
+    """
+    if (out / "result.json").exists():
+        previous = out.with_name(out.name + ".previous")
+        if previous.exists():
+            import shutil
+
+            shutil.rmtree(previous, ignore_errors=True)
+        out.rename(previous)
+
+
 def _run(args: argparse.Namespace) -> int:
-    from problems import load_problem, study_of
+    from problems import load_problem, resolve_problem_file, study_of
     from trajopt.report import write_report
 
-    problem = load_problem(args.file, args.set or [])
+    path = resolve_problem_file(args.file)
+    problem = load_problem(path, args.set or [])
     out = Path(args.out) if args.out else Path("reports") / Path(str(args.file)).stem
     _check_out_dir(out)
+    if str(path) != str(args.file):
+        print(f"using {path}", flush=True)
     options = {"n_jobs": args.n_jobs} if args.n_jobs is not None else {}
-    result = run_study(problem, args.method, validate=not args.no_validate, **options)
-    written = write_report(result, out, figures=study_of(problem).figures)
+    try:
+        _stage(f"solving {study_of(problem).name} ({path})")
+        result = run_study(problem, args.method, validate=not args.no_validate, **options)
+        _stage(f"writing the report to {out}")
+        written = write_report(result, out, figures=study_of(problem).figures)
+    except BaseException as exc:
+        if not isinstance(exc, TrajoptError):  # bad input is refused before anything is touched
+            _set_aside(out)
+        raise
     print(f"{result.status.value}: {result.message}")
     if result.x:
         print("x = " + ", ".join(f"{k}={_fmt(v)}" for k, v in result.x.items()) + f"; objective = {_fmt(result.objective)}")
@@ -149,15 +192,68 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+@contextmanager
+def _sigint_to_main() -> Iterator[None]:
+    """Take Ctrl-C in a watcher thread and raise it in the main thread between instructions.
+
+    SIGINT is blocked in the main thread (and so in every thread it starts later, such as
+    numba's OpenMP workers) and waited for by one watcher thread, which calls
+    :func:`_thread.interrupt_main`. Outside the main thread, or where signals cannot be masked,
+    nothing changes.
+    """
+    if threading.current_thread() is not threading.main_thread() or not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    before = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    stop = threading.Event()
+
+    def watch() -> None:
+        while not stop.is_set():
+            if signal.sigtimedwait({signal.SIGINT}, 0.1) is not None:
+                _thread.interrupt_main(signal.SIGINT)
+
+    watcher = threading.Thread(target=watch, name="trajopt-sigint", daemon=True)
+    watcher.start()
+    try:
+        yield
+    finally:
+        stop.set()
+        watcher.join()
+        signal.pthread_sigmask(signal.SIG_SETMASK, before)
+
+
+def _caused_by_interrupt(exc: BaseException) -> bool:
+    """Whether ``exc`` is, or was raised because of, a KeyboardInterrupt.
+
+    An interrupt that arrives while a compiled function runs surfaces as the SystemError
+    "returned a result with an exception set", caused by the KeyboardInterrupt.
+    """
+    seen = 0
+    while exc is not None and seen < 20:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        exc, seen = exc.__cause__ or exc.__context__, seen + 1
+    return False
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Entry point; bad input exits 2 with a one-line error naming the field."""
+    """Entry point; bad input exits 2 with a one-line error naming the field, Ctrl-C exits 130."""
     args = build_parser().parse_args(argv)
     try:
-        return args.func(args)
+        with _sigint_to_main():
+            return args.func(args)
+    except KeyboardInterrupt:
+        print("trajopt: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
     except (TrajoptError, KeyError) as exc:
         msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
         print(f"trajopt: error: {msg}", file=sys.stderr)
         return EXIT_INPUT
+    except Exception as exc:
+        if not _caused_by_interrupt(exc):
+            raise
+        print("trajopt: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":  # pragma: no cover

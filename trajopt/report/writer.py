@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import html
 import json
+import shutil
+import tempfile
 from pathlib import Path
 
 
 from trajopt.report.figures import plot_map
 
-__all__ = ["write_report"]
+__all__ = ["write_report", "replace_dir"]
 
 
 def _table(d: dict) -> str:
@@ -35,8 +37,27 @@ def _validation_html(v: dict | None) -> str:
             + (_table(rest) if rest else ""))
 
 
+def replace_dir(staged: Path, out: Path) -> None:
+    """Move the finished folder ``staged`` to ``out``, replacing what was there as a whole.
+
+    ``staged`` and ``out`` share a parent, so each step is a rename: at every moment ``out`` is
+    either the previous complete report or the new one, never a mix.
+    """
+    old = None
+    if out.exists():
+        old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.parent))
+        out.rename(old / out.name)
+    staged.rename(out)
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+
+
 def write_report(result, out: str | Path, *, figures=None) -> dict[str, Path]:
-    """Write ``result`` to ``out``.
+    """Write ``result`` to ``out``, atomically.
+
+    The report is written to a temporary folder beside ``out`` and moved into place when it is
+    complete: a run that fails while writing leaves ``out`` as it was, and a finished report
+    replaces the previous one as a whole (no stale figures of an earlier run).
 
     Parameters
     ----------
@@ -51,8 +72,21 @@ def write_report(result, out: str | Path, *, figures=None) -> dict[str, Path]:
     dict
         Paths written, by kind (``result``, ``map``, ``figures``, ``html``).
     """
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    final = Path(out)
+    final.parent.mkdir(parents=True, exist_ok=True)
+    staged = Path(tempfile.mkdtemp(prefix=f".{final.name}.tmp-", dir=final.parent))
+    staged.chmod(0o755)  # mkdtemp makes it private; a report is for reading
+    try:
+        written = _write(result, staged, figures)
+        replace_dir(staged, final)
+    except BaseException:
+        shutil.rmtree(staged, ignore_errors=True)
+        raise
+    return {k: ([final / p.name for p in v] if isinstance(v, list) else final / v.name) for k, v in written.items()}
+
+
+def _write(result, out: Path, figures) -> dict[str, object]:
+    """Write every file of the report into the (empty, temporary) folder ``out``."""
     written: dict[str, object] = {}
     figs: list[tuple[str, Path]] = []
     if result.map is not None:

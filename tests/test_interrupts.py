@@ -1,0 +1,115 @@
+"""Ctrl-C stops a run cleanly: exit 130, the one line ``trajopt: interrupted``, no report.
+
+The child is started in its own session with Python's default SIGINT handler (what a user's
+terminal gives it) and the signal goes to its whole process group, as Ctrl-C does, once the run
+says it is solving.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from trajopt.cli import EXIT_INTERRUPTED, main
+
+
+def _interrupt(args: list[str], *, after: float, timeout: float = 90.0) -> subprocess.CompletedProcess:
+    proc = subprocess.Popen([sys.executable, "-m", "trajopt.cli", *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    lines = []
+    try:
+        deadline = time.monotonic() + timeout
+        for line in proc.stdout:  # wait until it is solving
+            lines.append(line)
+            if line.startswith("trajopt: solving"):
+                break
+            assert time.monotonic() < deadline, "the run never started solving"
+        time.sleep(after)
+        assert proc.poll() is None, "the run ended before it could be interrupted"
+        os.killpg(proc.pid, signal.SIGINT)
+        out, err = proc.communicate(timeout=timeout)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.communicate()
+    return subprocess.CompletedProcess(proc.args, proc.returncode, "".join(lines) + out, err)
+
+
+def _assert_clean_interrupt(done: subprocess.CompletedProcess) -> None:
+    assert done.returncode == EXIT_INTERRUPTED, (done.returncode, done.stderr[-2000:])
+    assert done.stderr.strip().splitlines() == ["trajopt: interrupted"], done.stderr[-2000:]
+
+
+def test_ctrl_c_during_a_compiled_grid_solve(tmp_path):
+    """Fig 5.6's map takes several seconds in numba's parallel kernel: no segfault, exit 130."""
+    out = tmp_path / "map"
+    done = _interrupt(["run", "rankine_circle_map", "--no-validate", "--out", str(out)], after=2.0)
+    _assert_clean_interrupt(done)
+    assert not out.exists()
+    assert not list(tmp_path.glob(".map.tmp-*")), "no half-written report folder is left"
+
+
+def test_ctrl_c_during_the_parallel_method(tmp_path):
+    out = tmp_path / "map"
+    done = _interrupt(["run", "rankine_circle_map", "--method", "parallel", "--no-validate", "--out", str(out)],
+                      after=2.0)
+    _assert_clean_interrupt(done)
+    assert not out.exists()
+
+
+def test_ctrl_c_during_a_monte_carlo_keeps_no_stale_report(tmp_path):
+    """A previous report in the target folder is set aside: nothing there looks like this run."""
+    out = tmp_path / "mc"
+    out.mkdir()
+    (out / "result.json").write_text(json.dumps({"status": "optimal", "from": "an earlier run"}))
+    done = _interrupt(["run", "adaptive_montecarlo", "--out", str(out), "--set", "montecarlo.missions=6",
+                       "--set", f'solver.cache_dir="{tmp_path / "cache"}"'], after=3.0)
+    _assert_clean_interrupt(done)
+    assert not (out / "result.json").exists()
+    assert json.loads((tmp_path / "mc.previous" / "result.json").read_text())["from"] == "an earlier run"
+
+
+def test_interrupt_in_process_returns_130_with_one_line(monkeypatch, capsys, tmp_path):
+    import trajopt.cli as cli
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "run_study", interrupted)
+    code = main(["run", "rankine_circle_center", "--out", str(tmp_path / "r")])
+    assert code == EXIT_INTERRUPTED == 130
+    assert capsys.readouterr().err.strip().splitlines() == ["trajopt: interrupted"]
+    assert not (tmp_path / "r").exists()
+
+
+def test_interrupt_seen_through_a_compiled_call_is_an_interrupt(monkeypatch, capsys, tmp_path):
+    """An interrupt that lands in compiled code surfaces as SystemError caused by it."""
+    import trajopt.cli as cli
+
+    def interrupted(*args, **kwargs):
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as exc:
+            raise SystemError("returned a result with an exception set") from exc
+
+    monkeypatch.setattr(cli, "run_study", interrupted)
+    assert main(["run", "rankine_circle_center", "--out", str(tmp_path / "r")]) == EXIT_INTERRUPTED
+    assert capsys.readouterr().err.strip() == "trajopt: interrupted"
+
+
+def test_other_errors_are_not_taken_for_interrupts(monkeypatch, tmp_path):
+    import trajopt.cli as cli
+
+    def broken(*args, **kwargs):
+        raise SystemError("a real bug")
+
+    monkeypatch.setattr(cli, "run_study", broken)
+    with pytest.raises(SystemError, match="a real bug"):
+        main(["run", "rankine_circle_center", "--out", str(tmp_path / "r")])
