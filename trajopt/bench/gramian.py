@@ -2,7 +2,8 @@
 
 Times the library's batched Gramian path (the default ``"fused"`` engine: the lane-parallel
 kernel, all candidates in one call, after a warm-up call that compiles it or loads it from the
-cache) and, in the same run, the per-candidate reference kernel (``"fused_reference"``) and a
+cache; best of 3 calls, interleaved with the other kernel's) and, in the same run, the
+per-candidate reference kernel (``"fused_reference"``) and a
 plain per-candidate ``scipy.integrate.solve_ivp`` loop on 32 candidates spread over the grid
 (a stratified 8 × 4 sub-grid of centre distances and radii: unobservable candidates inside
 r_max as well as observable ones), extrapolated to the whole map. Reports the largest error in
@@ -69,17 +70,20 @@ def _spread(nd: int, na: int, per_d: int, per_a: int) -> np.ndarray:
 
 
 @benchmark("rankine_map")
-def rankine_map(baseline_grid: tuple[int, int] = (8, 4)) -> dict:
+def rankine_map(baseline_grid: tuple[int, int] = (8, 4), repeat: int = 3) -> dict:
     flow = RankineVortex(30.0, 0.6, 0.8)
     d, a, r0, h0 = _candidates(flow)
     _map(flow, d[:4], a[:4], r0[:4], h0[:4], DT)  # compile (or load from the cache) outside the timing
     _map(flow, d[:4], a[:4], r0[:4], h0[:4], DT, engine="fused_reference")
-    t0 = time.perf_counter()
-    w, status = _map(flow, d, a, r0, h0, DT)
-    seconds = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    w_old, status_old = _map(flow, d, a, r0, h0, DT, engine="fused_reference")
-    seconds_old = time.perf_counter() - t0
+    seconds, seconds_old = float("inf"), float("inf")
+    cpu, cpu_old = float("inf"), float("inf")
+    for _ in range(repeat):  # interleaved, best of ``repeat``: both kernels see the same machine load
+        t0, c0 = time.perf_counter(), time.process_time()
+        w, status = _map(flow, d, a, r0, h0, DT)
+        seconds, cpu = min(seconds, time.perf_counter() - t0), min(cpu, time.process_time() - c0)
+        t0, c0 = time.perf_counter(), time.process_time()
+        w_old, status_old = _map(flow, d, a, r0, h0, DT, engine="fused_reference")
+        seconds_old, cpu_old = min(seconds_old, time.perf_counter() - t0), min(cpu_old, time.process_time() - c0)
     xi, xi_old = unobservability_index(w), unobservability_index(w_old)
     observable = np.isfinite(xi) & (status == 0)
     w_ref, status_ref = _map(flow, d, a, r0, h0, 0.025)
@@ -100,6 +104,9 @@ def rankine_map(baseline_grid: tuple[int, int] = (8, 4)) -> dict:
         "ratio": baseline / seconds,
         "reference_kernel_seconds": seconds_old,
         "speedup_over_reference_kernel": seconds_old / seconds,
+        "cpu_seconds": cpu,
+        "reference_kernel_cpu_seconds": cpu_old,
+        "cpu_speedup_over_reference_kernel": cpu_old / cpu,
         "max_log10_error": float(err.max()),
         "reference_kernel_max_log10_error": float(err_old.max()),
         "max_log10_difference_from_reference_kernel": float(kernel_diff.max()),
@@ -110,5 +117,7 @@ def rankine_map(baseline_grid: tuple[int, int] = (8, 4)) -> dict:
                     f"{baseline_grid[0]} x {baseline_grid[1]} sub-grid ({int(observable[sub].sum())} observable, "
                     f"{int((~observable[sub]).sum())} not; {per:.3g} s each), extrapolated to {d.size}",
         "reference_kernel": "engine='fused_reference' (the per-candidate kernel), same process, both warmed",
+        "timing": f"best of {repeat} interleaved calls of each kernel; cpu_seconds is the process CPU time "
+                  f"(all threads), less sensitive than wall time to other load on the machine",
         "error_reference": f"dt = 0.025 on all {int(both.sum())} observable candidates",
     }
