@@ -48,16 +48,20 @@ def evaluate_in_chunks(problem, pts: dict[str, np.ndarray]) -> tuple[dict[str, n
     :data:`CHUNK_SECONDS` each let an interrupt stop the search within about that time. Each
     candidate is evaluated independently, so the values equal one call on all of them.
     """
+    from trajopt.sweep import progress_bar
+
     m = len(next(iter(pts.values()))) if pts else 0
     parts: list[tuple[dict[str, np.ndarray], np.ndarray]] = []
     a, size = 0, FIRST_CHUNK
-    while a < m:
-        b = min(m, a + size)
-        t0 = time.perf_counter()
-        parts.append(problem.evaluate({k: v[a:b] for k, v in pts.items()}))
-        per = (time.perf_counter() - t0) / (b - a)
-        size = max(FIRST_CHUNK, int(CHUNK_SECONDS / per) if per > 0 else m)
-        a = b
+    with progress_bar(m, "candidates") as bar:
+        while a < m:
+            b = min(m, a + size)
+            t0 = time.perf_counter()
+            parts.append(problem.evaluate({k: v[a:b] for k, v in pts.items()}))
+            per = (time.perf_counter() - t0) / (b - a)
+            size = max(FIRST_CHUNK, int(CHUNK_SECONDS / per) if per > 0 else m)
+            bar.update(b - a)
+            a = b
     if len(parts) == 1:
         return parts[0][0], np.asarray(parts[0][1])
     values = {name: np.concatenate([p[0][name] for p in parts]) for name in parts[0][0]}

@@ -91,7 +91,7 @@ def _montecarlo(problem: MissionProblem, seeds: list[int], opts: MissionOptions,
     mission = problem.mission()
     backend = None if opts.backend == "sequential" else opts.backend
     rows = parallel_map(mission_summary, [(mission, s) for s in seeds], n_jobs=opts.n_jobs, backend=backend,
-                        cache_dir=opts.cache_dir or None)
+                        cache_dir=opts.cache_dir or None, desc="missions")
     last = np.array([r.chi[-1] for r in rows])
     stats = {"wall_time": time.perf_counter() - t0, "missions": len(rows), "n_jobs": opts.n_jobs,
              "backend": opts.backend, "method": "mission", "evaluations": int(sum(r.evaluations for r in rows)),

@@ -73,7 +73,7 @@ def solve_parallel(problem, **options) -> Result:
     bounds = np.linspace(0, m, k + 1).astype(int)
     parts = [(problem, {n: v[a:b] for n, v in pts.items()}) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
     n_jobs = min(workers, len(parts))  # never more workers than chunks
-    out = parallel_map(_evaluate_chunk, parts, n_jobs=n_jobs, backend=opts.backend)
+    out = parallel_map(_evaluate_chunk, parts, n_jobs=n_jobs, backend=opts.backend, desc="candidate chunks")
     values = {name: np.concatenate([o[0][name] for o in out]) for name in out[0][0]}
     status = np.concatenate([o[1] for o in out])
     return assemble(problem, grid, values, status, time.perf_counter() - t0, "parallel",

@@ -175,3 +175,61 @@ def test_a_name_resolves_from_the_current_directory_first(tmp_path, monkeypatch,
     assert doc["x"]["center_distance"] in (40.0, 45.0)
     assert main(["list"]) == 0
     assert "rankine_circle_map" in capsys.readouterr().out  # installed files fill in the rest
+
+
+def _slow_square(x):
+    import time
+
+    time.sleep(0.05 * (3 - x % 4))  # later items finish first
+    return x * x
+
+
+class _Terminal:
+    """A stderr stand-in that says it is a terminal and keeps what is written."""
+
+    def __init__(self):
+        self.text = ""
+
+    def isatty(self):
+        return True
+
+    def write(self, s):
+        self.text += s
+
+    def flush(self):
+        pass
+
+
+def test_parallel_map_keeps_input_order_and_draws_a_bar_on_a_terminal(monkeypatch):
+    from trajopt.sweep import parallel_map
+
+    term = _Terminal()
+    monkeypatch.setattr(sys, "stderr", term)
+    assert parallel_map(_slow_square, range(8), n_jobs=2, backend="loky", desc="missions") == [x * x for x in range(8)]
+    assert "missions" in term.text and "/8 [00:0" in term.text and "<00:" in term.text  # count and ETA
+
+
+def test_no_bar_off_a_terminal_or_when_quiet(monkeypatch, capsys):
+    from trajopt.sweep import parallel_map, set_progress
+
+    assert parallel_map(_slow_square, range(4), n_jobs=2, backend="loky", desc="missions") == [0, 1, 4, 9]
+    assert capsys.readouterr().err == ""  # pytest's stderr is not a terminal
+    term = _Terminal()
+    monkeypatch.setattr(sys, "stderr", term)
+    set_progress(False)
+    try:
+        parallel_map(_slow_square, range(4), desc="missions")
+    finally:
+        set_progress(True)
+    assert term.text == ""
+
+
+def test_quiet_run_writes_nothing_on_stderr(tmp_path, capsys):
+    code = main(["run", "rankine_circle_center", "--quiet", "--no-validate", "--out", str(tmp_path / "q"),
+                 "--set", "decision.center_distance={start=25.0, stop=30.0, num=2}"])
+    captured = capsys.readouterr()
+    assert code == 0 and captured.err == ""
+    assert "trajopt: solving formation_selection" in captured.out
+    from trajopt.sweep import _PROGRESS
+
+    assert _PROGRESS["enabled"] is True  # --quiet holds for its own run only

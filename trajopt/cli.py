@@ -109,6 +109,17 @@ def _set_aside(out: Path) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
+    """``trajopt run``: progress bars as ``--quiet`` says, for this run only."""
+    from trajopt.sweep import set_progress
+
+    set_progress(not args.quiet)
+    try:
+        return _run_file(args)
+    finally:
+        set_progress(True)
+
+
+def _run_file(args: argparse.Namespace) -> int:
     from problems import load_problem, resolve_problem_file, study_of
     from trajopt.report import write_report
 
@@ -182,6 +193,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--method", help="solver method (default: the file's solver.method)")
     r.add_argument("--n-jobs", type=int, dest="n_jobs", help="workers, for the methods that take n_jobs")
     r.add_argument("--no-validate", action="store_true", help="skip the closed-loop validation")
+    r.add_argument("--quiet", action="store_true", help="no progress bars (stage lines and errors only)")
     r.set_defaults(func=_run)
     ls = sub.add_parser("list", help="list the studies and the shipped problem files")
     ls.set_defaults(func=_list)

@@ -7,17 +7,43 @@ function and its argument: rerunning a sweep after an interruption recomputes on
 that had not finished, and never repeats one that had. Results come back in input order and
 do not depend on the number of workers (each item is computed independently and
 deterministically; seeds travel inside the items).
+
+Progress: a tqdm bar with ETA on stderr as results arrive (``Parallel(return_as=
+"generator_unordered")``, results put back in input order), drawn only when stderr is a
+terminal and :func:`set_progress` has not turned it off (``trajopt run --quiet``).
 """
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
 import joblib
 
-__all__ = ["parallel_map"]
+__all__ = ["parallel_map", "progress_bar", "set_progress"]
+
+_PROGRESS = {"enabled": True}
+
+
+def set_progress(enabled: bool) -> None:
+    """Turn progress bars on (the default, on a terminal) or off (``--quiet``)."""
+    _PROGRESS["enabled"] = bool(enabled)
+
+
+def progress_bar(total: int, desc: str | None):
+    """A tqdm bar on stderr, disabled when ``desc`` is None, progress is off or stderr is no terminal."""
+    from tqdm import tqdm
+
+    stream = sys.stderr
+    shown = desc is not None and _PROGRESS["enabled"] and getattr(stream, "isatty", lambda: False)()
+    return tqdm(total=total, desc=desc, file=stream, disable=not shown, leave=False, dynamic_ncols=True)
+
+
+def _indexed(func: Callable[[Any], Any], index: int, item: Any) -> tuple[int, Any]:
+    """``(index, func(item))``: results arriving out of order find their place."""
+    return index, func(item)
 
 
 def parallel_map(
@@ -28,6 +54,7 @@ def parallel_map(
     backend: str | None = None,
     cache_dir: str | Path | None = None,
     verbose: int = 0,
+    desc: str | None = None,
 ) -> list[Any]:
     """Apply ``func`` to every item, in parallel, in order.
 
@@ -43,6 +70,8 @@ def parallel_map(
         joblib backend name; None uses the active ``joblib.parallel_config`` (loky by default).
     cache_dir : path, optional
         Directory for the resume cache.
+    desc : str, optional
+        Label of the progress bar; None draws none.
 
     Returns
     -------
@@ -51,12 +80,26 @@ def parallel_map(
     """
     items = list(items)
     f = joblib.Memory(str(cache_dir), verbose=0).cache(func) if cache_dir is not None else func
-    if n_jobs == 1 and backend is None:
-        return [f(it) for it in items]
-    tasks = (joblib.delayed(f)(it) for it in items)
-    if backend == "dask":
-        # the dask backend is selected through parallel_config (it needs a distributed Client);
-        # passing it to Parallel by name forwards joblib's own keywords to Client.submit
-        with joblib.parallel_config(backend="dask"):
-            return list(joblib.Parallel(n_jobs=n_jobs, verbose=verbose)(tasks))
-    return list(joblib.Parallel(n_jobs=n_jobs, backend=backend, verbose=verbose)(tasks))
+    with progress_bar(len(items), desc) as bar:
+        if n_jobs == 1 and backend is None:
+            out = []
+            for it in items:
+                out.append(f(it))
+                bar.update()
+            return out
+        results: list[Any] = [None] * len(items)
+        tasks = (joblib.delayed(_indexed)(f, i, it) for i, it in enumerate(items))
+        if backend == "dask":
+            # the dask backend is selected through parallel_config (it needs a distributed Client);
+            # passing it to Parallel by name forwards joblib's own keywords to Client.submit
+            with joblib.parallel_config(backend="dask"):
+                stream = joblib.Parallel(n_jobs=n_jobs, verbose=verbose, return_as="generator_unordered")(tasks)
+                for i, r in stream:
+                    results[i] = r
+                    bar.update()
+            return results
+        stream = joblib.Parallel(n_jobs=n_jobs, backend=backend, verbose=verbose, return_as="generator_unordered")(tasks)
+        for i, r in stream:
+            results[i] = r
+            bar.update()
+        return results
