@@ -233,3 +233,37 @@ def test_quiet_run_writes_nothing_on_stderr(tmp_path, capsys):
     from trajopt.sweep import _PROGRESS
 
     assert _PROGRESS["enabled"] is True  # --quiet holds for its own run only
+
+
+def test_sweep_gathers_one_dataset_identical_for_any_n_jobs_and_resumes(tmp_path):
+    import joblib
+    import numpy as np
+
+    from trajopt.cli import sweep_task
+
+    grid = ["--grid", "flow.v_max=0.5:0.7:2", "--grid", "decision.radius=8,10"]
+    cache = tmp_path / "cache"
+    one, two = tmp_path / "one.nc", tmp_path / "two.nc"
+    assert main(["sweep", "rankine_circle_center", *grid, "--n-jobs", "1", "--out", str(one),
+                 "--cache-dir", str(cache)]) == 0
+    memo = joblib.Memory(str(cache), verbose=0).cache(sweep_task)
+    a = xr.open_dataset(one, engine="h5netcdf").load()
+    assert dict(a.sizes) == {"flow.v_max": 2, "decision.radius": 2}
+    assert {"objective", "passed", "status", "x_center_distance", "x_radius"} <= set(a.data_vars)
+    assert (a["status"].values == "optimal").all() and (a["passed"].values == 1).all()
+    np.testing.assert_array_equal(a["x_radius"].values, [[8.0, 10.0], [8.0, 10.0]])
+    assert main(["sweep", "rankine_circle_center", *grid, "--n-jobs", "2", "--out", str(two)]) == 0
+    b = xr.open_dataset(two, engine="h5netcdf").load()
+    xr.testing.assert_identical(a, b)
+    from problems import resolve_problem_file
+    import hashlib
+
+    path = resolve_problem_file("rankine_circle_center")
+    digest = hashlib.sha256(path.read_bytes()).hexdigest()
+    assert memo.check_call_in_cache((digest, str(path), ("flow.v_max=0.5", "decision.radius=8")))
+
+
+def test_sweep_refuses_a_bad_field_before_any_work(capsys, tmp_path):
+    assert main(["sweep", "rankine_circle_center", "--grid", "flow.r_mx=1:2:2", "--out", str(tmp_path / "s.nc")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "flow.r_mx" in err[0] and not (tmp_path / "s.nc").exists()

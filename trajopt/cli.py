@@ -150,6 +150,87 @@ def _run_file(args: argparse.Namespace) -> int:
     return EXIT_OK if result.success else EXIT_SOLVER
 
 
+def _parse_axis(text: str) -> tuple[str, list[float | int]]:
+    """``field=start:stop:num`` (an evenly spaced axis) or ``field=a,b,c`` (listed values)."""
+    if "=" not in text:
+        raise ProblemValueError("--grid", f"expected field=start:stop:num or field=a,b,c, got {text!r}")
+    name, spec = (t.strip() for t in text.split("=", 1))
+    try:
+        if ":" in spec:
+            start, stop, num = spec.split(":")
+            from problems.spec import GridSpec
+
+            return name, [float(v) for v in GridSpec(float(start), float(stop), int(num)).values()]
+        return name, [int(v) if v.strip().lstrip("+-").isdigit() else float(v) for v in spec.split(",")]
+    except ValueError as exc:
+        if isinstance(exc, TrajoptError):
+            raise ProblemValueError(f"--grid {name}", str(exc)) from None
+        raise ProblemValueError(f"--grid {name}", f"expected start:stop:num or a,b,c numbers, got {spec!r}") from None
+
+
+def sweep_task(task: tuple[str, str, tuple[str, ...]]) -> dict:
+    """Solve and validate one variant of a problem file; a failure is recorded, not raised.
+
+    ``task`` is ``(file text hash, file path, overrides)``: the hash keys the resume cache by
+    the file's content as well as by the overrides.
+    """
+    from problems import load_problem
+
+    _, path, overrides = task
+    try:
+        result = run_study(load_problem(path, list(overrides)))
+    except TrajoptError as exc:
+        return {"status": "error", "message": str(exc), "objective": float("nan"), "x": {}, "passed": float("nan")}
+    passed = float("nan") if result.validation is None else float(result.validation.passed)
+    objective = float("nan") if result.objective is None else float(result.objective)
+    x = {k: float(v) for k, v in (result.x or {}).items() if isinstance(v, (int, float))}
+    return {"status": result.status.value, "message": result.message, "objective": objective, "x": x, "passed": passed}
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    import hashlib
+    import itertools
+
+    import numpy as np
+    import xarray as xr
+
+    from problems import load_problem, resolve_problem_file
+    from trajopt.sweep import parallel_map, set_progress
+
+    set_progress(not args.quiet)
+    path = resolve_problem_file(args.file)
+    axes = dict(_parse_axis(t) for t in args.grid or [])
+    if not axes:
+        raise ProblemValueError("--grid", "give at least one field=start:stop:num")
+    load_problem(path, [f"{k}={v[0]!r}" for k, v in axes.items()])  # refuse a bad field before any work
+    digest = hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    combos = list(itertools.product(*axes.values()))
+    tasks = [(digest, str(path), tuple(f"{k}={v!r}" for k, v in zip(axes, c))) for c in combos]
+    n_jobs = max(1, min(args.n_jobs, len(tasks), os.cpu_count() or 1))
+    _stage(f"sweeping {len(tasks)} variants of {path} on {n_jobs} worker(s)")
+    rows = parallel_map(sweep_task, tasks, n_jobs=n_jobs, backend=None if n_jobs == 1 else "loky",
+                        cache_dir=args.cache_dir or None, desc="variants")
+    shape = tuple(len(v) for v in axes.values())
+    dims = tuple(axes)
+    names = sorted({k for r in rows for k in r["x"]})
+    data = {"objective": (dims, np.array([r["objective"] for r in rows]).reshape(shape)),
+            "passed": (dims, np.array([r["passed"] for r in rows]).reshape(shape)),
+            "status": (dims, np.array([r["status"] for r in rows], dtype=object).reshape(shape))}
+    for n in names:
+        data[f"x_{n}"] = (dims, np.array([r["x"].get(n, np.nan) for r in rows]).reshape(shape))
+    ds = xr.Dataset(data, coords={k: np.asarray(v) for k, v in axes.items()}, attrs={"problem": str(path)})
+    out = Path(args.out) if args.out else Path("reports") / f"{Path(str(args.file)).stem}_sweep.nc"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    staged = out.with_name(f".{out.name}.tmp")
+    ds.to_netcdf(staged, engine="h5netcdf")
+    staged.replace(out)
+    failed = [r for r in rows if r["status"] == "error"]
+    for r in failed:
+        print(f"trajopt: sweep task failed: {r['message']}", file=sys.stderr)
+    print(f"wrote {out} ({len(rows) - len(failed)} of {len(rows)} variants ran)")
+    return EXIT_OK if not failed else EXIT_SOLVER
+
+
 def _first_comment(path: Path) -> str:
     for line in path.read_text(encoding="utf-8", errors="replace").splitlines():
         if line.startswith("#"):
@@ -195,6 +276,14 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--no-validate", action="store_true", help="skip the closed-loop validation")
     r.add_argument("--quiet", action="store_true", help="no progress bars (stage lines and errors only)")
     r.set_defaults(func=_run)
+    sw = sub.add_parser("sweep", help="solve a problem file over a grid of field values into one NetCDF dataset")
+    sw.add_argument("file", help="problem file (*.toml) or the name of one")
+    sw.add_argument("--grid", action="append", metavar="FIELD=START:STOP:NUM", help="a swept field (repeatable)")
+    sw.add_argument("--n-jobs", type=int, dest="n_jobs", default=1, help="workers (capped at tasks and cores)")
+    sw.add_argument("--cache-dir", dest="cache_dir", help="resume cache: finished variants are not recomputed")
+    sw.add_argument("--out", help="NetCDF file (default reports/<file stem>_sweep.nc)")
+    sw.add_argument("--quiet", action="store_true", help="no progress bar")
+    sw.set_defaults(func=_sweep)
     ls = sub.add_parser("list", help="list the studies and the shipped problem files")
     ls.set_defaults(func=_list)
     b = sub.add_parser("bench", help="run benchmark entries (all, or the named ones)")
