@@ -11,6 +11,7 @@ import numpy as np
 from solvers.grid import assemble, check_candidates, mesh
 from solvers.options import Options, n_jobs_field, one_of, positive_int
 from solvers.result import Result
+from trajopt.errors import ProblemValueError
 from trajopt.sweep import parallel_map
 
 __all__ = ["solve_parallel", "ParallelOptions", "BACKENDS"]
@@ -62,7 +63,12 @@ def solve_parallel(problem, **options) -> Result:
         :class:`ParallelOptions` (``n_jobs`` defaults to the problem's ``solver.n_jobs``).
     """
     default_jobs = getattr(getattr(problem, "solver", None), "n_jobs", None)
-    opts = ParallelOptions.parse("solve(method='parallel')", options, n_jobs=default_jobs)
+    try:
+        opts = ParallelOptions.parse("solve(method='parallel')", options, n_jobs=default_jobs)
+    except ProblemValueError as exc:
+        if exc.field != "n_jobs" or options.get("n_jobs") is not None:
+            raise
+        raise ProblemValueError("solver.n_jobs", str(exc).split(": ", 1)[1]) from None  # the file's value
     t0 = time.perf_counter()
     grid = problem.decision_grid()
     check_candidates(grid)

@@ -102,6 +102,8 @@ OVERRIDES = [
     (["--set", "flow..r_max=1"], "--set"),
     (["--set", "vehicles.u_max=-1"], "vehicles.u_max"),
     (["--set", "solver.n_jobs=0"], "solver.n_jobs"),
+    (["--method", "parallel", "--set", "solver.n_jobs=1000"], "solver.n_jobs"),
+    (["--method", "parallel", "--n-jobs", "1000"], "n_jobs"),
     (["--method", "milp"], "solver.method"),
     (["--method", "nope"], "solver.method"),
     (["--method", "ipopt", "--n-jobs", "2"], "solve(method='ipopt')"),

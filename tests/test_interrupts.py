@@ -42,15 +42,19 @@ def _interrupt(args: list[str], *, after: float, timeout: float = 90.0) -> subpr
     return subprocess.CompletedProcess(proc.args, proc.returncode, "".join(lines) + out, err)
 
 
+#: Fig 5.6's map on a finer centre-distance axis: several seconds of compiled work on 2 cores
+LONG_MAP = ["rankine_circle_map", "--no-validate", "--set", "decision.center_distance={start=0.0, stop=80.0, num=400}"]
+
+
 def _assert_clean_interrupt(done: subprocess.CompletedProcess) -> None:
     assert done.returncode == EXIT_INTERRUPTED, (done.returncode, done.stderr[-2000:])
     assert done.stderr.strip().splitlines() == ["trajopt: interrupted"], done.stderr[-2000:]
 
 
 def test_ctrl_c_during_a_compiled_grid_solve(tmp_path):
-    """Fig 5.6's map takes several seconds in numba's parallel kernel: no segfault, exit 130."""
+    """A map of several seconds in numba's parallel kernel: no segfault, exit 130."""
     out = tmp_path / "map"
-    done = _interrupt(["run", "rankine_circle_map", "--no-validate", "--out", str(out)], after=2.0)
+    done = _interrupt(["run", *LONG_MAP, "--out", str(out)], after=1.5)
     _assert_clean_interrupt(done)
     assert not out.exists()
     assert not list(tmp_path.glob(".map.tmp-*")), "no half-written report folder is left"
@@ -58,8 +62,7 @@ def test_ctrl_c_during_a_compiled_grid_solve(tmp_path):
 
 def test_ctrl_c_during_the_parallel_method(tmp_path):
     out = tmp_path / "map"
-    done = _interrupt(["run", "rankine_circle_map", "--method", "parallel", "--no-validate", "--out", str(out)],
-                      after=2.0)
+    done = _interrupt(["run", *LONG_MAP, "--method", "parallel", "--out", str(out)], after=1.5)
     _assert_clean_interrupt(done)
     assert not out.exists()
 
