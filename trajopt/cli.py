@@ -208,7 +208,11 @@ def _sweep(args: argparse.Namespace) -> int:
     tasks = [(digest, str(path), tuple(f"{k}={v!r}" for k, v in zip(axes, c))) for c in combos]
     n_jobs = max(1, min(args.n_jobs, len(tasks), os.cpu_count() or 1))
     _stage(f"sweeping {len(tasks)} variants of {path} on {n_jobs} worker(s)")
-    rows = parallel_map(sweep_task, tasks, n_jobs=n_jobs, backend=None if n_jobs == 1 else "loky",
+    # by its importable name, also under ``python -m trajopt.cli``: the resume cache is keyed by
+    # the function's module, which would otherwise be ``__main__``
+    from trajopt.cli import sweep_task as task_function
+
+    rows = parallel_map(task_function, tasks, n_jobs=n_jobs, backend=None if n_jobs == 1 else "loky",
                         cache_dir=args.cache_dir or None, desc="variants")
     shape = tuple(len(v) for v in axes.values())
     dims = tuple(axes)
