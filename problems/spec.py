@@ -21,7 +21,7 @@ import numpy as np
 
 from trajopt.errors import CANDIDATE_BUDGET, ProblemTypeError, ProblemValueError, check_budget
 
-__all__ = ["GridSpec", "decision_values", "build", "file_fields", "apply_overrides", "parse_override", "read_toml"]
+__all__ = ["GridSpec", "decision_values", "build", "check_field_types", "file_fields", "apply_overrides", "parse_override", "read_toml"]
 
 
 @dataclass(frozen=True)
@@ -126,6 +126,24 @@ def _unknown_field(prefix: str, name: str, accepted: list[str]) -> ProblemValueE
     close = difflib.get_close_matches(name, accepted, n=1, cutoff=0.6)
     hint = f"did you mean {close[0]!r}? " if close else ""
     return ProblemValueError(where, f"unknown field; {hint}accepted: {', '.join(accepted)}")
+
+
+def check_field_types(obj: Any, prefix: str) -> None:
+    """Hold a dataclass built directly in Python to the same typed errors as one built from a file.
+
+    Every field is checked against its annotation (``int``, ``float``, ``Literal``, unions, nested
+    dataclasses, tuples) with the file's field path ``prefix.name``; an integer given for a
+    ``float`` field is stored as a float. Call it first in ``__post_init__``.
+    """
+    hints = typing.get_type_hints(type(obj))
+    for f in dataclasses.fields(obj):
+        if not f.init:
+            continue
+        value = getattr(obj, f.name)
+        path = f"{prefix}.{f.name}" if prefix else f.name
+        coerced = _coerce(value, hints[f.name], path)
+        if coerced is not value and type(coerced) is not type(value):
+            object.__setattr__(obj, f.name, coerced)
 
 
 def build(cls: type, table: dict, prefix: str = "") -> Any:

@@ -167,3 +167,21 @@ def test_parallel_never_starts_more_workers_than_chunks():
                            observability=Observability(horizon=10.0))
     r = solve(p, "parallel", n_jobs=2, chunks=1)
     assert r.success and r.stats["n_jobs"] == 1 and r.stats["chunks"] == 1
+
+
+@pytest.mark.parametrize("build, field, exc", [
+    (lambda: FormationSelection(flow=3), "flow", ProblemTypeError),
+    (lambda: Decision(radius="wide"), "decision.radius", ProblemTypeError),
+    (lambda: Observability(horizon="long"), "observability.horizon", ProblemTypeError),
+])
+def test_building_in_python_raises_the_file_path_errors(build, field, exc):
+    """A problem built directly in Python is held to the same typed errors as one from a file."""
+    with pytest.raises(exc) as info:
+        build()
+    assert info.value.field == field
+
+
+def test_python_numbers_are_stored_as_the_annotated_type():
+    assert isinstance(Decision(center_distance=28).center_distance, float)
+    with pytest.raises(ProblemValueError, match="solver.n_jobs"):
+        load_problem("problems/rankine_circle_center.toml", ["solver.n_jobs=1000"])

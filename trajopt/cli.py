@@ -247,12 +247,16 @@ def _first_comment(path: Path) -> str:
 def _list(args: argparse.Namespace) -> int:
     from problems import STUDIES, problem_files
 
+    width = max(len(name) for name in STUDIES)
+    methods = max(len(", ".join(s.methods)) for s in STUDIES.values())
     print("studies:")
     for s in STUDIES.values():
-        print(f"  {s.name:22s} methods: {', '.join(s.methods):28s} {s.summary}")
+        print(f"  {s.name:{width}s}  methods: {', '.join(s.methods):{methods}s}  {s.summary}")
+    files = problem_files()
+    fwidth = max((len(name) for name in files), default=0)
     print("problem files:")
-    for name, path in problem_files().items():
-        print(f"  {name:30s} {_first_comment(path)}")
+    for name, path in files.items():
+        print(f"  {name:{fwidth}s}  {_first_comment(path)}")
     return EXIT_OK
 
 
@@ -350,6 +354,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("trajopt: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except BrokenPipeError:  # the reader went away (`trajopt list | head`): stop quietly
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_OK
     except (TrajoptError, KeyError) as exc:
         msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
         print(f"trajopt: error: {msg}", file=sys.stderr)

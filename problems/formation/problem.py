@@ -18,7 +18,7 @@ from typing import Literal
 
 import numpy as np
 
-from problems.spec import GridSpec, decision_values
+from problems.spec import GridSpec, check_field_types, decision_values
 from trajopt.errors import ProblemValueError
 from trajopt.flows import RankineVortex, UniformFlow
 from trajopt.flows.base import Flow
@@ -42,6 +42,7 @@ class FlowSpec:
     heading: float = 0.0
 
     def __post_init__(self) -> None:
+        check_field_types(self, "flow")
         self.build()
 
     def build(self) -> Flow:
@@ -59,6 +60,7 @@ class Decision:
     rotation_rate: float | GridSpec = 0.0  # Ω of the spirograph family's rotating frame (rad per unit time)
 
     def __post_init__(self) -> None:
+        check_field_types(self, "decision")
         cd = decision_values(self.center_distance)
         rd = decision_values(self.radius)
         if not np.all(np.isfinite(decision_values(self.rotation_rate))):
@@ -81,6 +83,9 @@ class Formation:
     center_azimuth: float = 90.0  # degrees: centres on the positive imaginary axis
     direction: Literal["ccw", "cw"] = "ccw"
 
+    def __post_init__(self) -> None:
+        check_field_types(self, "formation")
+
     @property
     def sign(self) -> int:
         return 1 if self.direction == "ccw" else -1
@@ -95,6 +100,7 @@ class Vehicles:
     start: Literal["on_circle"] = "on_circle"
 
     def __post_init__(self) -> None:
+        check_field_types(self, "vehicles")
         if self.n < 1:
             raise ProblemValueError("vehicles.n", f"must be >= 1, got {self.n}")
         if not (math.isfinite(self.u_max) and self.u_max > 0):
@@ -110,6 +116,7 @@ class Steering:
     nu_max: float = math.pi / 2
 
     def __post_init__(self) -> None:
+        check_field_types(self, "steering")
         if not (math.isfinite(self.gain) and self.gain > 0):
             raise ProblemValueError("steering.gain", f"must be a finite number > 0, got {self.gain}")
         if not (math.isfinite(self.nu_max) and self.nu_max > 0):
@@ -127,6 +134,7 @@ class Observability:
     rtol: float = 1e-10
 
     def __post_init__(self) -> None:
+        check_field_types(self, "observability")
         if not (math.isfinite(self.horizon) and self.horizon > 0):
             raise ProblemValueError("observability.horizon", f"must be a finite number > 0, got {self.horizon}")
         if not 0 < self.perturbation < 1:
@@ -146,6 +154,7 @@ class Simulation:
     engine: Literal["fused", "numpy"] = "fused"
 
     def __post_init__(self) -> None:
+        check_field_types(self, "simulation")
         if not (math.isfinite(self.dt) and self.dt > 0):
             raise ProblemValueError("simulation.dt", f"must be a finite number > 0, got {self.dt}")
 
@@ -158,8 +167,9 @@ class SolverSpec:
     n_jobs: int = 2
 
     def __post_init__(self) -> None:
-        if self.n_jobs == 0 or self.n_jobs < -1:
-            raise ProblemValueError("solver.n_jobs", f"must be >= 1 or -1 (all cores), got {self.n_jobs}")
+        check_field_types(self, "solver")
+        if not (self.n_jobs == -1 or 1 <= self.n_jobs <= 64):
+            raise ProblemValueError("solver.n_jobs", f"must be in [1, 64] or -1 (all cores), got {self.n_jobs}")
 
 
 @dataclass(frozen=True)
@@ -186,6 +196,7 @@ class FormationSelection:
 
 
     def __post_init__(self) -> None:
+        check_field_types(self, "")
         names = self.flow.build().param_names
         bad = [p for p in self.observability.observed if p not in names]
         if bad:
