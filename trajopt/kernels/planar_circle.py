@@ -296,6 +296,36 @@ def fly_circle(flow_model: str, theta_true: np.ndarray, theta_control: np.ndarra
     return X + 1j * Y, np.arctan2(HY, HX)
 
 
+def kernel_inputs(flow_model, theta, eps, r0, heading0, radius, *, center, distance, direction, gain, informed,
+                  u_max, nu_max, dt, nsteps, stall_speed, stall_time) -> tuple:
+    """The compiled Gramian kernels' positional arguments, contiguous and typed, from the
+    ``circle_gramians`` keywords (shared by this kernel and the lane-parallel one)."""
+    theta = np.ascontiguousarray(theta, dtype=float)
+    b, g = theta.shape
+    eps = np.ascontiguousarray(np.broadcast_to(eps, (b, g)), dtype=float)
+    r0 = np.asarray(r0, dtype=complex).reshape(b, -1)
+    n = r0.shape[1]
+    h0 = np.exp(1j * np.asarray(heading0, dtype=float).reshape(b, n))
+    radius = np.ascontiguousarray(np.broadcast_to(radius, (b,)), dtype=float)
+    if center is not None:
+        mode = MODE_CENTER
+        c = np.broadcast_to(np.asarray(center, dtype=complex), (b,))
+        c0x, c0y, dist = np.ascontiguousarray(c.real), np.ascontiguousarray(c.imag), np.zeros(b)
+    elif distance is not None:
+        mode = MODE_DISTANCE
+        c0x, c0y = np.zeros(b), np.zeros(b)
+        dist = np.ascontiguousarray(np.broadcast_to(distance, (b,)), dtype=float)
+    else:
+        mode, c0x, c0y, dist = MODE_FREE, np.zeros(b), np.zeros(b), np.zeros(b)
+    inf = np.ones(n) if informed is None else np.ascontiguousarray(informed, dtype=float)
+    stall_steps = np.iinfo(np.int64).max if not np.isfinite(stall_time) else max(1, int(round(stall_time / dt)))
+    return (FLOW_IDS[flow_model], theta, eps,
+            np.ascontiguousarray(r0.real), np.ascontiguousarray(r0.imag),
+            np.ascontiguousarray(h0.real), np.ascontiguousarray(h0.imag),
+            radius, float(direction), mode, c0x, c0y, dist, float(gain), inf,
+            float(u_max), float(nu_max), float(dt), int(nsteps), float(stall_speed), stall_steps)
+
+
 def circle_gramians(
     flow_model: str,
     theta: np.ndarray,
@@ -338,29 +368,7 @@ def circle_gramians(
     (W, status) : Gramians of shape (B, G, G) and status codes (B,) (0 ok, 1 non-finite,
         3 stalled: a vehicle slower than ``stall_speed`` for ``stall_time``).
     """
-    theta = np.ascontiguousarray(theta, dtype=float)
-    b, g = theta.shape
-    eps = np.ascontiguousarray(np.broadcast_to(eps, (b, g)), dtype=float)
-    r0 = np.asarray(r0, dtype=complex).reshape(b, -1)
-    n = r0.shape[1]
-    h0 = np.exp(1j * np.asarray(heading0, dtype=float).reshape(b, n))
-    radius = np.ascontiguousarray(np.broadcast_to(radius, (b,)), dtype=float)
-    if center is not None:
-        mode = MODE_CENTER
-        c = np.broadcast_to(np.asarray(center, dtype=complex), (b,))
-        c0x, c0y, dist = np.ascontiguousarray(c.real), np.ascontiguousarray(c.imag), np.zeros(b)
-    elif distance is not None:
-        mode = MODE_DISTANCE
-        c0x, c0y = np.zeros(b), np.zeros(b)
-        dist = np.ascontiguousarray(np.broadcast_to(distance, (b,)), dtype=float)
-    else:
-        mode, c0x, c0y, dist = MODE_FREE, np.zeros(b), np.zeros(b), np.zeros(b)
-    inf = np.ones(n) if informed is None else np.asarray(informed, dtype=float)
-    stall_steps = np.iinfo(np.int64).max if not np.isfinite(stall_time) else max(1, int(round(stall_time / dt)))
-    return _circle_gramians(
-        FLOW_IDS[flow_model], theta, eps,
-        np.ascontiguousarray(r0.real), np.ascontiguousarray(r0.imag),
-        np.ascontiguousarray(h0.real), np.ascontiguousarray(h0.imag),
-        radius, float(direction), mode, c0x, c0y, dist, float(gain), inf,
-        float(u_max), float(nu_max), float(dt), int(nsteps), float(stall_speed), stall_steps,
-    )
+    return _circle_gramians(*kernel_inputs(
+        flow_model, theta, eps, r0, heading0, radius, center=center, distance=distance, direction=direction,
+        gain=gain, informed=informed, u_max=u_max, nu_max=nu_max, dt=dt, nsteps=nsteps, stall_speed=stall_speed,
+        stall_time=stall_time))

@@ -33,7 +33,7 @@ import numpy as np
 
 from trajopt.kernels.fastmath import pow_core
 from trajopt.kernels.planar_circle import (
-    FLOW_IDS, FLOW_RANKINE, MODE_CENTER, MODE_DISTANCE, MODE_FREE, STATUS_NONFINITE, STATUS_OK, STATUS_STALLED,
+    FLOW_RANKINE, MODE_CENTER, MODE_DISTANCE, STATUS_NONFINITE, STATUS_OK, STATUS_STALLED, kernel_inputs,
 )
 
 __all__ = ["circle_gramians_soa", "DEFAULT_CHUNK"]
@@ -412,31 +412,9 @@ def circle_gramians_soa(
     within 16 ulp of ``numpy.power`` for ``ρ/r_max ≤ 100`` and ``μ ≤ 1``; everything else is the
     same arithmetic as the reference kernel up to operation order.
     """
-    theta = np.ascontiguousarray(theta, dtype=float)
-    b, g = theta.shape
-    eps = np.ascontiguousarray(np.broadcast_to(eps, (b, g)), dtype=float)
-    r0 = np.asarray(r0, dtype=complex).reshape(b, -1)
-    n = r0.shape[1]
-    h0 = np.exp(1j * np.asarray(heading0, dtype=float).reshape(b, n))
-    radius = np.ascontiguousarray(np.broadcast_to(radius, (b,)), dtype=float)
-    if center is not None:
-        mode = MODE_CENTER
-        c = np.broadcast_to(np.asarray(center, dtype=complex), (b,))
-        c0x, c0y, dist = np.ascontiguousarray(c.real), np.ascontiguousarray(c.imag), np.zeros(b)
-    elif distance is not None:
-        mode = MODE_DISTANCE
-        c0x, c0y = np.zeros(b), np.zeros(b)
-        dist = np.ascontiguousarray(np.broadcast_to(distance, (b,)), dtype=float)
-    else:
-        mode, c0x, c0y, dist = MODE_FREE, np.zeros(b), np.zeros(b), np.zeros(b)
-    inf = np.ones(n) if informed is None else np.ascontiguousarray(informed, dtype=float)
-    stall_steps = np.iinfo(np.int64).max if not np.isfinite(stall_time) else max(1, int(round(stall_time / dt)))
     if int(chunk) < 1:
         raise ValueError(f"chunk must be a positive number of candidates, got {chunk}")
-    return _circle_gramians_soa(
-        FLOW_IDS[flow_model], theta, eps,
-        np.ascontiguousarray(r0.real), np.ascontiguousarray(r0.imag),
-        np.ascontiguousarray(h0.real), np.ascontiguousarray(h0.imag),
-        radius, float(direction), mode, c0x, c0y, dist, float(gain), inf,
-        float(u_max), float(nu_max), float(dt), int(nsteps), float(stall_speed), stall_steps, int(chunk),
-    )
+    return _circle_gramians_soa(*kernel_inputs(
+        flow_model, theta, eps, r0, heading0, radius, center=center, distance=distance, direction=direction,
+        gain=gain, informed=informed, u_max=u_max, nu_max=nu_max, dt=dt, nsteps=nsteps, stall_speed=stall_speed,
+        stall_time=stall_time), int(chunk))
