@@ -14,11 +14,13 @@ from trajopt.vehicles import heading_for_course
 
 # targets.md, Chapter 5, Fig 5.4: one vehicle, radius 10, Rankine (30, 0.6, 0.8), ±20 %.
 FIG_5_4 = {
-    "unobservable_below": 20.0,   # ξ = ∞ for |c0| < r_max − radius
-    "argmin": 28.0,               # minimum at |c0|* ≈ 28
-    "argmin_tolerance": 1.0,      # one grid spacing of the 0..80 scan
+    "unobservable_below": 20.0,   # ξ = ∞ for |c0| < r_max − radius (and at the tangent circle, 20)
+    "argmin": 28.0,               # minimum at |c0|* ≈ 28: the unit grid's node, exactly
     "grows_beyond": 40.0,         # ξ increases for |c0| > 40
 }
+# Fig 5.6 on the coarse grid below (centre distance every 4, radius every 2): the optimum's
+# centre is the node nearest r_max = 30 (28 or 32, half a spacing away); "small" radius.
+FIG_5_6_COARSE = {"r_max": 30.0, "center_tolerance": 2.0, "radius_at_most": 15.0}
 LOG10_XI_STEP_TOLERANCE = 0.0043  # 1 % in ξ
 
 
@@ -33,10 +35,14 @@ def test_fig_5_4_reproduction(fig54):
     assert result.success
     d = result.map.center_distance.values
     xi = result.map.unobservability_index.values[:, 0]
-    inside = d < FIG_5_4["unobservable_below"]
+    np.testing.assert_array_equal(d, np.arange(0.0, 81.0))  # the unit grid the claims are pinned on
+    # the optimum on the unit grid: a ±10 % perturbation instead of ±20 % moves it to 29
+    assert result.x["center_distance"] == FIG_5_4["argmin"]
+    assert d[np.nanargmin(np.where(np.isfinite(xi), xi, np.nan))] == FIG_5_4["argmin"]
+    # the ∞ boundary between 20 and 21: circles inside or tangent to r_max leave μ unobservable
+    inside = d <= FIG_5_4["unobservable_below"]
     assert np.all(np.isinf(xi[inside])), "μ must be unobservable for circles inside r_max"
-    assert np.all(np.isfinite(xi[d > FIG_5_4["unobservable_below"]]))
-    assert abs(result.x["center_distance"] - FIG_5_4["argmin"]) <= FIG_5_4["argmin_tolerance"]
+    assert np.all(np.isfinite(xi[~inside]))
     beyond = d >= FIG_5_4["grows_beyond"]
     assert np.all(np.diff(xi[beyond]) > 0)
     assert result.map.status.values.max() == 0
@@ -119,8 +125,10 @@ def test_fig_5_6_pattern_subsets_ordered_by_geometry():
     assert np.all(np.isinf(xi[strictly_inside]))
     med = {k: np.median(np.log10(xi[(sub == k) & np.isfinite(xi)])) for k in ("crossing", "enclosing", "outside")}
     assert med["crossing"] < med["enclosing"] < med["outside"]
-    assert abs(result.x["center_distance"] - 30.0) <= 8.0
-    assert result.x["radius"] <= 15.0
+    np.testing.assert_allclose(np.diff(ds.center_distance.values), 4.0)
+    c = FIG_5_6_COARSE
+    assert abs(result.x["center_distance"] - c["r_max"]) <= c["center_tolerance"]
+    assert result.x["radius"] <= c["radius_at_most"]
     assert sub[np.unravel_index(np.nanargmin(np.where(np.isfinite(xi), xi, np.nan)), xi.shape)] == "crossing"
 
 

@@ -1,40 +1,27 @@
-"""Write a solved study to a directory: result.json, map.nc, figures and index.html."""
+"""Write a solved study to a folder: result.json, run.json, problem.toml, map.nc, figures, index.html.
+
+The folder is staged beside its target and renamed into place when complete (a failed write
+leaves the previous report as it was); the page is rendered from the saved files by
+:func:`trajopt.report.page.render_run`, the same code that ``trajopt report DIR`` rebuilds it with.
+"""
 
 from __future__ import annotations
 
-import html
 import json
 import shutil
 import tempfile
+from collections.abc import Callable, Sequence
 from pathlib import Path
-
+from typing import Any
 
 from trajopt.report.figures import plot_map
+from trajopt.report.page import read_run, render_run
+from trajopt.report.provenance import Provenance, file_digest, find_seeds, now, software_versions, source_commit
+from trajopt.report.toml_text import dumps, plain
 
-__all__ = ["write_report", "replace_dir"]
+__all__ = ["write_report", "replace_dir", "problem_text", "write_page"]
 
-
-def _table(d: dict) -> str:
-    rows = "".join(f"<tr><th>{html.escape(str(k))}</th><td>{html.escape(json.dumps(v) if not isinstance(v, str) else v)}</td></tr>"
-                   for k, v in d.items())
-    return f"<table>{rows}</table>"
-
-
-def _validation_html(v: dict | None) -> str:
-    """The verdict as a table of checks, then the rest of the validation summary."""
-    if not v:
-        return "<p>not run</p>"
-    rows = "".join(
-        f"<tr class='{'passed' if c['passed'] else 'failed'}'><th>{html.escape(c['name'])}</th>"
-        f"<td>{'passed' if c['passed'] else 'FAILED'}</td><td>{html.escape(json.dumps(c['value']))}</td>"
-        f"<td>{html.escape(c['kind'].replace('_', ' '))} {html.escape(json.dumps(c['tolerance'])) if c['kind'] != 'holds' else ''}</td>"
-        f"<td>{html.escape(c.get('detail', ''))}</td></tr>"
-        for c in v.get("checks", []))
-    head = "<tr><th>check</th><th>verdict</th><th>value</th><th>tolerance</th><th>what it means</th></tr>"
-    verdict = "passed" if v.get("passed") else "failed"
-    rest = {k: x for k, x in v.items() if k not in ("checks", "passed")}
-    return (f"<p>Verdict: <b class='{verdict}'>{verdict}</b></p><table>{head}{rows}</table>"
-            + (_table(rest) if rest else ""))
+Figures = Callable[[Any, Path], list[tuple[str, Path]]]
 
 
 def replace_dir(staged: Path, out: Path) -> None:
@@ -52,7 +39,44 @@ def replace_dir(staged: Path, out: Path) -> None:
         shutil.rmtree(old, ignore_errors=True)
 
 
-def write_report(result, out: str | Path, *, figures=None) -> dict[str, Path]:
+def problem_text(problem: Any, problem_file: str | Path | None, overrides: Sequence[str]) -> tuple[str | None, dict]:
+    """The problem as TOML, and its table.
+
+    The file's own text (comments kept) when it was solved as written; with overrides, the
+    table after applying them, under a comment naming the file and the overrides; for a problem
+    built in Python, its dataclass fields.
+    """
+    from problems.spec import apply_overrides, read_toml
+
+    if problem_file is not None:
+        table = apply_overrides(read_toml(problem_file), list(overrides))
+        if not overrides:
+            return Path(problem_file).read_text(encoding="utf-8"), table
+        head = f"# {Path(problem_file).name} with " + " ".join(f"--set {o}" for o in overrides) + "\n"
+        return head + dumps(table), table
+    if problem is None:
+        return None, {}
+    try:
+        table = plain(problem)
+    except (TypeError, ValueError):
+        return None, {}
+    if not isinstance(table, dict):
+        return None, {}
+    return "# built in Python\n" + dumps(table), table
+
+
+def write_page(folder: Path) -> Path:
+    """Render ``folder/index.html`` from the folder's saved files (written via a temporary file)."""
+    page = render_run(read_run(folder))
+    target = folder / "index.html"
+    staged = folder / ".index.html.tmp"
+    staged.write_text(page, encoding="utf-8")
+    staged.replace(target)
+    return target
+
+
+def write_report(result, out: str | Path, *, figures: Figures | None = None, problem_file: str | Path | None = None,
+                 overrides: Sequence[str] = (), method: str | None = None, started: str | None = None) -> dict[str, Any]:
     """Write ``result`` to ``out``, atomically.
 
     The report is written to a temporary folder beside ``out`` and moved into place when it is
@@ -66,18 +90,30 @@ def write_report(result, out: str | Path, *, figures=None) -> dict[str, Path]:
         Output directory (created).
     figures : callable, optional
         ``(result, out_dir) -> list[(title, path)]`` drawing study-specific figures.
+    problem_file : path, optional
+        The problem file solved (saved as ``problem.toml`` with ``overrides`` applied, and
+        hashed into ``run.json``).
+    overrides : sequence of str
+        The ``key.path=value`` overrides applied to it.
+    method : str, optional
+        The solver method, for the provenance record.
+    started : str, optional
+        When the run started (ISO 8601); default now.
 
     Returns
     -------
     dict
-        Paths written, by kind (``result``, ``map``, ``figures``, ``html``).
+        Paths written, by kind (``result``, ``map``, ``figures``, ``html``, ``run``, ``problem``).
     """
     final = Path(out)
     final.parent.mkdir(parents=True, exist_ok=True)
     staged = Path(tempfile.mkdtemp(prefix=f".{final.name}.tmp-", dir=final.parent))
     staged.chmod(0o755)  # mkdtemp makes it private; a report is for reading
+    started = started or now()
     try:
         written = _write(result, staged, figures)
+        written.update(_write_provenance(result, staged, written, problem_file, overrides, method, started))
+        written["html"] = write_page(staged)
         replace_dir(staged, final)
     except BaseException:
         shutil.rmtree(staged, ignore_errors=True)
@@ -85,13 +121,33 @@ def write_report(result, out: str | Path, *, figures=None) -> dict[str, Path]:
     return {k: ([final / p.name for p in v] if isinstance(v, list) else final / v.name) for k, v in written.items()}
 
 
-def _write(result, out: Path, figures) -> dict[str, object]:
-    """Write every file of the report into the (empty, temporary) folder ``out``."""
-    written: dict[str, object] = {}
+def _write_provenance(result, out: Path, written: dict, problem_file, overrides, method, started) -> dict[str, Path]:
+    """``problem.toml`` and ``run.json``."""
+    paths: dict[str, Path] = {}
+    text, table = problem_text(getattr(result, "problem", None), problem_file, overrides)
+    if text is not None:
+        (out / "problem.toml").write_text(text, encoding="utf-8")
+        paths["problem"] = out / "problem.toml"
+    stats = getattr(result, "stats", None) or {}
+    record = Provenance(
+        problem_file=None if problem_file is None else str(Path(problem_file).resolve()),
+        problem_sha256=None if problem_file is None else file_digest(problem_file),
+        overrides=list(overrides), seeds=find_seeds(table),
+        method=method or (stats.get("method") if isinstance(stats, dict) else None),
+        versions=software_versions(), commit=source_commit(), started=started, finished=now(),
+        figures=[[caption, p.name] for caption, p in written.pop("captions", [])])
+    (out / "run.json").write_text(json.dumps(record.to_dict(), indent=2) + "\n", encoding="utf-8")
+    paths["run"] = out / "run.json"
+    return paths
+
+
+def _write(result, out: Path, figures: Figures | None) -> dict[str, Any]:
+    """Write the result, the objective map and the figures into the (empty, temporary) folder ``out``."""
+    written: dict[str, Any] = {}
     figs: list[tuple[str, Path]] = []
     if result.map is not None:
         ds = result.map.copy()
-        for v in ds.data_vars:  # netCDF has no inf-aware attrs issue, but keep values as they are
+        for v in ds.data_vars:
             ds[v].attrs["note"] = "inf marks an unobservable candidate (sigma_min zero to rtol)"
         ds.to_netcdf(out / "map.nc", engine="h5netcdf")
         written["map"] = out / "map.nc"
@@ -104,29 +160,11 @@ def _write(result, out: Path, figures) -> dict[str, object]:
     if figures is not None:
         figs.extend(figures(result, out))  # may add study summaries to result.extra
     doc = result.to_dict()
-    (out / "result.json").write_text(json.dumps(doc, indent=2) + "\n")
+    title = getattr(getattr(result, "problem", None), "title", "")
+    if title and "title" not in doc:
+        doc = {"title": title, **doc}
+    (out / "result.json").write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
     written["result"] = out / "result.json"
-    written["figures"] = [p for _, p in figs]
-    title = html.escape(getattr(result.problem, "title", "") or str(doc.get("study")))
-    imgs = "".join(f"<figure><img src='{html.escape(p.name)}' alt='{html.escape(t)}'><figcaption>{html.escape(t)}</figcaption></figure>"
-                   for t, p in figs)
-    extra = {k: v for k, v in doc.items() if k not in ("study", "status", "message", "x", "objective", "stats", "validation")}
-    validation = _validation_html(doc.get("validation"))
-    page = f"""<!doctype html><html><head><meta charset="utf-8"><title>{title}</title>
-<style>body{{font-family:sans-serif;max-width:60em;margin:2em auto;}}table{{border-collapse:collapse;margin:1em 0}}
-th,td{{border:1px solid #ccc;padding:.25em .6em;text-align:left;vertical-align:top}}img{{max-width:100%}}
-.status-optimal,.status-feasible,.passed{{color:#070}}.status-infeasible,.status-solver_error,.status-validation_failed,.failed{{color:#a00}}</style></head><body>
-<h1>{title}</h1>
-<p>Study <code>{html.escape(str(doc.get('study')))}</code> — status
-<b class="status-{html.escape(doc['status'])}">{html.escape(doc['status'])}</b>: {html.escape(doc['message'])}</p>
-<h2>Decision</h2>{_table(doc['x'])}<p>Objective: {html.escape(json.dumps(doc['objective']))}</p>
-{imgs}
-<h2>Closed-loop validation</h2>{validation}
-<h2>Details</h2>{_table(extra) if extra else '<p>none</p>'}
-<h2>Solver statistics</h2>{_table(doc['stats'])}
-<p>Files: <a href="result.json">result.json</a>{' · <a href="map.nc">map.nc</a>' if 'map' in written else ''}</p>
-</body></html>
-"""
-    (out / "index.html").write_text(page)
-    written["html"] = out / "index.html"
+    written["figures"] = [Path(p) for _, p in figs]
+    written["captions"] = [(t, Path(p)) for t, p in figs]
     return written

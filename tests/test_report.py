@@ -1,0 +1,221 @@
+"""Reports: a run folder holds everything its page shows; ``trajopt report DIR...`` rebuilds and
+combines pages from those files; ``trajopt report --reproductions`` indexes each figure's target
+beside the measured checks and skips up-to-date runs."""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from trajopt.cli import EXIT_INPUT, EXIT_OK, main
+from trajopt.report.index import combine, rebuild
+from trajopt.report.page import read_run
+from trajopt.report.provenance import PACKAGES, find_seeds
+from trajopt.report.reproductions import reproduction_files, run_reproductions, up_to_date
+from trajopt.report.targets import BUILTIN, expand_figures, figures_of, parse_targets, targets_for
+from trajopt.report.toml_text import dumps
+
+ROOT = Path(__file__).resolve().parents[1]
+SMALL = "decision.center_distance={start=25.0, stop=30.0, num=2}"
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory) -> Path:
+    """One small Fig 5.4 run written by ``trajopt run`` (two candidates, validated)."""
+    out = tmp_path_factory.mktemp("runs") / "fig54"
+    assert main(["run", "rankine_circle_center", "--quiet", "--out", str(out), "--set", SMALL]) == EXIT_OK
+    return out
+
+
+def _sections(page: str) -> list[str]:
+    return re.findall(r"<h2>(.*?)</h2>", page)
+
+
+def test_run_folder_holds_everything_the_page_shows(run_dir):
+    assert {"index.html", "result.json", "run.json", "problem.toml", "map.nc"} <= {p.name for p in run_dir.iterdir()}
+    run = json.loads((run_dir / "run.json").read_text())
+    assert set(PACKAGES) <= set(run["versions"]) and run["versions"]["numpy"] != "not installed"
+    assert run["overrides"] == [SMALL] and run["method"] == "grid" and len(run["problem_sha256"]) == 64
+    problem = tomllib.loads((run_dir / "problem.toml").read_text())
+    assert problem["decision"]["center_distance"] == {"start": 25.0, "stop": 30.0, "num": 2}  # overrides applied
+    page = (run_dir / "index.html").read_text()
+    assert _sections(page) == ["Result", "Validation verdict", "Figures", "Details", "Solver statistics", "Problem",
+                               "Provenance", "Files"]
+    doc = json.loads((run_dir / "result.json").read_text())
+    for check in doc["validation"]["checks"]:  # every check of the verdict is on the page
+        assert f"<th>{check['name']}</th>" in page
+    for caption, name in run["figures"]:
+        assert f"src='{name}'" in page and (run_dir / name).is_file()
+    assert "casadi" in page and "[decision.center_distance]" in page and "seed" in page
+
+
+def test_every_check_of_the_verdict_has_a_row(run_dir, monkeypatch):
+    """A check left out of the page's verdict table is caught: rows are counted against result.json."""
+    page = (run_dir / "index.html").read_text()
+    checks = json.loads((run_dir / "result.json").read_text())["validation"]["checks"]
+    rows = re.findall(r"<tr class='(passed|failed)'><th>", page)
+    assert len(rows) == len(checks) >= 3
+
+
+def test_rebuild_gives_the_same_page_from_the_saved_files(run_dir, tmp_path):
+    copy = tmp_path / "copy"
+    shutil.copytree(run_dir, copy)
+    before = (copy / "index.html").read_text()
+    (copy / "index.html").unlink()
+    assert main(["report", str(copy)]) == EXIT_OK
+    assert (copy / "index.html").read_text() == before
+
+
+def test_a_report_without_run_json_still_rebuilds(run_dir, tmp_path):
+    """A folder written before run.json existed: figures found by name, provenance marked absent."""
+    copy = tmp_path / "old"
+    shutil.copytree(run_dir, copy)
+    (copy / "run.json").unlink()
+    (copy / "problem.toml").unlink()
+    page = rebuild(copy).read_text()
+    assert "predates run.json" in page and "not saved with this report" in page
+    assert page.count("<img") == len(list(copy.glob("*.png")))
+    assert "href='run.json'" not in page
+
+
+def test_combine_copies_runs_into_one_self_contained_folder(run_dir, tmp_path):
+    other = tmp_path / "fig54"
+    shutil.copytree(run_dir, other)
+    out = tmp_path / "combined"
+    assert main(["report", str(run_dir), str(other), "--out", str(out)]) == EXIT_OK
+    index = (out / "index.html").read_text()
+    assert sorted(p.name for p in out.iterdir()) == ["fig54", "fig54-2", "index.html"]
+    for href in re.findall(r"href='([^']+)'", index):
+        assert not re.match(r"^[a-z]+:|^/", href) and (out / href).is_file()
+    assert index.count("passed") >= 2
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["report"], "DIR"),
+    (["report", "no/such/folder"], "not a report folder"),
+    (["report", "--only", "x"], "--reproductions"),
+    (["report", "--reproductions", "--only", "no_such_file"], "matches no reproduction"),
+    (["report", "--reproductions", "some/dir"], "not both"),
+])
+def test_bad_report_arguments_are_one_line(args, needle, capsys):
+    assert main(args) == EXIT_INPUT
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and needle in err[0]
+
+
+def test_a_folder_that_is_not_a_run_is_refused(tmp_path, capsys):
+    (tmp_path / "result.json").write_text("[1, 2]")
+    assert main(["report", str(tmp_path)]) == EXIT_INPUT
+    assert "not a trajopt result" in capsys.readouterr().err
+
+
+def test_problem_toml_round_trips():
+    from problems import load_problem
+    from problems.spec import read_toml
+    from trajopt.report.toml_text import plain
+
+    for name in ("rankine_circle_center", "prototype_slots", "wake_observability", "adaptive_moderate"):
+        table = read_toml(ROOT / "problems" / f"{name}.toml")
+        assert tomllib.loads(dumps(table)) == table
+        built = plain(load_problem(ROOT / "problems" / f"{name}.toml"))
+        assert tomllib.loads(dumps(built))["study"] == table["study"]
+    assert tomllib.loads(dumps({"a": float("inf"), "b": {"c": [1, 2]}, "d": None})) == {"a": float("inf"), "b": {"c": [1, 2]}}
+
+
+def test_seeds_are_found_anywhere_in_the_table():
+    assert find_seeds({"seed": 3, "estimator": {"first_seed": 0, "seeds": 2}, "x": {"seed": True}}) == \
+        {"seed": 3, "estimator.first_seed": 0}
+
+
+# --- reproductions ---------------------------------------------------------------------------
+
+def test_figure_numbers_and_targets():
+    assert expand_figures("5.10–5.11") == ["5.10", "5.11"]
+    assert expand_figures("7.7–7.9") == ["7.7", "7.8", "7.9"]
+    assert expand_figures("5.9/5.11") == ["5.9", "5.11"]
+    rows = parse_targets("| figure | setting | what must hold |\n|---|---|---|\n"
+                         "| 5.4 | radius 10 | ξ = ∞ for |c0| < 20; minimum at |c0|* ≈ 28 |\n")
+    assert rows[0].figure == "5.4" and rows[0].must_hold == "ξ = ∞ for |c0| < 20; minimum at |c0|* ≈ 28"
+    assert [t.figure for t in targets_for(["5.11"], list(BUILTIN))] == ["5.10–5.11"]
+
+
+def test_every_reproduction_file_has_a_target_row():
+    reps = reproduction_files()
+    assert len(reps) >= 20
+    names = {r.name for r in reps}
+    assert {"rankine_circle_center", "rankine_circle_map", "prototype_slots"} <= names
+    assert "guidance_comparison" not in names and "calibration_bootstrap" not in names  # not a figure
+    for r in reps:
+        assert targets_for(list(r.figures), list(BUILTIN)), f"{r.name} names Fig {r.figures}, which has no target"
+
+
+def test_builtin_targets_match_the_reference_when_it_is_beside_the_checkout():
+    ref = ROOT.parent / "shared" / "reference" / "targets.md"
+    if not ref.is_file():
+        pytest.skip(f"no reference targets at {ref}")
+    assert parse_targets(ref.read_text()) == list(BUILTIN)
+
+
+@pytest.fixture
+def small_problems(tmp_path) -> Path:
+    """A folder with a two-candidate Fig 5.4 reproduction and a file that is not a reproduction."""
+    d = tmp_path / "problems"
+    d.mkdir()
+    text = (ROOT / "problems" / "rankine_circle_center.toml").read_text()
+    text = re.sub(r"center_distance = \{[^}]*\}", "center_distance = { start = 25.0, stop = 30.0, num = 2 }", text)
+    (d / "fig54_small.toml").write_text(text)
+    (d / "not_a_figure.toml").write_text("# A question of our own\n" + text.split("\n", 2)[2])
+    return d
+
+
+def test_reproductions_index_target_beside_measured_and_skip_up_to_date(small_problems, tmp_path, capsys):
+    out = tmp_path / "repro"
+    args = ["report", "--reproductions", "--problems", str(small_problems), "--out", str(out), "--quiet"]
+    assert main([*args, "--only", "fig54_*"]) == EXIT_OK
+    first = capsys.readouterr().out
+    assert "reproduction 1/1: fig54_small (Fig 5.4)" in first and "up to date" not in first
+    index = (out / "index.html").read_text()
+    assert "minimum at |c0|* ≈ 28" in index  # the target from the reference
+    doc = json.loads((out / "fig54_small" / "result.json").read_text())
+    for check in doc["validation"]["checks"]:  # beside every measured check
+        assert f"{check['name']} = " in index
+    assert ">pass<" in index and "href='fig54_small/index.html'" in index
+    assert "not_a_figure" not in index
+    assert up_to_date(out / "fig54_small", small_problems / "fig54_small.toml")
+    stamp = (out / "fig54_small" / "run.json").stat().st_mtime_ns
+    assert main(args) == EXIT_OK  # rerun: skipped, page rewritten
+    assert "fig54_small (Fig 5.4): up to date" in capsys.readouterr().out
+    assert (out / "fig54_small" / "run.json").stat().st_mtime_ns == stamp
+    (small_problems / "fig54_small.toml").write_text((small_problems / "fig54_small.toml").read_text() + "\n")
+    assert not up_to_date(out / "fig54_small", small_problems / "fig54_small.toml")  # edited: runs again
+
+
+def test_a_failing_reproduction_is_listed_and_the_others_still_run(small_problems, tmp_path, capsys):
+    from trajopt.errors import ProblemValueError
+
+    calls = []
+
+    def solve(rep, folder):
+        calls.append(rep.name)
+        raise ProblemValueError("flow.r_max", "made to fail")
+
+    bad = small_problems / "another_fig.toml"
+    bad.write_text((small_problems / "fig54_small.toml").read_text())
+    page, outcomes = run_reproductions(tmp_path / "r", problems_dir=small_problems, solve=solve)
+    assert calls == ["another_fig", "fig54_small"]
+    assert [o.state for o in outcomes] == ["error", "error"]
+    assert page.read_text().count("FAIL") == 2 and "made to fail" in page.read_text()
+
+
+def test_figures_of_reads_the_opening_comment(tmp_path):
+    f = tmp_path / "x.toml"
+    for first, figs in [("# Fig 6.4(d-f) (§6.5.1): formation", ["6.4"]), ("# Figs 7.5–7.6: nine", ["7.5", "7.6"]),
+                        ("# Fig 6.2, physically sized wake: Gamma_L = 0.05", ["6.2"]), ("# Comparison (§6.5.2)", []),
+                        ("study = 'x'", [])]:
+        f.write_text(first + "\n")
+        assert figures_of(f) == figs, first

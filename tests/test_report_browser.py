@@ -1,0 +1,78 @@
+"""Generated pages load in headless Chromium with every image and link resolving and a clean console.
+
+Needs Debian's ``chromium`` (``.ci/run`` installs it); without it the test is skipped with the
+reason, except under CI (``CI`` set), where a missing browser is a failure.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from pathlib import Path
+
+import pytest
+
+from trajopt.cli import EXIT_OK, main
+from trajopt.report.browser import Browser, check_site, find_chromium
+
+ROOT = Path(__file__).resolve().parents[1]
+
+if find_chromium() is None:
+    if os.environ.get("CI"):
+        pytest.fail("chromium is not installed: .ci/run must install it", pytrace=False)
+    pytest.skip("chromium is not installed (apt-get install -y chromium)", allow_module_level=True)
+
+
+@pytest.fixture(scope="module")
+def site(tmp_path_factory) -> Path:
+    """Two runs combined into one index, and a reproductions index of a small Fig 5.4 file."""
+    base = tmp_path_factory.mktemp("site")
+    small = "decision.center_distance={start=25.0, stop=30.0, num=2}"
+    assert main(["run", "rankine_circle_center", "--quiet", "--out", str(base / "a"), "--set", small]) == EXIT_OK
+    assert main(["run", "rankine_circle_center", "--quiet", "--no-validate", "--out", str(base / "b"),
+                 "--set", small, "--set", "flow.r_max=31"]) == EXIT_OK
+    assert main(["report", str(base / "a"), str(base / "b"), "--out", str(base / "combined")]) == EXIT_OK
+    problems = base / "problems"
+    problems.mkdir()
+    text = (ROOT / "problems" / "rankine_circle_center.toml").read_text()
+    (problems / "fig54_small.toml").write_text(
+        re.sub(r"center_distance = \{[^}]*\}", "center_distance = { start = 25.0, stop = 30.0, num = 2 }", text))
+    assert main(["report", "--reproductions", "--quiet", "--problems", str(problems), "--out", str(base / "repro")]) == EXIT_OK
+    return base
+
+
+@pytest.fixture(scope="module")
+def browser():
+    with Browser() as b:
+        yield b
+
+
+@pytest.mark.parametrize("start, pages", [("combined/index.html", 3), ("repro/index.html", 2), ("a/index.html", 1)])
+def test_pages_load_cleanly(site, browser, start, pages):
+    checks = check_site(site / start, browser=browser)
+    assert len(checks) == pages, [c.path for c in checks]
+    for c in checks:
+        assert c.problems == [], f"{c.path}: {c.problems}"
+        assert c.title
+    runs = [c for c in checks if c.path.parent != (site / start).parent or pages == 1]
+    assert all(c.images >= 1 for c in runs), [(c.path, c.images) for c in runs]
+    assert all(len(c.links) >= 3 for c in runs)
+
+
+def test_the_checker_sees_a_broken_image_a_dead_link_an_absolute_link_and_a_console_error(site, browser, tmp_path):
+    import shutil
+
+    page_dir = tmp_path / "broken"
+    shutil.copytree(site / "a", page_dir)
+    png = next(page_dir.glob("*.png"))
+    png.unlink()
+    (page_dir / "run.json").unlink()
+    html = (page_dir / "index.html").read_text()
+    html = html.replace("</body>", "<a href='https://example.org/x'>x</a><script>console.error('boom')</script></body>")
+    (page_dir / "index.html").write_text(html)
+    (c,) = check_site(page_dir / "index.html", browser=browser)
+    text = "\n".join(c.problems)
+    assert f"image did not load: {png.name}" in text
+    assert "link target missing: run.json" in text
+    assert "link is not relative: https://example.org/x" in text
+    assert "console error: boom" in text
