@@ -110,13 +110,16 @@ def _set_aside(out: Path) -> None:
 
 def _run(args: argparse.Namespace) -> int:
     """``trajopt run``: progress bars as ``--quiet`` says, for this run only."""
+    from trajopt import progress
     from trajopt.sweep import set_progress
 
     set_progress(not args.quiet)
+    progress.set_enabled(not args.quiet)
     try:
         return _run_file(args)
     finally:
         set_progress(True)
+        progress.set_enabled(True)
 
 
 def _run_file(args: argparse.Namespace) -> int:
@@ -134,7 +137,8 @@ def _run_file(args: argparse.Namespace) -> int:
         _stage(f"solving {study_of(problem).name} ({path})")
         result = run_study(problem, args.method, validate=not args.no_validate, **options)
         _stage(f"writing the report to {out}")
-        written = write_report(result, out, figures=study_of(problem).figures)
+        written = write_report(result, out, figures=study_of(problem).figures, problem_file=path,
+                               overrides=args.set or [], method=(result.stats or {}).get("method"))
     except BaseException as exc:
         if not isinstance(exc, TrajoptError):  # bad input is refused before anything is touched
             _set_aside(out)
@@ -272,6 +276,49 @@ def _bench(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _report(args: argparse.Namespace) -> int:
+    """``trajopt report``: rebuild run pages, combine runs into one index, or run the reproductions."""
+    from trajopt import progress
+    from trajopt.report.index import combine, rebuild
+
+    progress.set_enabled(not args.quiet)
+    try:
+        if args.reproductions:
+            if args.dirs:
+                raise ProblemValueError("DIR", "give either run folders or --reproductions, not both")
+            from trajopt.report.reproductions import run_reproductions
+
+            out = Path(args.out) if args.out else Path("reports") / "reproductions"
+            page, outcomes = run_reproductions(out, only=args.only or [], force=args.force,
+                                               problems_dir=args.problems, targets_file=args.targets)
+            print(f"wrote {page}")
+            failed = [o for o in outcomes if o.state == "error"]
+            for o in failed:
+                print(f"trajopt: reproduction failed: {o.reproduction.name}: {o.message}", file=sys.stderr)
+            return EXIT_SOLVER if failed else EXIT_OK
+        if args.only or args.force or args.problems or args.targets:
+            raise ProblemValueError("--only", "--only, --force, --problems and --targets go with --reproductions")
+        if not args.dirs:
+            raise ProblemValueError("DIR", "give one or more run folders (or --reproductions)")
+        if len(args.dirs) == 1 and not args.out:
+            print(f"wrote {rebuild(args.dirs[0])}")
+            return EXIT_OK
+        out = Path(args.out) if args.out else Path("reports") / "combined"
+        _check_out_dir(out)
+        print(f"wrote {combine(args.dirs, out)}")
+        return EXIT_OK
+    finally:
+        progress.set_enabled(True)
+
+
+def _docs(args: argparse.Namespace) -> int:
+    """``trajopt docs problem-files``: the problem-file reference, as markdown on stdout."""
+    from trajopt.report.reference import problem_file_reference
+
+    sys.stdout.write(problem_file_reference())
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="trajopt", description="Observability-based trajectory and sensor design.")
     sub = p.add_subparsers(dest="command", required=True)
@@ -292,6 +339,20 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--out", help="NetCDF file (default reports/<file stem>_sweep.nc)")
     sw.add_argument("--quiet", action="store_true", help="no progress bar")
     sw.set_defaults(func=_sweep)
+    rp = sub.add_parser("report", help="rebuild run reports from their folders, combine several, or run the reproductions")
+    rp.add_argument("dirs", nargs="*", metavar="DIR", help="run folders written by `trajopt run`")
+    rp.add_argument("--out", help="combined report folder (default reports/combined; reports/reproductions)")
+    rp.add_argument("--reproductions", action="store_true",
+                    help="run every problem file whose opening comment names a figure, and index target against measured")
+    rp.add_argument("--only", action="append", metavar="PATTERN", help="with --reproductions: only these names (shell patterns)")
+    rp.add_argument("--force", action="store_true", help="with --reproductions: rerun up-to-date runs too")
+    rp.add_argument("--problems", metavar="DIR", help="with --reproductions: a folder of problem files (default: the shipped ones)")
+    rp.add_argument("--targets", metavar="FILE", help="with --reproductions: a targets.md (default: the reference's, built in)")
+    rp.add_argument("--quiet", action="store_true", help="no progress bars (stage lines and errors only)")
+    rp.set_defaults(func=_report)
+    dc = sub.add_parser("docs", help="print generated documentation (problem-files: the problem-file reference)")
+    dc.add_argument("topic", choices=["problem-files"])
+    dc.set_defaults(func=_docs)
     ls = sub.add_parser("list", help="list the studies and the shipped problem files")
     ls.set_defaults(func=_list)
     b = sub.add_parser("bench", help="run benchmark entries (all, or the named ones)")
