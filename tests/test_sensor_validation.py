@@ -154,3 +154,128 @@ def test_problem_fields_are_checked_under_their_file_names(build, field, error):
     with pytest.raises(error) as exc:
         build()
     assert exc.value.field == field
+
+
+# ---------------------------------------------------------------------- the placement validated by the loop
+CLOSED_LOOP_SHORT = dict(closed_loop=True, closed_loop_duration=14.0, closed_loop_transient=7.0, closed_loop_seeds=2)
+
+
+def _with_closed_loop(result, **fields):
+    p = result.problem
+    return dataclasses.replace(result, problem=dataclasses.replace(p, validation=dataclasses.replace(
+        p.validation, **(CLOSED_LOOP_SHORT | fields))))
+
+
+def _closed_loop_checks(v) -> dict:
+    return {c.name: c for c in v.verdict.checks if c.name.startswith("closed_loop_")}
+
+
+@pytest.fixture(scope="module")
+def closed_loop_validation(solved):
+    r = _with_closed_loop(solved["prototype_slots"])
+    return r, validate(r)
+
+
+def test_the_ensemble_reproduces_the_single_loop():
+    from problems.lateral_line_loop.scenarios import setup
+    from problems.sensor.closed_loop import loop_problem
+    from trajopt.control.estimation_loop import run_matrix_loop
+    from trajopt.estimation.matrix_filter import MatrixGridFilter
+    from trajopt.lateral_line.ensemble import run_loop_ensemble
+
+    p = loop_problem("station_holding_high_re", (84.9, -105.6, 130.7, -161.0), (156.3, -170.7), duration=3.0,
+                     transient=1.0, seeds=2)
+    s = setup(p)
+    sig = p.sensors.sigmas()
+    pred = np.asarray(s.likelihood.prediction)
+    pstd = (s.process_std["y_obs"], s.process_std["d"])
+    q0 = p.initial_values()
+    thetas = np.stack([s.truth_theta(q) for q in q0])
+    np.testing.assert_allclose(s.probe.measure_many(s.truth_flow, thetas),
+                               np.stack([s.probe.measure(s.truth_flow, t) for t in thetas]), rtol=1e-13, atol=1e-15)
+    make = lambda: MatrixGridFilter(s.grid.axes, pred, sig, pstd, boundary=p.filter.boundary)  # noqa: E731
+    ens = run_loop_ensemble(lambda q: s.probe.measure_many(s.truth_flow, np.stack([s.truth_theta(v) for v in q])),
+                            [make() for _ in q0], axis=0, names=s.grid.names, q0=q0, law=s.law, sign=s.sign,
+                            steps=p.loop.steps, dt=p.loop.dt, measurement_std=sig,
+                            rngs=[np.random.default_rng(5 + k) for k in range(q0.size)])
+    for k, tr in enumerate(ens):
+        one = run_matrix_loop(lambda q: s.probe.measure(s.truth_flow, s.truth_theta(q)), make(), axis=0,
+                              names=s.grid.names, q0=float(q0[k]), law=s.law, sign=s.sign, steps=p.loop.steps,
+                              dt=p.loop.dt, measurement_std=sig, rng=np.random.default_rng(5 + k))
+        np.testing.assert_allclose(tr.q, one.q, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(tr.estimate["d"], one.estimate["d"], rtol=0, atol=1e-12)
+        assert tr.final_q == pytest.approx(one.final_q, abs=1e-12)
+
+
+def test_closed_loop_figures_follow_from_the_traces(closed_loop_validation):
+    """Settling time, steady-state and estimate error recomputed here from the runs, and the
+    tolerance (1 + margin) · prototype + floor from the prototype's recomputed figure."""
+    r, v = closed_loop_validation
+    checks = _closed_loop_checks(v)
+    assert len(checks) == 6
+    margin = r.problem.validation.closed_loop_margin
+    tr_all = v.traces.closed_loop
+    for scenario, floors in (("rheotaxis", (1.0, 0.25)), ("station_holding_high_re", (1.0, 0.125))):
+        s = v.summary["closed_loop"][scenario]
+        band, target = s["band"], s["target"]
+        figs = {}
+        for arm in ("design", "prototype"):
+            runs = tr_all[scenario][arm]
+            assert len(runs) == 3 and np.ptp([t.q[0] for t in runs]) > 1.0  # nominal + 2 seeded starts
+            settle, steady, est = [], [], []
+            for t in runs:
+                e = np.abs(t.q - target)
+                out = np.flatnonzero(e > band)
+                settle.append(0.0 if out.size == 0 else (t.t[out[-1]] + t.dt if out[-1] < e.size - 1 else np.inf))
+                w = t.t >= 7.0
+                steady.append(np.mean(e[w]))
+                est.append(np.mean(np.abs(t.estimate[t.axis][w] - t.q[w])))
+            figs[arm] = {"settling_time": np.median(settle), "steady_state_error": np.mean(steady),
+                         "estimate_error": np.mean(est)}
+            for name, val in figs[arm].items():
+                assert s[arm][name] == pytest.approx(val, rel=1e-12, abs=1e-12)
+        for name, floor in zip(("settling_time", "steady_state_error", "estimate_error"), (floors[0], floors[1], floors[1])):
+            c = checks[f"closed_loop_{scenario}_{name}"]
+            assert c.tolerance == pytest.approx((1 + margin) * figs["prototype"][name] + floor, rel=1e-12)
+            assert c.value == pytest.approx(figs["design"][name], rel=1e-12)
+            assert c.passed == (figs["design"][name] <= c.tolerance)
+
+
+def test_the_prototype_against_itself_passes_and_a_poor_array_fails(solved):
+    from problems.sensor.closed_loop import prototype_arrays
+
+    r = solved["prototype_slots"]
+    same = _with_closed_loop(dataclasses.replace(r, x=dict(prototype_arrays())), closed_loop_margin=0.0)
+    checks = _closed_loop_checks(validate(same))
+    for name, c in checks.items():  # same angles, starts and noise: identical figures, tolerance = figure + floor
+        floor = 1.0 if name.endswith("settling_time") else (0.25 if "rheotaxis" in name else 0.125)
+        assert c.passed and c.tolerance - c.value == pytest.approx(floor, rel=1e-9)
+    # two flow sensors on the rear flanks and the two rearmost pressure slots: α is barely observable
+    poor = _with_closed_loop(dataclasses.replace(r, x={"flow_sensors_deg": (45.0, -45.0), "pressure_sensors_deg": (122.3, -122.3)}))
+    failed = {n for n, c in _closed_loop_checks(validate(poor)).items() if not c.passed}
+    assert "closed_loop_rheotaxis_estimate_error" in failed
+
+
+def test_closed_loop_figure_is_drawn(solved, closed_loop_validation, tmp_path):
+    r, v = closed_loop_validation
+    names = {p.name for _, p in figures(r.with_validation(v), tmp_path)}
+    assert "closed_loop_comparison.png" in names
+
+
+@pytest.mark.parametrize("fields, field", [
+    (dict(closed_loop_transient=30.0), "validation.closed_loop_transient"),
+    (dict(closed_loop_duration=-1.0), "validation.closed_loop_duration"),
+    (dict(closed_loop_seeds=1000), "validation.closed_loop_seeds"),
+    (dict(closed_loop_margin=-0.1), "validation.closed_loop_margin"),
+    (dict(closed_loop_noise="loud"), "validation.closed_loop_noise"),
+])
+def test_closed_loop_fields_are_checked(fields, field):
+    with pytest.raises(ProblemValueError) as exc:
+        ValidationSpec(**fields)
+    assert exc.value.field == field
+
+
+def test_closed_loop_needs_squared_normal_flow_sensors():
+    with pytest.raises(ProblemValueError) as exc:
+        load_problem("sensor_config_montecarlo", overrides=["validation.closed_loop=true"])
+    assert exc.value.field == "validation.closed_loop"

@@ -241,9 +241,43 @@ def rheotaxis_marginals_figure(result, out: Path) -> Captioned:
     return _save(fig, out / "rheotaxis_marginals.png", "grid-filter marginals during rheotaxis (Fig 7.9c–d)")
 
 
+def closed_loop_figure(result, out: Path) -> Captioned:
+    """The design against the prototype in the loops of Figs 7.9–7.10: every run's error, and the
+    three compared figures side by side with the verdict's tolerance."""
+    traces = getattr(_traces(result), "closed_loop", None)
+    if not traces:
+        return []
+    summ = _summary(result)["closed_loop"]
+    names = ("settling_time", "steady_state_error", "estimate_error")
+    fig, axes = _plt().subplots(2, len(traces), figsize=(6.0 * len(traces), 6.4), dpi=110, squeeze=False)
+    for col, (scenario, arms) in enumerate(traces.items()):
+        s = summ[scenario]
+        ax = axes[0, col]
+        for arm, color in (("design", "C0"), ("prototype", "C1")):
+            for k, tr in enumerate(arms[arm]):
+                ax.plot(tr.t, tr.q - s["target"], color=color, lw=0.7, label=arm if k == 0 else None)
+        for sign in (1, -1):
+            ax.axhline(sign * s["band"], color="0.4", ls=":", lw=0.8)
+        unit = "deg" if scenario == "rheotaxis" else "cm"
+        _label(ax, "t (s)", f"q − target ({unit})", f"{scenario}: every run (dotted: the settling band)", legend=8)
+        bx = axes[1, col]
+        table = s["comparison"]
+        xs = np.arange(len(names))
+        d = [table[n]["design"] for n in names]
+        pr = [table[n]["prototype"] for n in names]
+        tol = [table[n]["tolerance"] for n in names]
+        bx.bar(xs - 0.2, np.where(np.isfinite(d), d, np.nan), 0.4, color="C0", label="design")
+        bx.bar(xs + 0.2, np.where(np.isfinite(pr), pr, np.nan), 0.4, color="C1", label="prototype")
+        bx.plot(xs - 0.2, tol, "k_", ms=18, mew=2, label="tolerance on the design")
+        bx.set_xticks(xs, ["settling (s)", f"steady error ({unit})", f"estimate error ({unit})"], fontsize=8)
+        _label(bx, "", "", f"{scenario}: design against prototype", legend=7)
+    return _save(fig, out / "closed_loop_comparison.png",
+                 "the design against the prototype layout in closed loop (rheotaxis, Fig 7.9; station-holding, Fig 7.10)")
+
+
 #: the figures in report order
 FIGURES = (design_figure, metric_curves_figure, optimal_angle_figure, heuristic_figure, kl_histogram_figure,
-           likelihood_figures, kl_sym_figures, rheotaxis_figure, rheotaxis_marginals_figure)
+           likelihood_figures, kl_sym_figures, rheotaxis_figure, rheotaxis_marginals_figure, closed_loop_figure)
 
 
 def figures(result, out_dir) -> Captioned:

@@ -318,6 +318,9 @@ class Objective:
 
 #: Sensors per random configuration assumed by the size budget of ``validation.n_random``.
 _MAX_CONFIG_SENSORS = 32
+#: Bounds on the closed-loop comparison (runs are stepped together; memory grows with both).
+_MAX_CLOSED_LOOP_S = 600.0
+_MAX_CLOSED_LOOP_SEEDS = 100
 
 
 @dataclass(frozen=True)
@@ -337,6 +340,16 @@ class ValidationSpec:
     ``rheotaxis_sigma_flow`` (flow-measurement units) and ``rheotaxis_sigma_pressure`` (kPa),
     and process-noise variance rates ``Σ_p`` ((m/s)²/s, rad²/s; the per-step variance is
     ``Σ_p dt``). ``seed`` seeds the random configurations and the rheotaxis noise.
+
+    ``closed_loop`` validates the design by the loop (``problems/sensor/closed_loop.py``): the
+    lateral-line scenarios ``rheotaxis.toml`` (Fig 7.9) and ``station_holding_high_re.toml``
+    (Fig 7.10) flown with the design's angles and with the prototype's, ``closed_loop_duration`` s
+    each (steady state after ``closed_loop_transient`` s), the nominal start and
+    ``closed_loop_seeds`` seeded ones; the design fails if a figure is worse than
+    ``(1 + closed_loop_margin)`` times the prototype's plus a floor. ``closed_loop_noise``:
+    ``"scenario"`` (the loop files' σ_f, σ_p) or ``"design"`` (this problem's
+    ``flow_sensors.sigma``, ``pressure_sensors.sigma``). The loops measure the squared normal
+    flow (7.12), so the design's flow sensors must be ``normal_sq``.
     """
 
     U: GridSpec = field(default_factory=lambda: GridSpec(0.01, 0.6, 60))
@@ -356,6 +369,12 @@ class ValidationSpec:
     rheotaxis_sigma_flow: float = 0.02
     rheotaxis_sigma_pressure: float = 0.08
     rheotaxis_process_var: tuple[float, ...] = (0.025, 0.05)
+    closed_loop: bool = False
+    closed_loop_duration: float = 20.0
+    closed_loop_transient: float = 10.0
+    closed_loop_seeds: int = 5
+    closed_loop_margin: float = 0.25
+    closed_loop_noise: Literal["scenario", "design"] = "scenario"
 
     def __post_init__(self) -> None:
         self._check_grids()
@@ -370,6 +389,23 @@ class ValidationSpec:
         _flag("validation.modalities", self.modalities)
         _flag("validation.rheotaxis", self.rheotaxis)
         self._check_rheotaxis()
+        self._check_closed_loop()
+
+    def _check_closed_loop(self) -> None:
+        _flag("validation.closed_loop", self.closed_loop)
+        dur = _positive("validation.closed_loop_duration", self.closed_loop_duration, "s")
+        tr = _positive("validation.closed_loop_transient", self.closed_loop_transient, "s")
+        if not tr < dur:
+            raise ProblemValueError("validation.closed_loop_transient", f"must be shorter than closed_loop_duration "
+                                                                        f"({dur:g} s), got {tr:g}")
+        if dur > _MAX_CLOSED_LOOP_S:
+            raise ProblemValueError("validation.closed_loop_duration", f"must be <= {_MAX_CLOSED_LOOP_S:g} s, got {dur:g}")
+        if _count("validation.closed_loop_seeds", self.closed_loop_seeds) > _MAX_CLOSED_LOOP_SEEDS:
+            raise ProblemValueError("validation.closed_loop_seeds", f"must be <= {_MAX_CLOSED_LOOP_SEEDS}, "
+                                                                    f"got {self.closed_loop_seeds}")
+        if _real("validation.closed_loop_margin", self.closed_loop_margin) < 0:
+            raise ProblemValueError("validation.closed_loop_margin", f"must be >= 0, got {self.closed_loop_margin}")
+        _choice("validation.closed_loop_noise", self.closed_loop_noise, ("scenario", "design"))
 
     def _check_grids(self) -> None:
         for name in ("U", "alpha_deg", "kl_map_U", "kl_map_alpha_deg"):
@@ -456,6 +492,10 @@ class SensorPlacement:
         if self.objective.robust != "nominal" and self.envelope.points().shape[0] < 2:
             raise ProblemValueError("envelope", f"robust = {self.objective.robust!r} needs an envelope of two or more points")
         self.truth_index()  # the operating point must be a validation-grid node
+        if self.validation.closed_loop and self.flow_sensors.n > 0 and self.flow_sensors.measurement != "normal_sq":
+            raise ProblemValueError("validation.closed_loop", f"the loops measure the squared normal flow (7.12): "
+                                                              f"flow_sensors.measurement must be 'normal_sq', got "
+                                                              f"{self.flow_sensors.measurement!r}")
 
     # --- models ---------------------------------------------------------------------------
     def build_foil(self) -> JoukowskiFoil:

@@ -43,6 +43,12 @@ The verdict holds a placement to these checks (each tolerance and why):
     written ζ/K_α; with ψ entering (7.29) multiplied by K_α the bound is ζ, and the two agree
     at the K_α = 1 of Fig 7.9.) The bound is a consequence of the law, not a tolerance.
 
+* with ``validation.closed_loop``, the design against the prototype in the loops of Figs 7.9 and
+  7.10 (:mod:`problems.sensor.closed_loop`): ``closed_loop_<scenario>_{settling_time,
+  steady_state_error, estimate_error}`` — the design's figure at most ``(1 + margin)`` times the
+  prototype's plus a floor (one time constant of the law; half a cell of the filter's grid), with
+  the same starts and noise draws for both arrays.
+
 The summary keeps the one-shot posteriors, the single-sensor envelope (Figs 7.3–7.4), the Monte
 Carlo (Fig 7.6) and the modality maps (Figs 7.7–7.8); the traces keep what the figures draw.
 """
@@ -91,6 +97,8 @@ class SensorTraces:
         ``array name → {modality: log posterior (nU, nα)}`` (Fig 7.7).
     rheotaxis : RheotaxisTrace or None
         The closed loop (Fig 7.9).
+    closed_loop : dict or None
+        ``scenario → arm → list of LoopTrace`` of the design-against-prototype loops.
     """
 
     envelope_curve: dict | None = None
@@ -98,6 +106,7 @@ class SensorTraces:
     kl_random: np.ndarray | None = None
     likelihoods: dict = field(default_factory=dict)
     rheotaxis: object | None = None
+    closed_loop: dict | None = None
 
 
 # ---------------------------------------------------------------------- the design and its objective
@@ -335,5 +344,10 @@ def validate(result) -> Validation:
     if p.validation.rheotaxis:
         rh_checks, summary["rheotaxis"], traces["rheotaxis"] = _rheotaxis(p, x)
         checks += rh_checks
+    if p.validation.closed_loop:
+        from problems.sensor.closed_loop import validate_by_loop
+
+        cl_checks, summary["closed_loop"], traces["closed_loop"] = validate_by_loop(p, x)
+        checks += cl_checks
     summary["problem"] = p.describe()
     return Validation(Verdict(tuple(checks)), summary, SensorTraces(**traces))

@@ -60,10 +60,21 @@ class SensorProbe:
 
     def measure(self, flow: FoilFlow, theta: ArrayLike) -> NDArray[np.float64]:
         """β (7.14) at one parameter vector ``theta`` of ``flow``, shape (N_f + N_m,)."""
-        th = np.asarray(theta, dtype=float)
-        f = flow.velocity(self._z, th)
+        return self.measure_many(flow, np.asarray(theta, dtype=float)[None, :])[0]
+
+    def measure_many(self, flow: FoilFlow, thetas: ArrayLike) -> NDArray[np.float64]:
+        """β (7.14) at ``R`` parameter vectors at once, shape (R, N_f + N_m).
+
+        Parameters
+        ----------
+        flow : FoilFlow
+        thetas : array_like, shape (R, G)
+            One parameter vector of ``flow`` per row (e.g. one per closed-loop run).
+        """
+        th = np.asarray(thetas, dtype=float)
+        f = flow.velocity(self._z[None, :], th[:, None, :])  # (R, S)
         nf = self.line.n_flow
-        c = np.real(np.conj(self._n) * f[:nf])
-        p = -0.5 * self.line.rho * KPA_PER_PA * (f[nf:].real ** 2 + f[nf:].imag ** 2)
+        c = np.real(np.conj(self._n) * f[:, :nf])
+        p = -0.5 * self.line.rho * KPA_PER_PA * (f[:, nf:].real ** 2 + f[:, nf:].imag ** 2)
         i, j = self._pairs
-        return np.concatenate([c * c, p[i] - p[j]])
+        return np.concatenate([c * c, p[:, i] - p[:, j]], axis=1)
