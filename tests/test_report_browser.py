@@ -1,12 +1,11 @@
 """Generated pages load in headless Chromium with every image and link resolving and a clean console.
 
-Needs Debian's ``chromium`` (``.ci/run`` installs it); without it the test is skipped with the
-reason, except under CI (``CI`` set), where a missing browser is a failure.
+Needs Debian's ``chromium``: ``.ci/run`` installs it when absent (and fails if it cannot), so CI
+always runs these; elsewhere, without it, the module is skipped with the reason.
 """
 
 from __future__ import annotations
 
-import os
 import re
 from pathlib import Path
 
@@ -18,9 +17,7 @@ from trajopt.report.browser import Browser, check_site, find_chromium
 ROOT = Path(__file__).resolve().parents[1]
 
 if find_chromium() is None:
-    if os.environ.get("CI"):
-        pytest.fail("chromium is not installed: .ci/run must install it", pytrace=False)
-    pytest.skip("chromium is not installed (apt-get install -y chromium)", allow_module_level=True)
+    pytest.skip("chromium is not installed (apt-get install -y chromium; .ci/run installs it)", allow_module_level=True)
 
 
 @pytest.fixture(scope="module")
