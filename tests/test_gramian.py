@@ -1,4 +1,4 @@
-"""Gramian library: linear known answers, symmetry/PSD, ε→0 convergence, metrics, additivity."""
+"""Gramian library: linear known answers, a quadratic map's exact Gramian, ε→0 convergence, metrics, additivity."""
 
 import numpy as np
 import pytest
@@ -73,18 +73,45 @@ def test_linear_empirical_gramian_converges_to_lyapunov_closed_form():
     assert np.all(np.abs(orders - 2) < 0.1)  # trapezoid rule: second order
 
 
+def _quadratic_outputs(th, t):
+    """Outputs quadratic in the parameters (nonlinear in time): central differences are exact."""
+    a, b, c = th[:, 0:1], th[:, 1:2], th[:, 2:3]
+    return np.stack([a * b * np.sin(t) + c**2 * np.exp(-t), a**2 * t + b * c * np.cos(2 * t) - 0.5 * b**2], axis=-1)
+
+
+def _quadratic_sensitivities(theta, t):
+    """∂y/∂θ of :func:`_quadratic_outputs`, shape (K, P, G), written out by hand."""
+    a, b, c = theta
+    s = np.zeros((t.size, 2, 3))
+    s[:, 0, 0] = b * np.sin(t)
+    s[:, 0, 1] = a * np.sin(t)
+    s[:, 0, 2] = 2 * c * np.exp(-t)
+    s[:, 1, 0] = 2 * a * t
+    s[:, 1, 1] = c * np.cos(2 * t) - b
+    s[:, 1, 2] = b * np.cos(2 * t)
+    return s
+
+
 @settings(max_examples=25, deadline=None)
 @given(seed=st.integers(0, 10_000))
-def test_empirical_gramian_is_symmetric_psd_for_a_nonlinear_map(seed):
+def test_empirical_gramian_of_a_quadratic_map_is_its_sensitivity_gramian(seed):
+    """(2.15) for outputs quadratic in θ: (β^{+i} − β^{−i}) / (2 ε_i) is ∂y/∂θ_i exactly, so for
+    any ε (different per parameter) the empirical Gramian equals ∫ Sᵀ S dτ under the same
+    trapezoid rule, with S written by hand. Symmetry and PSD follow, but unlike them this fails
+    on a rescaled or mis-normalised Gramian (e.g. 1/(4 ε_i²) for 1/(4 ε_i ε_j))."""
     rng = np.random.default_rng(seed)
-    t = np.linspace(0, 3, 31)
+    t = np.sort(np.concatenate([[0.0, 3.0], rng.uniform(0, 3, 29)]))  # uneven grid
     theta = rng.uniform(0.5, 2.0, (4, 3))
-
-    def observe(th):
-        return np.stack([np.sin(th[:, 0:1] * t) * th[:, 1:2], np.exp(-th[:, 2:3] * t) * th[:, 0:1] ** 2], axis=-1)
-
-    w = empirical_observability_gramian(observe, theta, rng.uniform(0.01, 0.5, 3), t)
+    eps = rng.uniform(0.01, 0.5, 3)
+    w = empirical_observability_gramian(lambda th: _quadratic_outputs(th, t), theta, eps, t)
     assert w.shape == (4, 3, 3)
+    dt = np.diff(t)
+    wq = np.concatenate([[dt[0] / 2], (dt[:-1] + dt[1:]) / 2, [dt[-1] / 2]])  # trapezoid weights
+    for b in range(theta.shape[0]):
+        s = _quadratic_sensitivities(theta[b], t)
+        ref = np.einsum("k,kpi,kpj->ij", wq, s, s)
+        np.testing.assert_allclose(w[b], ref, rtol=1e-9, atol=1e-12 * np.abs(ref).max())
+        np.testing.assert_allclose(sensitivity_gramian(s, t), ref, rtol=1e-12)
     np.testing.assert_array_equal(w, np.swapaxes(w, -1, -2))
     assert np.all(np.linalg.eigvalsh(w) >= -1e-10 * np.abs(w).max())
 
