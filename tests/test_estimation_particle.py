@@ -51,21 +51,20 @@ def test_residual_gets_floor_copies_deterministically():
     assert np.all(counts >= np.floor(N * W))
 
 
-def test_offspring_test_detects_the_weight_instead_of_n_weight_bug():
-    """The residual variant that takes residuals of w rather than N w must fail the test above."""
-
-    def wrong_residual(w, rng):
-        n = w.size
-        copies = np.floor(n * w).astype(int)
-        base = np.repeat(np.arange(n), copies)
-        r = n - copies.sum()
-        resid = np.clip(w - copies, 0, None)  # the bug: w instead of N w
-        resid = resid / resid.sum()
-        extra = np.searchsorted(np.cumsum(resid), rng.random(r), side="right")
-        return np.concatenate([base, np.minimum(extra, n - 1)])
-
-    z = _zscores(_counts(wrong_residual))
-    assert np.max(np.abs(z[W > 0])) > 4.5
+def test_residual_remainder_is_drawn_in_proportion_to_the_n_weight_residuals():
+    """The library's residual scheme: beyond the floor(N w_i) deterministic copies, the
+    R = N − Σ floor(N w_i) remaining draws are multinomial with p_i = (N w_i − floor(N w_i)) / R.
+    The variant that takes residuals of w rather than N w (filterpy's) draws the remainder with
+    the wrong p and fails here; so does one that skips the deterministic copies."""
+    counts = _counts(SCHEMES["residual"])
+    floor = np.floor(N * W)
+    extra = counts - floor
+    r = N - floor.sum()
+    p = (N * W - floor) / r
+    assert np.all(extra >= 0) and np.all(extra.sum(axis=1) == r)
+    assert np.all(extra[:, p == 0] == 0)
+    z = (extra.mean(axis=0) - r * p)[p > 0] / np.sqrt(r * p[p > 0] * (1 - p[p > 0]) / counts.shape[0])
+    assert np.all(np.abs(z) < 4.5), z
 
 
 class _NearlyOne(np.random.Generator):
@@ -225,6 +224,28 @@ def test_jitter_and_process_noise_respect_constraints():
         pf.motion_update(1.0)
         pf.update(lambda p, m: -(p[:, 1] ** 2), 0.0)
         assert np.all(pf.particles[:, 0] >= 0.0)
+
+
+@pytest.mark.parametrize("scheme", list(SCHEMES))
+def test_jitter_restores_diversity_of_static_parameters_after_resampling(scheme):
+    """Resampling copies particles; the jitter (roughening) of a static parameter must leave N
+    distinct values whose spread is the resampled spread plus the jitter variance, and only on
+    the parameters it is given for. Particles uniform on [0, 1]², a likelihood sharp in both."""
+    n, sigma, jit = 4000, 0.05, 0.05
+    x0 = np.random.default_rng(11).uniform(0, 1, (n, 2))
+    pf = ParticleFilter(x0, ["a", "b"], rng=12, jitter={"a": jit}, resample=scheme, ess_threshold=1.0)
+    est = pf.update(lambda p, m: -0.5 * np.sum(((p - m) / sigma) ** 2, axis=1), np.array([0.5, 0.5]))
+    assert est.resampled
+    a, b = pf.particles[:, 0], pf.particles[:, 1]
+    # without jitter both columns hold only copies of the ancestors
+    assert np.unique(a).size == n
+    ancestors = np.unique(b).size
+    assert ancestors < 0.5 * n and np.all(np.isin(b, x0[:, 1]))
+    # var after = weighted var before (the resampled set's) + jitter², within sampling error
+    var_before = est.covariance[0, 0]
+    se = np.sqrt(2.0 / ancestors) * (var_before + jit**2)
+    assert abs(a.var() - (var_before + jit**2)) < 4 * se
+    assert abs(b.var() - est.covariance[1, 1]) < 4 * np.sqrt(2.0 / ancestors) * est.covariance[1, 1]
 
 
 def test_propagate_receives_inputs_and_rng():

@@ -154,89 +154,27 @@ def _run_file(args: argparse.Namespace) -> int:
     return EXIT_OK if result.success else EXIT_SOLVER
 
 
-def _parse_axis(text: str) -> tuple[str, list[float | int]]:
-    """``field=start:stop:num`` (an evenly spaced axis) or ``field=a,b,c`` (listed values)."""
-    if "=" not in text:
-        raise ProblemValueError("--grid", f"expected field=start:stop:num or field=a,b,c, got {text!r}")
-    name, spec = (t.strip() for t in text.split("=", 1))
-    try:
-        if ":" in spec:
-            start, stop, num = spec.split(":")
-            from problems.spec import GridSpec
-
-            return name, [float(v) for v in GridSpec(float(start), float(stop), int(num)).values()]
-        return name, [int(v) if v.strip().lstrip("+-").isdigit() else float(v) for v in spec.split(",")]
-    except ValueError as exc:
-        if isinstance(exc, TrajoptError):
-            raise ProblemValueError(f"--grid {name}", str(exc)) from None
-        raise ProblemValueError(f"--grid {name}", f"expected start:stop:num or a,b,c numbers, got {spec!r}") from None
-
-
-def sweep_task(task: tuple[str, str, tuple[str, ...]]) -> dict:
-    """Solve and validate one variant of a problem file; a failure is recorded, not raised.
-
-    ``task`` is ``(file text hash, file path, overrides)``: the hash keys the resume cache by
-    the file's content as well as by the overrides.
-    """
-    from problems import load_problem
-
-    _, path, overrides = task
-    try:
-        result = run_study(load_problem(path, list(overrides)))
-    except TrajoptError as exc:
-        return {"status": "error", "message": str(exc), "objective": float("nan"), "x": {}, "passed": float("nan")}
-    passed = float("nan") if result.validation is None else float(result.validation.passed)
-    objective = float("nan") if result.objective is None else float(result.objective)
-    x = {k: float(v) for k, v in (result.x or {}).items() if isinstance(v, (int, float))}
-    return {"status": result.status.value, "message": result.message, "objective": objective, "x": x, "passed": passed}
-
-
 def _sweep(args: argparse.Namespace) -> int:
-    import hashlib
-    import itertools
-
-    import numpy as np
-    import xarray as xr
-
-    from problems import load_problem, resolve_problem_file
-    from trajopt.sweep import parallel_map, set_progress
+    """``trajopt sweep``: :func:`trajopt.sweep_run.run_sweep` with one stdout line per stage."""
+    from trajopt.sweep import set_progress
+    from trajopt.sweep_run import run_sweep
 
     set_progress(not args.quiet)
-    path = resolve_problem_file(args.file)
-    axes = dict(_parse_axis(t) for t in args.grid or [])
-    if not axes:
-        raise ProblemValueError("--grid", "give at least one field=start:stop:num")
-    load_problem(path, [f"{k}={v[0]!r}" for k, v in axes.items()])  # refuse a bad field before any work
-    digest = hashlib.sha256(Path(path).read_bytes()).hexdigest()
-    combos = list(itertools.product(*axes.values()))
-    tasks = [(digest, str(path), tuple(f"{k}={v!r}" for k, v in zip(axes, c))) for c in combos]
-    n_jobs = max(1, min(args.n_jobs, len(tasks), os.cpu_count() or 1))
-    _stage(f"sweeping {len(tasks)} variants of {path} on {n_jobs} worker(s)")
-    # by its importable name, also under ``python -m trajopt.cli``: the resume cache is keyed by
-    # the function's module, which would otherwise be ``__main__``
-    from trajopt.cli import sweep_task as task_function
-
-    rows = parallel_map(task_function, tasks, n_jobs=n_jobs, backend=None if n_jobs == 1 else "loky",
-                        cache_dir=args.cache_dir or None, desc="variants")
-    shape = tuple(len(v) for v in axes.values())
-    dims = tuple(axes)
-    names = sorted({k for r in rows for k in r["x"]})
-    data = {"objective": (dims, np.array([r["objective"] for r in rows]).reshape(shape)),
-            "passed": (dims, np.array([r["passed"] for r in rows]).reshape(shape)),
-            "status": (dims, np.array([r["status"] for r in rows], dtype=object).reshape(shape))}
-    for n in names:
-        data[f"x_{n}"] = (dims, np.array([r["x"].get(n, np.nan) for r in rows]).reshape(shape))
-    ds = xr.Dataset(data, coords={k: np.asarray(v) for k, v in axes.items()}, attrs={"problem": str(path)})
-    out = Path(args.out) if args.out else Path("reports") / f"{Path(str(args.file)).stem}_sweep.nc"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    staged = out.with_name(f".{out.name}.tmp")
-    ds.to_netcdf(staged, engine="h5netcdf")
-    staged.replace(out)
-    failed = [r for r in rows if r["status"] == "error"]
-    for r in failed:
-        print(f"trajopt: sweep task failed: {r['message']}", file=sys.stderr)
-    print(f"wrote {out} ({len(rows) - len(failed)} of {len(rows)} variants ran)")
-    return EXIT_OK if not failed else EXIT_SOLVER
+    try:
+        out = Path(args.out) if args.out else Path("reports") / f"{Path(str(args.file)).stem}_sweep.nc"
+        outcome = run_sweep(args.file, args.grid or [], seeds=args.seeds, n_jobs=args.n_jobs, backend=args.backend,
+                            scheduler=args.scheduler, out=out, cache_dir=args.cache_dir or None,
+                            report=False if args.no_report else None, progress=not args.quiet, on_stage=_stage)
+    finally:
+        set_progress(True)
+    for overrides, message in outcome.failed:
+        print(f"trajopt: sweep task failed: {' '.join(overrides)}: {message}", file=sys.stderr)
+    ran = len(outcome.rows) - len(outcome.failed)
+    print(f"wrote {outcome.written['dataset']} ({ran} of {len(outcome.rows)} variants ran"
+          + (f", {outcome.resumed} from checkpoints" if outcome.resumed else "") + f"; {outcome.seconds:.1f} s)")
+    if "report" in outcome.written:
+        print(f"wrote {outcome.written['report']}")
+    return EXIT_OK if not outcome.failed else EXIT_SOLVER
 
 
 def _first_comment(path: Path) -> str:
@@ -333,10 +271,18 @@ def build_parser() -> argparse.ArgumentParser:
     r.set_defaults(func=_run)
     sw = sub.add_parser("sweep", help="solve a problem file over a grid of field values into one NetCDF dataset")
     sw.add_argument("file", help="problem file (*.toml) or the name of one")
-    sw.add_argument("--grid", action="append", metavar="FIELD=START:STOP:NUM", help="a swept field (repeatable)")
-    sw.add_argument("--n-jobs", type=int, dest="n_jobs", default=1, help="workers (capped at tasks and cores)")
-    sw.add_argument("--cache-dir", dest="cache_dir", help="resume cache: finished variants are not recomputed")
-    sw.add_argument("--out", help="NetCDF file (default reports/<file stem>_sweep.nc)")
+    sw.add_argument("--grid", action="append", metavar="FIELD=START:STOP:NUM",
+                    help="a swept field: START:STOP:NUM (ends included) or a,b,c (repeatable)")
+    sw.add_argument("--seeds", metavar="[FIELD=]START:STOP",
+                    help="seeds for the study's seed field: START:STOP is range(START, STOP), or a,b,c")
+    sw.add_argument("--n-jobs", type=int, dest="n_jobs", default=1, help="workers, -1 every core (capped at tasks and cores)")
+    sw.add_argument("--backend", default="loky", help="loky (processes on this machine, the default) or dask")
+    sw.add_argument("--scheduler", metavar="ADDRESS", help="with --backend dask: a running scheduler "
+                    "(default: a LocalCluster of --n-jobs workers)")
+    sw.add_argument("--cache-dir", dest="cache_dir", help="checkpoints (default <out without .nc>.tasks/): "
+                    "finished variants are not recomputed")
+    sw.add_argument("--out", help="NetCDF file (default reports/<file stem>_sweep.nc; the report goes beside it)")
+    sw.add_argument("--no-report", dest="no_report", action="store_true", help="write the dataset only")
     sw.add_argument("--quiet", action="store_true", help="no progress bar")
     sw.set_defaults(func=_sweep)
     rp = sub.add_parser("report", help="rebuild run reports from their folders, combine several, or run the reproductions")
