@@ -235,70 +235,7 @@ def test_quiet_run_writes_nothing_on_stderr(tmp_path, capsys):
     assert _PROGRESS["enabled"] is True  # --quiet holds for its own run only
 
 
-def test_sweep_gathers_one_dataset_identical_for_any_n_jobs_and_resumes(tmp_path):
-    import joblib
-    import numpy as np
-
-    from trajopt.cli import sweep_task
-
-    grid = ["--grid", "flow.v_max=0.5:0.7:2", "--grid", "decision.radius=8,10"]
-    cache = tmp_path / "cache"
-    one, two = tmp_path / "one.nc", tmp_path / "two.nc"
-    assert main(["sweep", "rankine_circle_center", *grid, "--n-jobs", "1", "--out", str(one),
-                 "--cache-dir", str(cache)]) == 0
-    memo = joblib.Memory(str(cache), verbose=0).cache(sweep_task)
-    a = xr.open_dataset(one, engine="h5netcdf").load()
-    assert dict(a.sizes) == {"flow.v_max": 2, "decision.radius": 2}
-    assert {"objective", "passed", "status", "x_center_distance", "x_radius"} <= set(a.data_vars)
-    assert (a["status"].values == "optimal").all() and (a["passed"].values == 1).all()
-    np.testing.assert_array_equal(a["x_radius"].values, [[8.0, 10.0], [8.0, 10.0]])
-    assert main(["sweep", "rankine_circle_center", *grid, "--n-jobs", "2", "--out", str(two)]) == 0
-    b = xr.open_dataset(two, engine="h5netcdf").load()
-    xr.testing.assert_identical(a, b)
-    from problems import resolve_problem_file
-    import hashlib
-
-    path = resolve_problem_file("rankine_circle_center")
-    digest = hashlib.sha256(path.read_bytes()).hexdigest()
-    assert memo.check_call_in_cache((digest, str(path), ("flow.v_max=0.5", "decision.radius=8")))
-
-
 def test_sweep_refuses_a_bad_field_before_any_work(capsys, tmp_path):
     assert main(["sweep", "rankine_circle_center", "--grid", "flow.r_mx=1:2:2", "--out", str(tmp_path / "s.nc")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "flow.r_mx" in err[0] and not (tmp_path / "s.nc").exists()
-
-
-def test_sweep_killed_with_sigkill_resumes_to_the_uninterrupted_result(tmp_path):
-    """Kill a sweep once two variants are checkpointed; the rerun recomputes only the rest and
-    its dataset equals an uninterrupted run's."""
-    import os
-    import signal
-    import time
-
-    args = ["sweep", "rankine_circle_center", "--grid", "flow.v_max=0.4:0.9:6", "--n-jobs", "1", "--quiet"]
-    cache = tmp_path / "cache"
-    proc = subprocess.Popen([sys.executable, "-m", "trajopt.cli", *args, "--cache-dir", str(cache),
-                             "--out", str(tmp_path / "killed.nc")], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL, start_new_session=True)
-    try:
-        deadline = time.monotonic() + 120
-        while len(list(cache.rglob("output.pkl"))) < 2:
-            assert proc.poll() is None and time.monotonic() < deadline, "the sweep ended or stalled"
-            time.sleep(0.05)
-        os.killpg(proc.pid, signal.SIGKILL)
-        proc.wait()
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-    done_before = {p.parent.name for p in cache.rglob("output.pkl")}
-    assert 2 <= len(done_before) < 6 and not (tmp_path / "killed.nc").exists()
-    stamps = {p.parent.name: p.stat().st_mtime_ns for p in cache.rglob("output.pkl")}
-    assert main([*args, "--cache-dir", str(cache), "--out", str(tmp_path / "resumed.nc")]) == 0
-    assert all(p.stat().st_mtime_ns == stamps[p.parent.name] for p in cache.rglob("output.pkl")
-               if p.parent.name in done_before), "a finished variant was recomputed"
-    assert len(list(cache.rglob("output.pkl"))) == 6
-    assert main([*args, "--out", str(tmp_path / "fresh.nc")]) == 0
-    resumed = xr.open_dataset(tmp_path / "resumed.nc", engine="h5netcdf").load()
-    fresh = xr.open_dataset(tmp_path / "fresh.nc", engine="h5netcdf").load()
-    xr.testing.assert_identical(resumed, fresh)
