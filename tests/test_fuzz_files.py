@@ -17,6 +17,7 @@ from pathlib import Path
 import pytest
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
+from hypothesis.errors import InvalidArgument
 
 import trajopt.cli
 from problems import problem_files
@@ -97,6 +98,14 @@ def documents(draw, names: list[str]) -> str:
     return text
 
 
+def _event(name: str) -> None:
+    """Count an outcome in hypothesis's statistics (outside a hypothesis test: nothing)."""
+    try:
+        event(name)
+    except InvalidArgument:
+        pass
+
+
 def _check(text: str, tmp_path: Path, capsys, monkeypatch, solve: bool = False) -> int:
     here = Path(tempfile.mkdtemp(dir=tmp_path))  # hypothesis reuses tmp_path across examples
     f = here / "fuzz.toml"
@@ -111,9 +120,9 @@ def _check(text: str, tmp_path: Path, capsys, monkeypatch, solve: bool = False) 
         code = main(["run", str(f), "--out", str(out), "--quiet"])
     except Accepted:
         capsys.readouterr()
-        event("accepted")
+        _event("accepted")
         return -1
-    event(f"exit {code}")
+    _event(f"exit {code}")
     captured = capsys.readouterr()
     assert "Traceback" not in captured.err + captured.out
     if code == EXIT_INPUT:
