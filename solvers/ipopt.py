@@ -18,6 +18,7 @@ import numpy as np
 from solvers.grid import mesh
 from solvers.options import Options, positive_float
 from solvers.result import Result, Status
+from trajopt import progress
 from trajopt.errors import ProblemTypeError, ProblemValueError
 
 __all__ = ["solve_ipopt", "IpoptOptions", "IPOPT_STATUS"]
@@ -178,8 +179,10 @@ def solve_ipopt(problem, **options) -> Result:
         return Result(Status.INFEASIBLE, "no usable candidate on the surrogate grid", stats=stats, problem=problem)
     spacing0 = np.array([s[1] - s[0] for s in spans0])
     runs = []
+    bar = progress.bar(starts * (1 + refine), "IPOPT solves", unit="solve")  # drawn on a terminal only
     for x0 in _starts(f0, mesh(grid), varying, spacing0, starts):
         x, status, it = _ipopt(interp0, x0, lo, hi, **opts)
+        bar.update(1)
         iterations += it
         statuses = [status]
         spacing = spacing0
@@ -193,9 +196,11 @@ def solve_ipopt(problem, **options) -> Result:
             box_lo = np.array([s.min() for s in spans])
             box_hi = np.array([s.max() for s in spans])
             x, status, it = _ipopt(interp, x, box_lo, box_hi, **opts)
+            bar.update(1)
             iterations += it
             statuses.append(status)
         runs.append((x, statuses))
+    bar.close()
     points = {k: (np.array([fixed[k]] * len(runs)) if k in fixed else np.array([r[0][varying.index(k)] for r in runs]))
               for k in full}
     values, vstatus = problem.evaluate(points)

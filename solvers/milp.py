@@ -37,6 +37,7 @@ from solvers.options import Options, flag, positive_float, positive_int
 from solvers.protocols import SubsetProblem
 from solvers.result import Result, Status
 from solvers.subset import Polytope, certificate_stats, prepare_relaxation
+from trajopt import progress
 from trajopt.lateral_line import DesignGramians
 from trajopt.metrics import Metric
 
@@ -181,12 +182,14 @@ def _after_round(rnd: MilpRound, state: LoopState, cuts: CutGenerator, poly: Pol
 
 def cutting_planes(model: CutModel, cuts: CutGenerator, state: LoopState, opts: MilpOptions, t0: float) -> LoopState:
     """Solve, cut, repeat — until the bound meets the incumbent or a limit is reached."""
-    while state.status is None:
-        limit, remaining = _limit(state, opts, t0)
-        if limit is not None:
-            state.status = limit
-            break
-        state.status = _after_round(model.solve(remaining), state, cuts, model.poly, opts.gap_tol)
+    with progress.bar(opts.max_rounds, "MILP rounds", unit="round") as bar:  # drawn on a terminal only
+        while state.status is None:
+            limit, remaining = _limit(state, opts, t0)
+            if limit is not None:
+                state.status = limit
+                break
+            state.status = _after_round(model.solve(remaining), state, cuts, model.poly, opts.gap_tol)
+            bar.update(1)
     return state
 
 

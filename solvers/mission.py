@@ -20,6 +20,7 @@ import xarray as xr
 from solvers.options import Options, n_jobs_field, one_of
 from solvers.protocols import MissionProblem
 from solvers.result import Result, Status
+from trajopt import progress
 from trajopt.adaptive import Mission, MissionResult, MissionSummary, run_mission
 from trajopt.errors import ProblemTypeError
 from trajopt.sweep import parallel_map
@@ -78,7 +79,8 @@ def _map(mission: Mission, res: MissionResult) -> xr.Dataset:
 
 def _single(problem: MissionProblem, seed: int, t0: float) -> Result:
     mission = problem.mission()
-    res = run_mission(mission, seed)
+    with progress.heartbeat(f"mission of {mission.iterations} optimisations"):  # no per-iteration hook to count
+        res = run_mission(mission, seed)
     stats = {"wall_time": time.perf_counter() - t0, "evaluations": res.evaluations, "iterations": len(res.chi),
              "method": "mission", "search": f"{mission.candidates.search} (stride {mission.candidates.stride})",
              "seed": seed}

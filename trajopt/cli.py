@@ -218,8 +218,10 @@ def _report(args: argparse.Namespace) -> int:
     """``trajopt report``: rebuild run pages, combine runs into one index, or run the reproductions."""
     from trajopt import progress
     from trajopt.report.index import combine, rebuild
+    from trajopt.sweep import set_progress
 
     progress.set_enabled(not args.quiet)
+    set_progress(not args.quiet)
     try:
         if args.reproductions:
             if args.dirs:
@@ -247,6 +249,7 @@ def _report(args: argparse.Namespace) -> int:
         return EXIT_OK
     finally:
         progress.set_enabled(True)
+        set_progress(True)
 
 
 def _docs(args: argparse.Namespace) -> int:

@@ -1,0 +1,106 @@
+"""Progress: bars with ETA on a terminal (MILP rounds, IPOPT solves, a mission's elapsed time),
+nothing on stderr off a terminal or under ``--quiet``, and ``--quiet`` holding for its own run only."""
+
+from __future__ import annotations
+
+import sys
+import time
+
+from trajopt import progress
+from trajopt.cli import EXIT_OK, main
+
+
+class Terminal:
+    """A stderr stand-in that says it is a terminal and keeps what is written."""
+
+    def __init__(self) -> None:
+        self.text = ""
+
+    def isatty(self) -> bool:
+        return True
+
+    def write(self, s: str) -> int:
+        self.text += s
+        return len(s)
+
+    def flush(self) -> None:
+        pass
+
+
+def _on_terminal(monkeypatch) -> Terminal:
+    """Make stderr a terminal for the rest of the test (set in the test body: pytest's capture
+    puts its own stderr back between fixture setup and the test)."""
+    term = Terminal()
+    monkeypatch.setattr(sys, "stderr", term)
+    return term
+
+
+def test_a_bar_has_a_count_and_an_eta_on_a_terminal(monkeypatch):
+    terminal = _on_terminal(monkeypatch)
+    with progress.bar(4, "rounds", unit="round", mininterval=0) as bar:
+        for _ in range(4):
+            time.sleep(0.01)
+            bar.update(1)
+    assert "rounds" in terminal.text and "/4 [" in terminal.text and "<00:" in terminal.text
+
+
+def test_no_bar_when_quiet_or_off_a_terminal(capsys, monkeypatch):
+    terminal = _on_terminal(monkeypatch)
+    progress.set_enabled(False)
+    try:
+        with progress.bar(3, "rounds") as bar:
+            bar.update(3)
+        with progress.heartbeat("mission", every=0.01):
+            time.sleep(0.05)
+    finally:
+        progress.set_enabled(True)
+    assert terminal.text == ""
+    assert not progress.shown(object())  # a stream with no isatty
+    monkeypatch.undo()
+    assert not progress.shown()  # pytest's captured stderr is no terminal
+
+
+def test_heartbeat_shows_elapsed_time(monkeypatch):
+    terminal = _on_terminal(monkeypatch)
+    with progress.heartbeat("mission of 9 optimisations", every=0.02):
+        time.sleep(0.1)
+    assert "mission of 9 optimisations: 00:00 elapsed" in terminal.text
+
+
+def test_milp_rounds_are_counted_on_a_terminal(monkeypatch):
+    terminal = _on_terminal(monkeypatch)
+    from problems import load_problem
+    from solvers import solve
+
+    result = solve(load_problem("prototype_slots"), "milp")
+    assert result.success
+    assert "MILP rounds" in terminal.text and f"{result.stats['rounds']}/200" in terminal.text
+
+
+def test_ipopt_solves_are_counted_on_a_terminal(monkeypatch):
+    terminal = _on_terminal(monkeypatch)
+    from problems import load_problem
+    from solvers import solve
+
+    problem = load_problem("rankine_circle_center", ["decision.center_distance={start=20.0, stop=40.0, num=5}",
+                                                     "observability.horizon=40.0"])
+    result = solve(problem, "ipopt", coarse=5, refine=0, starts=1)
+    assert result.stats["method"] == "ipopt"
+    assert "IPOPT solves" in terminal.text and "/1 [" in terminal.text  # one start, no refinement
+
+
+def test_run_off_a_terminal_writes_only_stage_lines(tmp_path, capsys):
+    code = main(["run", "rankine_circle_center", "--no-validate", "--out", str(tmp_path / "r"),
+                 "--set", "decision.center_distance={start=25.0, stop=30.0, num=2}"])
+    captured = capsys.readouterr()
+    assert code == EXIT_OK and captured.err == ""
+    assert [ln for ln in captured.out.splitlines() if ln.startswith("trajopt: ")] == [
+        ln for ln in captured.out.splitlines() if ln.startswith("trajopt: ")][:2]
+    assert any(ln.startswith("trajopt: solving") for ln in captured.out.splitlines())
+
+
+def test_quiet_holds_for_its_own_command_only(tmp_path, capsys):
+    from trajopt.sweep import _PROGRESS
+
+    assert main(["report", "--quiet", "no/such/dir"]) != EXIT_OK
+    assert progress.enabled() and _PROGRESS["enabled"]
