@@ -6,6 +6,9 @@
   1e-9, statuses exactly) on samples of candidates: the Fig 5.6 map (one vehicle, centre
   distance (3.77)), a three-vehicle fleet with consensus and a prescribed centre (3.71),
   uniform flow, and stalled candidates.
+* both kernels' RK4 at fourth order on a smooth closed loop (circle outside r_max, no saturation):
+  the output products recovered at every step from the accumulated Gramians converge with ratio
+  ~16 on halving dt (a second-order scheme gives ~4, and passes a comparison against dt/4).
 * (slow) the default engine's Fig 5.6 map against a dt = 0.025 reference: as accurate as the
   reference kernel, 99 % of candidates within 0.0043 in log10 ξ (the rest graze the r_max kink).
 """
@@ -182,3 +185,45 @@ def test_full_map_step_refinement():
     assert err.max() <= FULL_MAP_STEP_ERROR["max_log10"]
     assert np.percentile(err, 99) <= FULL_MAP_STEP_ERROR["p99_log10"]
     assert (err > LOG10_XI_STEP_TOLERANCE).sum() <= FULL_MAP_STEP_ERROR["above_tolerance"]
+
+
+#: RK4 order on a smooth case. Uniform flow cannot show it: the measured output is the flow at
+#: the vehicle, constant there, so the Gramian does not depend on the trajectory. A circle of
+#: radius 10 centred 60 from a (30, 0.6, 0.8) vortex stays outside r_max ± 20 % (the flow is
+#: analytic along every perturbed trajectory) and turns at ~0.1 ≪ u_max: no kink, no saturation.
+RK4_ORDER = {"order": 4.0, "tolerance": 0.25, "steps": (0.4, 0.2, 0.1), "horizon": 6.0,
+             "distance": 60.0, "radius": 10.0}
+
+
+def _output_products(kernel, dt, nsteps, th, eps, r0, h0, radius, distance):
+    """a_k = ΔF_kᵀΔF_k / (4 ε ε) at every step k, from the trapezoid-accumulated Gramians of
+    horizons 0, dt, ..., nsteps·dt: W_0 = dt/2 a_0, W_1 − W_0 = dt/2 a_1 and
+    W_k − W_{k−1} = dt/2 (a_{k−1} + a_k) for k ≥ 2. The quadrature's own O(dt²) error is thereby
+    removed; what remains is the integrator's error in the states at t_k."""
+    out, w_prev = [], None
+    for k in range(nsteps + 1):
+        w, status = kernel("rankine", th, eps, r0, h0, radius, distance=distance, dt=dt, nsteps=k)
+        assert status[0] == 0
+        if k == 0:
+            out.append(2.0 / dt * w[0])
+        else:
+            out.append(2.0 / dt * (w[0] - w_prev) - (out[-1] if k > 1 else 0.0))
+        w_prev = w[0]
+    return np.array(out)
+
+
+@pytest.mark.parametrize("kernel", [circle_gramians, circle_gramians_soa], ids=["reference", "soa"])
+def test_rk4_is_fourth_order_on_a_smooth_closed_loop(kernel):
+    c = RK4_ORDER
+    flow = RankineVortex(30.0, 0.6, 0.8)
+    d, a = np.array([c["distance"]]), np.array([c["radius"]])
+    r0, h0, _ = start_on_circle(flow, 1j * d, a, 1)
+    th = flow.params[None, :].astype(float)
+    coarse = c["steps"][0]
+    runs = [_output_products(kernel, h, int(round(c["horizon"] / h)), th, 0.2 * th, r0, h0, a, d)
+            [::int(round(coarse / h))] for h in c["steps"]]  # on the coarsest grid's times
+    scale = np.abs(runs[-1]).max()
+    err = [np.abs(runs[i] - runs[i + 1]).max() / scale for i in range(2)]
+    assert err[1] > 1e-11  # far above rounding (N² · 1e-16 through the recursion)
+    order = np.log2(err[0] / err[1])
+    assert abs(order - c["order"]) < c["tolerance"], (err, order)

@@ -37,7 +37,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from trajopt.errors import ProblemTypeError, ProblemValueError
-from trajopt.estimation import GaussianLikelihood, Grid, GridFilter, GridHistory, as_leading
+from trajopt.estimation import GaussianLikelihood, Grid, GridFilter, GridHistory, RankineLikelihood, as_leading
 from trajopt.feasibility import theorem1
 from trajopt.flows.rankine import RankineVortex, rankine_profile
 from trajopt.formations import formation_gramians, start_on_circle
@@ -118,6 +118,10 @@ class Steering:
             raise ProblemValueError("nu_max", f"must be > 0, got {self.nu_max}")
 
 
+#: how the filter evaluates the likelihood (4.32): same posterior, different cost (:class:`GridEstimator`)
+UPDATES = ("statistics", "direct")
+
+
 @dataclass(frozen=True)
 class GridEstimator:
     """The grid-based recursive Bayesian filter (2.22)–(2.25) and what it assimilates.
@@ -131,11 +135,18 @@ class GridEstimator:
         Standard deviation of each flow-velocity component measured (4.32).
     measure_every : float
         Every vehicle measures the flow once per ``measure_every`` time units.
+    update : {"statistics", "direct"}
+        How the likelihood (4.32) is evaluated; the posterior is the same up to round-off.
+        ``"statistics"``: (3.34) is linear in ``v_max``, so the prediction is evaluated on the
+        ``(r_max, μ)`` sub-grid only and reduced to sufficient statistics
+        (:class:`~trajopt.estimation.RankineLikelihood`); ``"direct"``: the residual at
+        every grid node (:class:`~trajopt.estimation.GaussianLikelihood`), the reference.
     """
 
     grid: Grid
     noise: float = 0.05
     measure_every: float = 1.0
+    update: Literal["statistics", "direct"] = "statistics"
 
     def __post_init__(self) -> None:
         if not isinstance(self.grid, Grid):
@@ -146,10 +157,14 @@ class GridEstimator:
             raise ProblemValueError("grid", f"r_max nodes must be > 0, got {self.grid.axes[0][0]}")
         _positive("noise", self.noise)
         _positive("measure_every", self.measure_every)
+        if self.update not in UPDATES:
+            raise ProblemValueError("update", f"must be one of {', '.join(UPDATES)}, got {self.update!r}")
 
-    def likelihood(self) -> GaussianLikelihood:
-        """The likelihood (4.32) of the flow measured at positions ``z`` (keyword input)."""
-        return GaussianLikelihood(_vortex_prediction, self.noise)
+    def likelihood(self) -> GaussianLikelihood | RankineLikelihood:
+        """The likelihood (4.32) of the flow measured at positions ``z`` (keyword input), as ``update`` says."""
+        if self.update == "direct":
+            return GaussianLikelihood(_vortex_prediction, self.noise)
+        return RankineLikelihood(self.grid, self.noise)
 
 
 def _vortex_prediction(params: tuple[NDArray, ...], z: NDArray) -> NDArray:

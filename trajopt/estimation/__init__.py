@@ -1,7 +1,8 @@
 """Estimation: grid-based recursive Bayesian filter, particle filter, likelihoods, divergences.
 
 The grid filter (2.22)–(2.25) holds log-probability masses on a named parameter grid and
-fuses any number of sensors and modalities by adding log-likelihoods (7.26); the particle
+fuses any number of sensors and modalities by adding log-likelihoods (7.26) (for a model linear
+in one parameter, from sufficient statistics on the grid of the others); the particle
 filter (2.26)–(2.27) keeps log weights and resamples when the effective sample size drops;
 the KL divergence (7.23) and its symmetrised form (7.27) compare densities on a grid.
 """
@@ -18,6 +19,8 @@ from trajopt.estimation.likelihood import (
     SignLikelihood,
     as_leading,
 )
+from trajopt.estimation.linear_gaussian import LinearGaussianLikelihood
+from trajopt.estimation.rankine_likelihood import RankineLikelihood
 from trajopt.estimation.motion import blur_log_density, propagate_log_density, shift_log_density
 from trajopt.estimation.particle import ParticleEstimate, ParticleFilter
 from trajopt.estimation.resampling import (
@@ -36,6 +39,8 @@ __all__ = [
     "Observation",
     "GaussianLikelihood",
     "PrecomputedGaussian",
+    "LinearGaussianLikelihood",
+    "RankineLikelihood",
     "SignLikelihood",
     "CustomLikelihood",
     "as_leading",

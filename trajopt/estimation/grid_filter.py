@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from trajopt.errors import ProblemTypeError, ProblemValueError
-from trajopt.estimation import _kernels
+from trajopt.estimation import _posterior_kernels
 from trajopt.estimation._checks import choice, fraction, per_axis
 from trajopt.estimation.grid import Grid
 from trajopt.estimation.likelihood import MISSING, Likelihood, Observation, collect_observations
@@ -62,6 +62,12 @@ class GridFilter:
         self._logp = np.empty(grid.shape)
         self._scratch = np.empty(grid.shape)
         self._prob = np.empty(grid.shape)
+        # found by every normalisation: the flat index of the most probable cell and the 1-D marginals
+        self._mode = -1
+        self._shape = np.array(grid.shape, dtype=np.int64)
+        self._marg = np.empty(int(self._shape.sum()))
+        self._marg_scratch = np.empty_like(self._marg)
+        self._marg_bounds = [(int(a), int(b)) for a, b in zip(np.cumsum(self._shape) - self._shape, np.cumsum(self._shape))]
         self.n_updates = 0
         self.set_prior(prior=prior, log_prior=log_prior)
 
@@ -95,7 +101,8 @@ class GridFilter:
         if buf is not self._scratch:
             np.copyto(self._scratch, buf)
             buf = self._scratch
-        top, nans = _kernels.log_normalise(buf.reshape(-1), self._prob.reshape(-1))
+        top, nans, mode = _posterior_kernels.log_normalise_mode(buf.reshape(-1), self._prob.reshape(-1), self._shape,
+                                                                self._marg_scratch)
         if nans:
             raise ProblemValueError(
                 field, f"log-likelihood is NaN at {nans} grid point(s); check predict; posterior unchanged"
@@ -110,6 +117,8 @@ class GridFilter:
             }[field]
             raise ProblemValueError(field, f"{what}; posterior unchanged")
         self._logp, self._scratch = self._scratch, self._logp
+        self._marg, self._marg_scratch = self._marg_scratch, self._marg
+        self._mode = mode
 
     @property
     def log_posterior(self) -> np.ndarray:
@@ -140,6 +149,11 @@ class GridFilter:
         new._logp = self._logp.copy()
         new._scratch = np.empty_like(self._scratch)
         new._prob = self._prob.copy()
+        new._mode = self._mode
+        new._shape = self._shape
+        new._marg = self._marg.copy()
+        new._marg_scratch = np.empty_like(self._marg)
+        new._marg_bounds = self._marg_bounds
         new.n_updates = self.n_updates
         return new
 
@@ -247,8 +261,11 @@ class GridFilter:
 
     # ------------------------------------------------------------------ estimates
     def map_index(self) -> tuple[int, ...]:
-        """Multi-index of the most probable cell."""
-        return tuple(int(i) for i in np.unravel_index(int(np.argmax(self._logp)), self.grid.shape))
+        """Multi-index of the most probable cell (the first in C order where several tie).
+
+        Found by the normalisation after every update (no extra pass over the grid).
+        """
+        return tuple(int(i) for i in np.unravel_index(self._mode, self.grid.shape))
 
     def map_estimate(self) -> dict[str, float]:
         """Mode of the posterior (2.23), as ``{name: value}`` at the most probable node."""
@@ -286,13 +303,12 @@ class GridFilter:
         return m
 
     def marginals(self) -> dict[str, np.ndarray]:
-        """Every 1-D marginal (masses), ``{name: ndarray (n_g,)}`` — one call per time step for plots."""
-        p = self._prob
-        g = self.grid.ndim
-        return {
-            n: p.sum(axis=tuple(j for j in range(g) if j != i)) if g > 1 else p.copy()
-            for i, n in enumerate(self.grid.names)
-        }
+        """Every 1-D marginal (masses), ``{name: ndarray (n_g,)}`` — one call per time step for plots.
+
+        Computed by the normalisation after every update (no extra pass over the grid); copies.
+        """
+        m = self._marg
+        return {n: m[a:b].copy() for n, (a, b) in zip(self.grid.names, self._marg_bounds)}
 
     def mean(self) -> dict[str, float]:
         """Posterior mean ``{name: value}``."""
