@@ -19,6 +19,7 @@ in ``stats``.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, replace
 from typing import Any
@@ -29,6 +30,7 @@ from solvers.ipopt import IPOPT_STATUS
 from solvers.options import Options, flag, positive_int
 from solvers.protocols import GuidanceProblem
 from solvers.result import Result, Status
+from trajopt import progress
 
 __all__ = ["solve_guidance", "GuidanceOptions", "GUIDANCE_STATUS", "guidance_status", "spline_values", "PlanRun",
            "FILTER_CONVERGENCE"]
@@ -138,8 +140,10 @@ def _plans(problem: GuidanceProblem, planner, stats: dict, t0: float) -> Result:
     straight = straight_path(r0, r_des, opts.horizon, opts.intervals, opts.velocity_sign)
     cost_map = planner.cost_map
     plans, rows = [], []
+    bar = progress.bar(len(problem.kappas()), "horizon plans", unit="plan")  # drawn on a terminal only
     for kappa in problem.kappas():
         plan = planner.solve(r0, r_des, kappa=kappa)
+        bar.update(1)
         plans.append(plan)
         rows.append({
             "kappa": kappa, "status": plan.status, "success": plan.success, "message": plan.message,
@@ -148,6 +152,7 @@ def _plans(problem: GuidanceProblem, planner, stats: dict, t0: float) -> Result:
             "max_deviation": float(np.max(np.linalg.norm(plan.positions - straight[1], axis=1))),
             "interpolation_error": _interpolation_error(problem, cost_map, _path_points(plan.positions)),
         })
+    bar.close()
     statuses, successes = [p.status for p in plans], [p.success for p in plans]
     status = _combined_status(statuses, successes)
     stats.update(return_status=statuses, iterations=[p.iterations for p in plans],
@@ -159,16 +164,33 @@ def _plans(problem: GuidanceProblem, planner, stats: dict, t0: float) -> Result:
                   extra={"plans": rows}, details=PlanRun(problem.kappas(), tuple(plans), straight, planner))
 
 
+class _CountedPlanner:
+    """A horizon planner that ticks a progress bar once per ``solve`` (every other attribute is the planner's)."""
+
+    def __init__(self, planner, bar) -> None:
+        self._planner, self._bar = planner, bar
+
+    def solve(self, *args, **kwargs):
+        plan = self._planner.solve(*args, **kwargs)
+        self._bar.update(1)
+        return plan
+
+    def __getattr__(self, name: str):
+        return getattr(self._planner, name)
+
+
 def _closed_loop(problem: GuidanceProblem, planner, opts: GuidanceOptions, stats: dict, t0: float) -> Result:
     from trajopt.guidance.closed_loop import RecedingHorizonLaw, run_closed_loop
 
     _, r_des = problem.endpoints()
     kappa = problem.kappas()[0]
     loop = problem.closed_loop()
-    law = RecedingHorizonLaw(planner, r_des, problem.t_execute, kappa, opts.warm_start)
-    run_start = time.perf_counter()
-    outcome = run_closed_loop(law, loop, problem.t_final)
-    run_seconds = time.perf_counter() - run_start
+    cycles = max(1, math.ceil(problem.t_final / problem.t_execute - 1e-9))
+    with progress.bar(cycles, "planning cycles", unit="cycle") as bar:  # drawn on a terminal only
+        law = RecedingHorizonLaw(_CountedPlanner(planner, bar), r_des, problem.t_execute, kappa, opts.warm_start)
+        run_start = time.perf_counter()
+        outcome = run_closed_loop(law, loop, problem.t_final)
+        run_seconds = time.perf_counter() - run_start
     record, history = outcome.record, outcome.history
     summary = outcome.summary(weight=np.asarray(planner.options.R))
     path = history.truth[:, :2]

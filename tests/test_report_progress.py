@@ -104,3 +104,13 @@ def test_quiet_holds_for_its_own_command_only(tmp_path, capsys):
 
     assert main(["report", "--quiet", "no/such/dir"]) != EXIT_OK
     assert progress.enabled() and _PROGRESS["enabled"]
+
+
+def test_receding_horizon_cycles_are_counted_on_a_terminal(monkeypatch):
+    from problems import load_problem
+    from solvers import solve
+
+    terminal = _on_terminal(monkeypatch)
+    result = solve(load_problem("formation_flight_rhc", ["guidance.t_final=3.0"]), "ipopt")
+    assert result.extra["ipopt_solves"] == 3
+    assert "planning cycles" in terminal.text and "/3 [" in terminal.text and "<00:" in terminal.text
