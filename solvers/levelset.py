@@ -32,6 +32,7 @@ from scipy.interpolate import RegularGridInterpolator
 from solvers.options import Options, flag, n_jobs_field
 from solvers.protocols import LevelSetProblem
 from solvers.result import Result, Status
+from trajopt import progress
 
 __all__ = ["solve_levelset", "LevelSetOptions", "TimedFeedback", "loop_metrics", "fly_seed", "LAWS",
            "FOLLOW_STATUS"]
@@ -72,14 +73,18 @@ class TimedFeedback:
     law : LevelSetFeedback
     """
 
-    def __init__(self, law: Any) -> None:
+    def __init__(self, law: Any, bar: Any = None) -> None:
         self.law = law
         self.seconds: list[float] = []
+        self.bar, self._t = bar, 0.0  # optional progress bar counting simulated seconds
 
     def __call__(self, t: float, estimate: np.ndarray) -> tuple[float, float]:
         begin = time.perf_counter()
         u = self.law.control(float(estimate[0]), float(estimate[1]))
         self.seconds.append(time.perf_counter() - begin)
+        if self.bar is not None and t > self._t:
+            self.bar.update(float(t) - self._t)
+            self._t = float(t)
         return u
 
 
@@ -124,11 +129,12 @@ def loop_metrics(history: Any, target: np.ndarray, log_xi: tuple[np.ndarray, np.
     }
 
 
-def _fly_levelset(problem: LevelSetProblem):
-    """The level-set law flown on a fresh loop: ``(ClosedLoopResult, command seconds)``."""
+def _fly_levelset(problem: LevelSetProblem, bar: Any = None):
+    """The level-set law flown on a fresh loop: ``(ClosedLoopResult, command seconds)``; ``bar``
+    (optional) counts the simulated seconds."""
     from trajopt.guidance.closed_loop import CommandLaw, run_closed_loop
 
-    timed = TimedFeedback(problem.feedback())
+    timed = TimedFeedback(problem.feedback(), bar)
     outcome = run_closed_loop(CommandLaw(timed, name="levelset"), problem.closed_loop(), problem.t_final)
     return outcome, np.array(timed.seconds)
 
@@ -194,7 +200,9 @@ def _closed_loop(problem: LevelSetProblem, stats: dict, t0: float) -> Result:
         message = f"infeasible: the target is unreachable from r0={start.tolist()} (masked or cut-off cell)"
         return Result(Status.INFEASIBLE, message, stats=stats, problem=problem)
     begin = time.perf_counter()
-    outcome, seconds = _fly_levelset(problem)
+    with progress.bar(float(problem.t_final), "simulated time", unit="s",  # drawn on a terminal only
+                      bar_format="{desc}: {n:.1f}/{total:.1f} s [{elapsed}<{remaining}]") as bar:
+        outcome, seconds = _fly_levelset(problem, bar)
     run_seconds = time.perf_counter() - begin
     h = outcome.history
     summary = outcome.summary(cells=float(problem.validation.convergence_cells))
@@ -259,7 +267,7 @@ def _comparison(problem: LevelSetProblem, opts: LevelSetOptions, stats: dict, t0
     backend = problem.comparison.backend or None
     items = [(problem, seed, law, opts.warm_start) for seed in problem.seeds() for law in LAWS]
     begin = time.perf_counter()
-    runs = parallel_map(fly_seed, items, n_jobs=opts.n_jobs, backend=backend)
+    runs = parallel_map(fly_seed, items, n_jobs=opts.n_jobs, backend=backend, desc="guidance runs")
     stats.update(wall_time=time.perf_counter() - t0, sweep_seconds=time.perf_counter() - begin, n_jobs=opts.n_jobs,
                  backend=backend or "default", runs=len(runs))
     table = comparison_table(runs)

@@ -114,3 +114,13 @@ def test_receding_horizon_cycles_are_counted_on_a_terminal(monkeypatch):
     result = solve(load_problem("formation_flight_rhc", ["guidance.t_final=3.0"]), "ipopt")
     assert result.extra["ipopt_solves"] == 3
     assert "planning cycles" in terminal.text and "/3 [" in terminal.text and "<00:" in terminal.text
+
+
+def test_level_set_closed_loop_counts_simulated_time(monkeypatch):
+    from problems import load_problem
+    from solvers import solve
+
+    terminal = _on_terminal(monkeypatch)
+    result = solve(load_problem("refuelling_levelset", ["guidance.t_final=3.0"]), "levelset")
+    assert result.success
+    assert "simulated time: " in terminal.text and "/3.0 s [" in terminal.text
