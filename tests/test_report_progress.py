@@ -3,6 +3,7 @@ nothing on stderr off a terminal or under ``--quiet``, and ``--quiet`` holding f
 
 from __future__ import annotations
 
+import io
 import sys
 import time
 
@@ -56,8 +57,14 @@ def test_no_bar_when_quiet_or_off_a_terminal(capsys, monkeypatch):
         progress.set_enabled(True)
     assert terminal.text == ""
     assert not progress.shown(object())  # a stream with no isatty
-    monkeypatch.undo()
-    assert not progress.shown()  # pytest's captured stderr is no terminal
+    assert progress.shown(terminal)
+    log = io.StringIO()  # a log file: no bar, even with progress on
+    monkeypatch.setattr(sys, "stderr", log)
+    with progress.bar(3, "rounds") as bar:
+        bar.update(3)
+    with progress.heartbeat("mission", every=0.01):
+        time.sleep(0.05)
+    assert log.getvalue() == ""
 
 
 def test_heartbeat_shows_elapsed_time(monkeypatch):
