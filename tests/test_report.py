@@ -54,7 +54,7 @@ def test_run_folder_holds_everything_the_page_shows(run_dir):
     assert "casadi" in page and "[decision.center_distance]" in page and "seed" in page
 
 
-def test_every_check_of_the_verdict_has_a_row(run_dir, monkeypatch):
+def test_every_check_of_the_verdict_has_a_row(run_dir):
     """A check left out of the page's verdict table is caught: rows are counted against result.json."""
     page = (run_dir / "index.html").read_text()
     checks = json.loads((run_dir / "result.json").read_text())["validation"]["checks"]
@@ -158,7 +158,8 @@ def test_builtin_targets_match_the_reference_when_it_is_beside_the_checkout():
     ref = ROOT.parent / "shared" / "reference" / "targets.md"
     if not ref.is_file():
         pytest.skip(f"no reference targets at {ref}")
-    assert parse_targets(ref.read_text()) == list(BUILTIN)
+    assert parse_targets(ref.read_text()) == list(BUILTIN), (
+        "the reference's targets changed: update trajopt.report.targets.BUILTIN from parse_targets(targets.md)")
 
 
 @pytest.fixture
