@@ -23,6 +23,8 @@ def figures(result, out_dir: Path) -> list[tuple[str, Path]]:
         return _map_figure(result, out_dir, plt)
     if p.scenario == "calibration_bootstrap":
         return _calibration_figure(result, out_dir, plt)
+    if p.scenario == "station_holding_low_re":
+        return _low_re_figures(result, out_dir, plt)
     tr = result.validation.traces["nominal"]
     grid = result.details["setup"].grid
     out = []
@@ -107,3 +109,54 @@ def _calibration_figure(result, out_dir: Path, plt) -> list[tuple[str, Path]]:
     plt.close(fig)
     return [("§7.5.4: angle of attack under pressure differencing (7.35) at every speed and pair (dashed: the analytic "
              "zero-difference angles); fitted against true gains", path)]
+
+
+def _low_re_figures(result, out_dir: Path, plt) -> list[tuple[str, Path]]:
+    """Fig 7.12: (a) the street, the particles' vortices and the estimate at the snapshot; (b) the
+    true and estimated y_obs and d over time (nominal run), and every run's y_obs."""
+    p = result.problem
+    tr = result.validation.traces["nominal"]
+    out = []
+    fig, ax = plt.subplots(figsize=(8, 4.5), constrained_layout=True)
+    foil = p.model_foil()
+    s = foil.surface(np.linspace(0.0, 2 * np.pi, 400))
+    ax.fill(s.real, s.imag, color="0.3")
+    if tr.snapshots:
+        sn = tr.snapshots[0]
+        x = sn.particles
+        zv = x[:, 2] + 1j * (x[:, 0] - np.sign(x[:, 3]) * 0.5 * x[:, 1])
+        ax.plot(zv.real, zv.imag, "o", mfc="none", color="C0", ms=3, alpha=0.5, label="particles' vortex")
+        ax.plot(sn.vortices.real, sn.vortices.imag, "ks", ms=4, label="street vortices (truth)")
+        y_hat = float(np.sum(sn.weights * x[:, 0]))
+        d_hat = float(np.sum(sn.weights * x[:, 1]))
+        th = np.linspace(np.pi / 2, 3 * np.pi / 2, 50)
+        xo = p.flow.x_obs
+        ax.fill(xo + 0.5 * d_hat * np.cos(th), y_hat + 0.5 * d_hat * np.sin(th), color="0.7", alpha=0.6, label="estimated obstacle")
+        ax.plot(p.truth.x_obs + 0.5 * p.truth.d * np.cos(th), sn.y_obs + 0.5 * p.truth.d * np.sin(th), "k-", label="true obstacle")
+        ax.set_title(f"t = {sn.t:.1f} s", fontsize=9)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (cm)")
+    ax.set_ylabel("y (cm)")
+    ax.legend(fontsize=7, loc="upper right")
+    path = out_dir / "low_re_snapshot.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    out.append(("Fig 7.12a: the Karman street (squares), every particle's vortex (circles) and the estimated obstacle", path))
+    fig, (a, b, c) = plt.subplots(1, 3, figsize=(14, 4), constrained_layout=True)
+    L = tr.loop
+    a.plot(L.t, L.q, "k-", label="y_obs (truth)")
+    a.plot(L.t, L.estimate["y_obs"], "m--", label="ŷ_obs")
+    b.axhline(p.truth.d, color="k", label="d (truth)")
+    b.plot(L.t, L.estimate["d"], "m--", label="d̂")
+    for t in result.validation.traces["all"]:
+        c.plot(t.loop.t, t.loop.q, lw=0.7)
+    for ax_, yl in ((a, "y_obs (cm)"), (b, "d (cm)"), (c, "y_obs of every run (cm)")):
+        ax_.set_xlabel("t (s)")
+        ax_.set_ylabel(yl)
+    a.legend(fontsize=7)
+    b.legend(fontsize=7)
+    path = out_dir / "low_re_estimates.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    out.append(("Fig 7.12b: true and estimated obstacle offset and diameter (nominal run); every run's offset", path))
+    return out

@@ -18,6 +18,9 @@ proportional law steers one coordinate on the estimate:
   affine outputs; the pressure-differencing law (7.35) holds the foil at each pair's zero-difference
   angle, a pressure-only grid filter estimates U, and the fit (7.34) recovers the coefficients.
 
+* ``scenario = "station_holding_low_re"`` (Fig 7.12): a Karman street (7.17) as the truth, a
+  particle filter on the single-vortex model (7.33) (``[street]``, ``[particles]``), law (7.30).
+
 The truth and the filter's model differ (``[truth]``: the foil's offset ``ξ0``, the flow
 sensors' protrusion, a mounting error of every flow sensor, the free-stream speed), as the
 experiments of §7.6 do; each problem file states its model error.
@@ -40,10 +43,11 @@ from trajopt.flows.foil import FoilObstacleFlow, FoilUniformFlow, JoukowskiFoil
 from trajopt.lateral_line import LateralLine
 
 __all__ = ["FoilSpec", "SensorSpec", "FlowSpec", "TruthSpec", "LoopSpec", "FilterSpec", "SeedSpec",
-           "LoopValidation", "VortexSpec", "CalibrationSpec", "SolverSpec", "LateralLineLoop", "SCENARIOS"]
+           "LoopValidation", "VortexSpec", "CalibrationSpec", "StreetSpec", "ParticleSpec", "SolverSpec",
+           "LateralLineLoop", "SCENARIOS"]
 
 #: The scenarios this study flies.
-SCENARIOS = ("rheotaxis", "station_holding_high_re", "vortex_observability", "calibration_bootstrap")
+SCENARIOS = ("rheotaxis", "station_holding_high_re", "vortex_observability", "calibration_bootstrap", "station_holding_low_re")
 
 
 def _finite(name: str, value: float) -> float:
@@ -329,6 +333,75 @@ class CalibrationSpec:
 
 
 @dataclass(frozen=True)
+class StreetSpec:
+    """The Karman street of the low-Re truth (§7.1.3, (7.17)) and the shedding the filter assumes.
+
+    ``strouhal`` St (ω = St U/d); ``vortices_per_cycle`` 1 or 2 vortices per cycle ``1/ω``
+    (alternate edges); ``circulation`` |Γ| of each shed vortex, (m/s)·cm; ``substep`` the Routh
+    advection step (s); ``warmup`` s of shedding before the loop starts (the foil held still);
+    ``x_end`` (cm) where vortices leave the simulation; ``known_frequency`` (Hz, 0 = unknown) the
+    shedding frequency ω the filter knows, which sets its vortex spacing ``U/(n ω)`` (else each
+    particle's ``ω = St U/d``).
+    """
+
+    strouhal: float = 0.22
+    vortices_per_cycle: int = 2
+    circulation: float = 1.17
+    substep: float = 0.02
+    warmup: float = 3.0
+    x_end: float = 20.0
+    known_frequency: float = 0.0
+
+    def __post_init__(self) -> None:
+        if _finite("street.known_frequency", self.known_frequency) < 0:
+            raise ProblemValueError("street.known_frequency", f"must be >= 0 Hz (0: unknown), got {self.known_frequency}")
+        for name in ("strouhal", "circulation", "substep", "warmup"):
+            _positive(f"street.{name}", getattr(self, name))
+        _finite("street.x_end", self.x_end)
+        if self.vortices_per_cycle not in (1, 2) or isinstance(self.vortices_per_cycle, bool):
+            raise ProblemValueError("street.vortices_per_cycle", f"must be 1 or 2, got {self.vortices_per_cycle!r}")
+
+
+@dataclass(frozen=True)
+class ParticleSpec:
+    """The particle filter on the reduced model (7.33): ``n`` particles drawn uniformly from the
+    prior ranges ``y_obs``, ``d``, ``x_v`` (cm) and ``gamma`` (|Γ_v|, (m/s)·cm, either sign);
+    ``vortex_speed_std`` the process noise of the vortex motion, m/s; ``jitter`` the roughening
+    after a resampling of ``(y_obs, d, x_v, Γ_v)`` (cm, cm, cm, (m/s)·cm); resampling when the
+    ESS falls below ``ess_threshold``·n; ``drift`` a random walk per step of the static
+    ``(y_obs, d, Γ_v)`` (cm, cm, (m/s)·cm), so the filter can leave a wrong mode; ``seed`` offsets
+    every run's filter generator."""
+
+    n: int = 500
+    vortex_speed_std: float = 0.05
+    y_obs: tuple[float, ...] = (-10.0, 10.0)
+    d: tuple[float, ...] = (2.0, 10.0)
+    x_v: tuple[float, ...] = (-20.0, 3.0)
+    gamma: tuple[float, ...] = (0.9, 1.45)
+    jitter: tuple[float, ...] = (0.1, 0.05, 0.3, 0.05)
+    drift: tuple[float, ...] = (0.0, 0.0, 0.0)
+    ess_threshold: float = 0.5
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if isinstance(self.n, bool) or not isinstance(self.n, int) or not 10 <= self.n <= 100_000:
+            raise ProblemValueError("particles.n", f"must be an integer in [10, 100000], got {self.n!r}")
+        _positive("particles.vortex_speed_std", self.vortex_speed_std)
+        for name in ("y_obs", "d", "x_v", "gamma"):
+            r = tuple(getattr(self, name))
+            if len(r) != 2 or not all(isinstance(v, (int, float)) and np.isfinite(v) for v in r) or not r[0] < r[1]:
+                raise ProblemValueError(f"particles.{name}", f"expected [low, high] with low < high, got {list(r)}")
+        if self.d[0] <= 0 or self.gamma[0] <= 0:
+            raise ProblemValueError("particles.d" if self.d[0] <= 0 else "particles.gamma", "the prior range must be > 0")
+        if len(self.jitter) != 4 or not all(np.isfinite(v) and v >= 0 for v in self.jitter):
+            raise ProblemValueError("particles.jitter", f"expected four stds >= 0, got {list(self.jitter)}")
+        if len(self.drift) != 3 or not all(np.isfinite(v) and v >= 0 for v in self.drift):
+            raise ProblemValueError("particles.drift", f"expected three stds >= 0, got {list(self.drift)}")
+        if not (np.isfinite(self.ess_threshold) and 0 <= self.ess_threshold <= 1):
+            raise ProblemValueError("particles.ess_threshold", f"must be in [0, 1], got {self.ess_threshold}")
+
+
+@dataclass(frozen=True)
 class SolverSpec:
     """Default method of ``trajopt run``: ``simulate`` for the loops, ``grid`` for the vortex map."""
 
@@ -341,7 +414,8 @@ class LateralLineLoop:
 
     study: Literal["lateral_line_closed_loop"] = "lateral_line_closed_loop"
     title: str = ""
-    scenario: Literal["rheotaxis", "station_holding_high_re", "vortex_observability", "calibration_bootstrap"] = "rheotaxis"
+    scenario: Literal["rheotaxis", "station_holding_high_re", "vortex_observability", "calibration_bootstrap",
+                      "station_holding_low_re"] = "rheotaxis"
     foil: FoilSpec = field(default_factory=FoilSpec)
     sensors: SensorSpec = field(default_factory=SensorSpec)
     flow: FlowSpec = field(default_factory=FlowSpec)
@@ -352,6 +426,8 @@ class LateralLineLoop:
     validation: LoopValidation = field(default_factory=LoopValidation)
     vortex: VortexSpec = field(default_factory=VortexSpec)
     calibration: CalibrationSpec = field(default_factory=CalibrationSpec)
+    street: StreetSpec = field(default_factory=StreetSpec)
+    particles: ParticleSpec = field(default_factory=ParticleSpec)
     solver: SolverSpec = field(default_factory=SolverSpec)
 
     def __post_init__(self) -> None:
@@ -365,6 +441,9 @@ class LateralLineLoop:
         if self.solver.method != wanted:
             raise ProblemValueError("solver.method", f"scenario {self.scenario!r} runs with method {wanted!r}, got {self.solver.method!r}")
         if self.scenario in ("vortex_observability", "calibration_bootstrap"):
+            return
+        if self.scenario == "station_holding_low_re":
+            self._check_low_re()
             return
         _foil(self.foil.R, self.truth.xi0, "truth.xi0")
         ax = self.q_axis_values()
@@ -385,6 +464,19 @@ class LateralLineLoop:
             u = self.filter.U.values()
             if not u[0] <= self.truth.U <= u[-1]:
                 raise ProblemValueError("truth.U", f"must lie on the filter's U grid [{u[0]:g}, {u[-1]:g}] m/s")
+
+    def _check_low_re(self) -> None:
+        _foil(self.foil.R, self.truth.xi0, "truth.xi0")
+        lo, hi = self.seeds.q0_range
+        ylo, yhi = self.particles.y_obs
+        if not (ylo <= lo and hi <= yhi and ylo <= self.loop.q0 <= yhi):
+            raise ProblemValueError("seeds.q0_range", f"initial values must lie in the particles' y_obs prior [{ylo:g}, {yhi:g}]")
+        nose = self.model_foil().nose.real
+        for where, x in (("flow.x_obs", self.flow.x_obs), ("truth.x_obs", self.truth.x_obs)):
+            if not x < nose - self.truth.d:
+                raise ProblemValueError(where, f"the obstacle must sit upstream of the nose ({nose:.3g} cm) by more than its diameter")
+        if not self.street.x_end > self.truth_foil().trailing_edge.real:
+            raise ProblemValueError("street.x_end", "must lie downstream of the trailing edge")
 
     # --- the pieces -----------------------------------------------------------------------
     @property
@@ -443,6 +535,10 @@ class LateralLineLoop:
             from problems.lateral_line_loop.calibration import fly_calibration
 
             return fly_calibration(self)
+        if self.scenario == "station_holding_low_re":
+            from problems.lateral_line_loop.low_re import fly_low_re
+
+            return fly_low_re(self)
         return fly(self)
 
     # --- the vortex map (GridProblem) -------------------------------------------------------

@@ -70,6 +70,10 @@ def validate(result) -> Validation:
         from problems.lateral_line_loop.calibration import validate_calibration
 
         return validate_calibration(result)
+    if p.scenario == "station_holding_low_re":
+        from problems.lateral_line_loop.low_re import validate_low_re
+
+        return validate_low_re(result)
     traces = result.details["traces"]
     lp, val = p.loop, p.validation
     ratios, zetas, finals, steady, aux, aux_std = [], [], [], [], [], []

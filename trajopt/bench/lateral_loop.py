@@ -1,4 +1,4 @@
-"""Benchmark of the lateral-line closed loops (§7.4): a 60 s rheotaxis run at 10 Hz (Fig 7.9 settings).
+"""Benchmarks of the lateral-line closed loops (§7.4): rheotaxis (Fig 7.9) and low-Re station-holding (Fig 7.12).
 
 ``rheotaxis`` times :func:`trajopt.control.estimation_loop.run_matrix_loop` (the 60 × 61 grid
 filter as dense matrix products) over 600 steps of ``problems/rheotaxis.toml``'s nominal run,
@@ -7,6 +7,14 @@ likelihood per sensor in the linear domain multiplied into the posterior, the sh
 ``np.interp`` row by row and the blur by ``scipy.ndimage.gaussian_filter1d``. The loop through
 :class:`~trajopt.estimation.GridFilter` (what the study runs) is timed too. The steady-state
 error and the speed estimate of each are reported, so a fast wrong loop shows.
+
+``station_holding_low_re`` times one 20 s run at 10 Hz of ``problems/station_holding_low_re.toml``
+(Fig 7.12: 500 particles on the single-vortex model (7.33), the Karman street (7.17) as the truth,
+the compiled Routh step and the batched potential) against :func:`straightforward_low_re`, the
+same loop written with the library's reference pieces (``routh_velocity``, ``FoilVortexFlow``,
+the particles' vortex speeds one call each), measured over its first 40 steps in the same run
+and scaled to 200 (it takes minutes for all of them); the process CPU time is reported beside
+the wall time (the shared machine's load moves wall time).
 """
 
 from __future__ import annotations
@@ -88,3 +96,143 @@ def bench_rheotaxis() -> dict:
             "median_U_hat": {"matrix": float(np.median(tr.estimate["U"][w])),
                              "straightforward": float(np.median(modes[w, 0])),
                              "grid_filter": float(np.median(grid_trace.estimate["U"][w]))}}
+
+
+def straightforward_low_re(problem, q0: float, steps: int, seed: int) -> dict:
+    """Fig 7.12's loop written plainly with the library's reference pieces, for comparison.
+
+    The street is advanced by :func:`trajopt.flows.foil.routh_velocity` (midpoint steps, the
+    algorithm of :class:`~trajopt.flows.foil.KarmanStreet`), measured through
+    :class:`~trajopt.flows.foil.FoilVortexFlow`; each particle's flow is a one-vortex
+    ``FoilVortexFlow`` evaluated for all particles at once, its vortex speed ``routh_velocity``
+    called particle by particle; the particle filter is written out (log weights, systematic
+    resampling at ESS < N/2, jitter). Returns the true and estimated ``y_obs`` per step.
+    """
+    from trajopt.flows.foil import CM_PER_M, FoilVortexFlow, routh_velocity
+    from trajopt.lateral_line.single_vortex import PARTICLE_NAMES  # noqa: F401  (the column order)
+
+    from problems.lateral_line_loop.low_re import low_re_parts
+
+    truth_g, model, sig = low_re_parts(problem)
+    t, st, pa = problem.truth, problem.street, problem.particles
+    tfoil, mfoil = problem.truth_foil(), problem.model_foil()
+    rng = np.random.default_rng(seed)
+    tz = tfoil.to_z(truth_g.xi)
+    mz = mfoil.to_z(model.geometry.xi)
+    nf = truth_g.n_flow
+    # the street, warmed up
+    pos, gam = np.zeros(0, dtype=complex), np.zeros(0)
+    y_obs, upper, clock, next_shed = float(q0), True, 0.0, 0.0
+    period = 1.0 / (st.vortices_per_cycle * st.strouhal * t.U * CM_PER_M / t.d)
+    h = st.substep
+
+    def advance(duration):
+        nonlocal pos, gam, upper, clock, next_shed
+        for _ in range(int(round(duration / h))):
+            while next_shed <= clock + 1e-12:
+                pos = np.append(pos, complex(t.x_obs, y_obs + (0.5 if upper else -0.5) * t.d))
+                gam = np.append(gam, -st.circulation if upper else st.circulation)
+                upper, next_shed = not upper, next_shed + period
+            v1 = routh_velocity(tfoil, t.U, 0.0, pos, gam)
+            mid = pos + 0.5 * h * CM_PER_M * v1
+            keep = np.asarray(tfoil.contains(mid))
+            v2 = np.zeros_like(v1)
+            if keep.any():
+                v2[keep] = routh_velocity(tfoil, t.U, 0.0, mid[keep], gam[keep])
+            new = pos + h * CM_PER_M * v2
+            alive = keep & np.asarray(tfoil.contains(new)) & (new.real <= st.x_end)
+            pos, gam = new[alive], gam[alive]
+            clock += h
+
+    def beta_of(flow_vals, normals, rho):
+        fn = np.real(np.conj(normals) * flow_vals[..., :nf])
+        p = -0.5 * rho * 1e-3 * np.abs(flow_vals[..., nf:]) ** 2
+        i, j = np.triu_indices(p.shape[-1], 1)
+        return np.concatenate([fn, p[..., i] - p[..., j]], axis=-1)
+
+    advance(st.warmup)
+    n = pa.n
+    x = np.column_stack([rng.uniform(*pa.y_obs, n), rng.uniform(*pa.d, n), rng.uniform(*pa.x_v, n),
+                         rng.choice([-1.0, 1.0], n) * rng.uniform(*pa.gamma, n)])
+    logw = np.full(n, -np.log(n))
+    template = FoilVortexFlow(foil=mfoil, U=model.U, vortices=(complex(-20.0, 0.0),), gammas=(1.0,))
+    dt, qs, est = problem.loop.dt, [], []
+    xc = model.geometry.centre_x()
+    for _ in range(steps):
+        flow = FoilVortexFlow(foil=tfoil, U=t.U, vortices=tuple(pos), gammas=tuple(gam))
+        beta = beta_of(flow.velocity(tz), truth_g.normals, truth_g.line.rho) + rng.normal(0.0, 1.0, sig.shape) * sig
+        yv = x[:, 0] - np.sign(x[:, 3]) * 0.5 * x[:, 1]
+        th = np.column_stack([np.full(n, model.U), np.zeros(n), x[:, 2], yv, x[:, 3]])
+        zv = x[:, 2] + 1j * yv
+        ok = np.asarray(mfoil.contains(zv))
+        pred = np.full((n, sig.size), 1e3)
+        if ok.any():
+            pred[ok] = beta_of(template.velocity(mz[None, :], th[ok][:, None, :]), model.geometry.normals, model.geometry.line.rho)
+        logw = logw - 0.5 * np.sum(((pred - beta) / sig) ** 2, axis=1)
+        logw -= logw.max()
+        w = np.exp(logw)
+        w /= w.sum()
+        y_hat = float(w @ x[:, 0])
+        qs.append(y_obs)
+        est.append(y_hat)
+        if 1.0 / np.sum(w * w) < 0.5 * n:
+            c = np.cumsum(w)
+            c[-1] = 1.0
+            idx = np.searchsorted(c, (rng.uniform() + np.arange(n)) / n)
+            x = x[idx] + rng.normal(0.0, 1.0, (n, 4)) * np.asarray(pa.jitter)
+            logw = np.full(n, -np.log(n))
+        else:
+            logw = np.log(np.maximum(w, 1e-300))
+        u = problem.loop.gain * (y_hat - problem.loop.target)
+        y_obs -= u * dt
+        pos = pos - 1j * u * dt
+        keep = np.asarray(tfoil.contains(pos))
+        pos, gam = pos[keep], gam[keep]
+        advance(dt)
+        # particles: (7.33) one by one, then the handover
+        x[:, 0] -= u * dt
+        for k in range(n):
+            zk = complex(x[k, 2], x[k, 0] - np.sign(x[k, 3]) * 0.5 * x[k, 1])
+            v = routh_velocity(mfoil, model.U, 0.0, [zk], [x[k, 3]])[0].real if mfoil.contains(zk) else model.U
+            x[k, 2] += CM_PER_M * max(v, 0.5 * model.U) * dt
+        x[:, 2] += rng.normal(0.0, pa.vortex_speed_std * CM_PER_M * dt, n)
+        gap = model.spacing(x[:, 1])
+        passed = x[:, 2] > xc + 0.5 * gap
+        x[passed, 2] -= gap[passed]
+        x[passed, 3] *= -1.0
+    return {"y_obs": np.asarray(qs), "y_hat": np.asarray(est)}
+
+
+@benchmark("station_holding_low_re")
+def bench_station_holding_low_re() -> dict:
+    """500 particles, 20 s at 10 Hz on the Karman-street truth (``problems/station_holding_low_re.toml``)."""
+    from problems import load_problem
+    from problems.lateral_line_loop.low_re import fly_one_low_re, low_re_parts
+
+    p = load_problem("station_holding_low_re")
+    parts = low_re_parts(p)
+    fly_one_low_re(p, p.loop.q0, 1, parts)  # compile the street kernel outside the timing
+    out = {}
+
+    def fast():
+        out["trace"] = fly_one_low_re(p, p.loop.q0, 1, parts)
+
+    seconds = best_time(fast, repeat=3)
+    cpu0 = time.process_time()
+    fast()
+    cpu = time.process_time() - cpu0
+    base_steps = 40
+    t0 = time.perf_counter()
+    base = straightforward_low_re(p, p.loop.q0, base_steps, 1)
+    baseline = time.perf_counter() - t0
+    per_step = baseline / base_steps
+    tr = out["trace"].loop
+    w = tr.t >= p.validation.transient
+    return {"seconds": seconds, "cpu_seconds": cpu, "steps": p.loop.steps, "particles": p.particles.n,
+            "target_seconds": 0.5,
+            "baseline_seconds_measured": baseline, "baseline_steps": base_steps,
+            "baseline_seconds_extrapolated": per_step * p.loop.steps,
+            "ratio": per_step * p.loop.steps / seconds,
+            "steady_state_error_cm": float(np.mean(np.abs(tr.q[w]))),
+            "baseline_final_y_obs_cm": float(base["y_obs"][-1]),
+            "median_d_hat_cm": float(np.median(tr.estimate["d"][w]))}
