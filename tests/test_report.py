@@ -196,6 +196,39 @@ def test_reproductions_index_target_beside_measured_and_skip_up_to_date(small_pr
     assert not up_to_date(out / "fig54_small", small_problems / "fig54_small.toml")  # edited: runs again
 
 
+def test_a_pass_over_a_subset_still_indexes_every_reproduction(small_problems, tmp_path):
+    """Files outside --only appear as run by an earlier pass (kept) or not run yet."""
+    (small_problems / "other_fig.toml").write_text((small_problems / "fig54_small.toml").read_text())
+    ran = []
+
+    def solve(rep, folder):
+        ran.append(rep.name)
+        shutil.copytree(_fake_run(tmp_path), folder)
+
+    out = tmp_path / "r"
+    run_reproductions(out, only=["fig54_small"], problems_dir=small_problems, solve=solve)
+    index = (out / "index.html").read_text()
+    assert ran == ["fig54_small"] and "other_fig" in index and "not run yet" in index
+    page, outcomes = run_reproductions(out, only=["other_*"], problems_dir=small_problems, solve=solve)
+    assert ran == ["fig54_small", "other_fig"] and [o.reproduction.name for o in outcomes] == ["other_fig"]
+    assert "not run yet" not in page.read_text() and "earlier pass" in page.read_text()
+
+
+def _fake_run(tmp_path: Path) -> Path:
+    """A minimal run folder (result.json with a passed verdict, run.json, index.html)."""
+    folder = tmp_path / "fake_run"
+    if not folder.exists():
+        folder.mkdir()
+        (folder / "result.json").write_text(json.dumps({"study": "formation_selection", "status": "optimal", "message": "",
+                                                        "x": {}, "objective": 1.0, "stats": {}, "validation": {
+                                                            "passed": True, "checks": [{"name": "c", "value": 0.0,
+                                                                                        "tolerance": 1.0, "kind": "at_most",
+                                                                                        "passed": True}]}}))
+        (folder / "run.json").write_text(json.dumps({"problem_sha256": "0" * 64, "versions": {"trajopt": "0"}}))
+        (folder / "index.html").write_text("<!doctype html><title>x</title>")
+    return folder
+
+
 def test_a_failing_reproduction_is_listed_and_the_others_still_run(small_problems, tmp_path, capsys):
     from trajopt.errors import ProblemValueError
 

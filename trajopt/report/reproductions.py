@@ -41,9 +41,14 @@ class Reproduction:
     figures: tuple[str, ...]
 
 
+#: the state of a reproduction no pass has run yet
+NOT_RUN = "not run yet"
+
+
 @dataclass(frozen=True)
 class Outcome:
-    """What became of one reproduction: ``ran``, ``up to date`` (not rerun) or ``error``."""
+    """What became of one reproduction: ``ran``, ``up to date`` (not rerun), ``error``, or — for a
+    file this pass did not select — ``earlier pass`` or :data:`NOT_RUN`."""
 
     reproduction: Reproduction
     state: str
@@ -139,10 +144,16 @@ def _row(outcome: Outcome, out: Path, targets: list[Target]) -> dict[str, str]:
         cells["measured (verdict's checks)"] = _checks_cell(v)
         cells["pass/fail"] = f"<b class='{'passed' if word == 'passed' else 'failed'}'>{'pass' if word == 'passed' else 'FAIL'}</b>" \
             + f" <span class='muted'>({html.escape(str(run.result.get('status')))})</span>"
+    elif outcome.state == NOT_RUN:
+        cells["measured (verdict's checks)"] = "<span class='muted'>not run yet</span>"
+        cells["pass/fail"] = "<span class='muted'>—</span>"
     else:
         cells["measured (verdict's checks)"] = f"<span class='failed'>{html.escape(outcome.message or 'not run')}</span>"
         cells["pass/fail"] = "<b class='failed'>FAIL</b> <span class='muted'>(error)</span>"
     cells["this pass"] = html.escape(outcome.state)
+    prov = read_run(folder).provenance if (folder / "result.json").is_file() and outcome.state != "error" else None
+    cells["run at"] = (html.escape(f"{prov.finished} ({prov.commit or 'no git checkout'})") if prov is not None
+                       else "<span class='muted'>—</span>")
     return cells
 
 
@@ -150,9 +161,11 @@ def write_index(outcomes: Sequence[Outcome], out: Path, targets: list[Target]) -
     """``out/index.html``: one row per reproduction (written via a temporary file)."""
     rows = [_row(o, out, targets) for o in outcomes]
     passed = sum(1 for r in rows if ">pass<" in r["pass/fail"])
-    intro = (f"<p>{passed} of {len(rows)} reproductions pass. Each row: the figure's target from the reference, "
-             "the run's measured checks with their tolerances, and the verdict. A run is redone only when its "
-             "problem file or the trajopt version changed.</p>")
+    waiting = sum(1 for o in outcomes if o.state == NOT_RUN)
+    intro = (f"<p>{passed} of {len(rows)} reproductions pass" + (f" ({waiting} not run yet)" if waiting else "")
+             + ". Each row: the figure's target from the reference, the run's measured checks with their tolerances, "
+             "and the verdict. A run is redone only when its problem file or the trajopt version changed "
+             "(<code>trajopt report --reproductions --force</code> redoes every one).</p>")
     staged = out / ".index.html.tmp"
     staged.write_text(index_page("trajopt reproductions", rows, intro), encoding="utf-8")
     staged.replace(out / "index.html")
@@ -207,8 +220,24 @@ def run_reproductions(out: str | Path, *, only: Sequence[str] = (), force: bool 
             progress.stage(f"{rep.name}: error: {exc}")
             continue
         outcomes.append(Outcome(rep, "ran"))
-        write_index(outcomes, out, targets)  # after each run, so an interrupted pass still has an index
-    return write_index(outcomes, out, targets), outcomes
+        write_index(_with_others(outcomes, problems_dir, out), out, targets)  # an interrupted pass still has an index
+    return write_index(_with_others(outcomes, problems_dir, out), out, targets), outcomes
+
+
+def _with_others(outcomes: list[Outcome], problems_dir: str | Path | None, out: Path) -> list[Outcome]:
+    """Every reproduction, in name order: this pass's outcomes, and for the files it did not select
+    the run an earlier pass left in ``out`` (or "not run yet")."""
+    done = {o.reproduction.name: o for o in outcomes}
+    rows = []
+    for rep in reproduction_files(problems_dir):
+        if rep.name in done:
+            rows.append(done[rep.name])
+        elif (out / rep.name / "result.json").is_file():
+            rows.append(Outcome(rep, "earlier pass" if up_to_date(out / rep.name, rep.path)
+                                else "earlier pass; file or version changed since"))
+        else:
+            rows.append(Outcome(rep, NOT_RUN))
+    return rows
 
 
 def _discard(folder: Path) -> None:
