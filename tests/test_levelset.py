@@ -255,6 +255,49 @@ def test_feedback_points_down_the_gradient_and_saturates():
         assert np.allclose(wake(p), -high(p))
 
 
+def _fly_held(law, start, hold: float, steps: int) -> np.ndarray:
+    """Euler steps of ``ṙ = u(r)`` with ``u`` held for ``hold`` (a sampled loop); the positions."""
+    r = [np.asarray(start, dtype=float)]
+    for _ in range(steps):
+        r.append(r[-1] + hold * law(r[-1]))
+    return np.array(r)
+
+
+def test_held_command_stops_on_the_target_disc_where_the_raw_law_chatters():
+    """Unit cost: ``J = |r − r_des| − ρ`` outside the disc and ``|∇J| = 1``, so the bound
+    ``J/(|∇J| Δt)`` is the distance to the disc over the hold. Flown from 1.5 away at a speed
+    that crosses the disc (radius ρ ≈ 0.03) in one step, the held law lands on the disc edge and
+    stays; the raw law (6.15) overshoots and keeps crossing the target."""
+    field = unit_field()
+    rho, hold = field.target_radius, 0.2
+    start = field.target + np.array([1.5, 0.0])
+    raw = _fly_held(LevelSetFeedback(field, gain=10.0, u_max=1.0), start, hold, 40)
+    held = _fly_held(LevelSetFeedback(field, gain=10.0, u_max=1.0, hold=hold), start, hold, 40)
+    d_raw = np.linalg.norm(raw - field.target, axis=1)
+    d_held = np.linalg.norm(held - field.target, axis=1)
+    # more than one held step from the disc the bound is inactive: steps of u_max·Δt straight in
+    # (to the march's first-order accuracy in the gradient's direction)
+    far = d_held[:-1] > rho + hold * 1.0 + 0.05
+    assert far.sum() >= 5
+    np.testing.assert_allclose(np.diff(d_held)[far], -hold * 1.0, atol=1e-4)
+    # the held law ends on the disc and stays within a cell of its edge: no overshoot
+    assert np.all(d_held[-10:] <= rho + field.spacing[0])
+    assert np.all(np.diff(d_held) <= 1e-12)
+    # the raw law's last steps jump across the target by about u_max·Δt
+    assert d_raw[-10:].max() > 0.5 * hold
+    # hold = 0 is the law as written
+    law0 = LevelSetFeedback(field, gain=10.0, u_max=1.0, hold=0.0)
+    p = field.target + np.array([0.05, 0.02])
+    np.testing.assert_allclose(law0(p), LevelSetFeedback(field, gain=10.0, u_max=1.0)(p))
+
+
+@pytest.mark.parametrize("hold", [-0.1, float("nan"), True, "0.2"])
+def test_bad_hold_is_refused_naming_it(hold):
+    with pytest.raises(ProblemValueError) as err:
+        LevelSetFeedback(unit_field(), gain=1.0, u_max=1.0, hold=hold)
+    assert err.value.field == "hold"
+
+
 def test_feedback_is_continuous_away_from_cut_loci():
     """|Δu| ≤ C |δ| for small perturbations: the distance field's Hessian is 1/d, so with
     d ≥ 0.3 and K = 1 the Lipschitz constant is ~3; bilinear interpolation of a

@@ -15,20 +15,17 @@ from pathlib import Path
 
 import numpy as np
 
+from trajopt.report.follower import draw_cost_map, draw_leader_paths
+
 __all__ = ["figures"]
 
 
 def _map(ax, trace, fig, contours: bool = True):
-    mesh = ax.pcolormesh(trace.cost_y, trace.cost_z, trace.cost.T / np.log(10.0), shading="nearest", cmap="viridis")
-    fig.colorbar(mesh, ax=ax, label="log10 xi")
+    draw_cost_map(ax, fig, trace)
     if contours:
         f = trace.field
         ax.contour(f.x, f.y, np.where(f.reachable, f.J, np.nan).T, levels=20, colors="w", linewidths=0.5, alpha=0.7)
-    ax.plot([-0.5, 0.5], [0, 0], "k-", lw=3)
     ax.plot(*trace.target, "w*", mec="k", ms=12, label="target")
-    ax.set_xlabel("y_L (wingspans)")
-    ax.set_ylabel("z_L (wingspans)")
-    ax.set_aspect("equal")
 
 
 def _cost_to_go(plt, trace, out: Path) -> list[tuple[str, Path]]:
@@ -53,10 +50,7 @@ def _closed_loop(plt, trace, out: Path) -> list[tuple[str, Path]]:
     fig, axes = plt.subplots(2, 2, figsize=(11, 8.4), dpi=110)
     ax = axes[0, 0]
     _map(ax, trace, fig)
-    ax.plot(h.truth[:, 0], h.truth[:, 1], "w-", lw=1.6, label="leader (truth)")
-    ax.plot(h.estimate[:, 0], h.estimate[:, 1], "m--", lw=1.2, label="estimate")
-    ax.plot(*h.truth[-1, :2], "wo", mec="k", ms=7)
-    ax.plot(*h.estimate[-1, :2], "mo", mec="k", ms=6)
+    draw_leader_paths(ax, h)
     ax.legend(fontsize=7, loc="upper right")
     ax.set_title("(d) trajectory over log xi and J", fontsize=10)
     plot_marginals_over_time(((axes[0, 1], 0, "y_L", "(e) y_L"), (axes[1, 0], 1, "z_L", "(f) z_L"),

@@ -56,7 +56,7 @@ from problems.wake_guidance.problem import (
 )
 from problems.wake_guidance.problem import SolverSpec as RecedingSolverSpec
 from problems.wake_observability.problem import WakeModel
-from trajopt.errors import ProblemValueError
+from trajopt.errors import ProblemTypeError, ProblemValueError
 from trajopt.levelset import COST_KINDS, CostToGo, LevelSetFeedback, cost_to_go
 from trajopt.wake_tracking import WakeSensingLoop
 
@@ -80,7 +80,11 @@ class LevelSetSpec:
     command is ``K_W l`` until it saturates at ``guidance.u_max`` in norm); ``cost_kind`` and
     ``log_offset`` the marched cost (module notes); ``target_radius`` the target disc ρ in
     wingspans (0: the library's default of two cells); ``keep_out`` discs ``[y_L, z_L, radius]``
-    excluded from the map (masked nodes the march and the follower never enter).
+    excluded from the map (masked nodes the march and the follower never enter);
+    ``no_overshoot`` bounds each command, held for one filter update (``1/estimator.rate``), by
+    the distance left to the target disc, ``|u| ≤ J/(|∇J| Δt)``
+    (:class:`trajopt.levelset.LevelSetFeedback`'s ``hold``), so the sampled loop stops on the
+    disc rather than crossing it and chattering about the slot; ``false`` is (6.15) as written.
     """
 
     gain: float = 0.1
@@ -88,8 +92,11 @@ class LevelSetSpec:
     log_offset: float = 1.0
     target_radius: float = 0.0
     keep_out: tuple[tuple[float, ...], ...] = ()
+    no_overshoot: bool = True
 
     def __post_init__(self) -> None:
+        if not isinstance(self.no_overshoot, bool):
+            raise ProblemTypeError("no_overshoot", f"must be true or false, got {self.no_overshoot!r}")
         if not (math.isfinite(self.gain) and self.gain > 0):
             raise ProblemValueError("gain", f"must be a finite number > 0, got {self.gain}")
         if self.cost_kind not in COST_KINDS:
@@ -251,9 +258,11 @@ class LevelSetGuidance:
         return self._field
 
     def feedback(self) -> LevelSetFeedback:
-        """The law (6.15) on the field: gain ``levelset.gain``, ``|u| <= guidance.u_max``, ``ṙ = −u``."""
+        """The law (6.15) on the field: gain ``levelset.gain``, ``|u| <= guidance.u_max``, ``ṙ = −u``;
+        held for one filter update without overshoot when ``levelset.no_overshoot``."""
+        hold = 1.0 / self.estimator.rate if self.levelset.no_overshoot else 0.0
         with file_fields(LIBRARY_FIELDS):
-            return LevelSetFeedback(self._field, self.levelset.gain, self.guidance.u_max, MOTION_SIGN)
+            return LevelSetFeedback(self._field, self.levelset.gain, self.guidance.u_max, MOTION_SIGN, hold)
 
     def log_xi(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The cost grid and its log ξ table (ny, nz), for the figures and the ξ-high threshold."""
@@ -294,5 +303,5 @@ class LevelSetGuidance:
         """Settings a report states next to the results."""
         out = self._receding.describe()
         out.update(run=self.run, gain=self.levelset.gain, cost_kind=self.levelset.cost_kind,
-                   target_radius=float(self._field.target_radius))
+                   target_radius=float(self._field.target_radius), no_overshoot=self.levelset.no_overshoot)
         return out

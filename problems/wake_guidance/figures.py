@@ -12,16 +12,13 @@ from pathlib import Path
 
 import numpy as np
 
+from trajopt.report.follower import draw_cost_map, draw_leader_paths
+
 __all__ = ["figures"]
 
 
 def _map(ax, trace, fig):
-    mesh = ax.pcolormesh(trace.cost_y, trace.cost_z, trace.cost.T / np.log(10.0), shading="nearest", cmap="viridis")
-    fig.colorbar(mesh, ax=ax, label="log10 xi (cost map)")
-    ax.plot([-0.5, 0.5], [0, 0], "w-", lw=3)
-    ax.set_xlabel("y_L (wingspans)")
-    ax.set_ylabel("z_L (wingspans)")
-    ax.set_aspect("equal")
+    draw_cost_map(ax, fig, trace, label="log10 xi (cost map)", wing="w-")
 
 
 def _plans(plt, trace, out: Path) -> list[tuple[str, Path]]:
@@ -54,10 +51,7 @@ def _closed_loop(plt, trace, out: Path) -> list[tuple[str, Path]]:
     fig, axes = plt.subplots(2, 2, figsize=(11, 8.4), dpi=110)
     ax = axes[0, 0]
     _map(ax, trace, fig)
-    ax.plot(h.truth[:, 0], h.truth[:, 1], "w-", lw=1.6, label="leader (truth)")
-    ax.plot(h.estimate[:, 0], h.estimate[:, 1], "m--", lw=1.2, label="estimate")
-    ax.plot(*h.truth[-1, :2], "wo", mec="k", ms=7)
-    ax.plot(*h.estimate[-1, :2], "mo", mec="k", ms=6)
+    draw_leader_paths(ax, h)
     ax.plot(*trace.target, "w*", mec="k", ms=11, label="slot")
     ax.legend(fontsize=7, loc="upper right")
     ax.set_title("(a) trajectory of the leader relative to the follower", fontsize=10)

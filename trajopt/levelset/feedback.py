@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -40,6 +41,12 @@ class LevelSetFeedback:
         moves by ``ṙ = −u`` (σ = −1; ``u`` is the follower's velocity), and (6.15)'s gradient
         is then taken with respect to the follower's own position, ``−r``: ``u = +K ∇_r J``.
         Either way the closed loop is ``ṙ = −K ∇J(r)`` (saturated) and descends ``J``.
+    hold : float
+        How long each command is held (time units; a sampled loop's update interval), or 0 for
+        the law as written. With ``hold > 0`` the command is further bounded by
+        ``|u| ≤ (J(r̂) − J_disc) / (|∇J(r̂)| · hold)`` (``J_disc`` = :attr:`CostToGo.disc_value`),
+        the distance left to the target disc over the hold, and ``u = 0`` in the disc: a held
+        command then stops on the disc instead of crossing it and chattering about the target.
 
     Notes
     -----
@@ -53,12 +60,18 @@ class LevelSetFeedback:
     gain: float
     u_max: float
     motion_sign: int = 1
+    hold: float = 0.0
     _scale: float = field(init=False, repr=False)
+    _floor: float = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "gain", positive_float(self.gain, "gain"))
         object.__setattr__(self, "u_max", positive_float(self.u_max, "u_max"))
         object.__setattr__(self, "motion_sign", check_motion_sign(self.motion_sign))
+        if isinstance(self.hold, bool) or not (isinstance(self.hold, (int, float)) and math.isfinite(self.hold) and self.hold >= 0):
+            raise ProblemValueError("hold", f"must be a finite number >= 0 (0: the law as written), got {self.hold!r}")
+        object.__setattr__(self, "hold", float(self.hold))
+        object.__setattr__(self, "_floor", self.field.disc_value if self.hold > 0 else 0.0)
         object.__setattr__(self, "_scale", -self.motion_sign * self.gain)
 
     def control(self, px: float, py: float) -> tuple[float, float]:
@@ -69,7 +82,7 @@ class LevelSetFeedback:
         ProblemValueError
             ``"r_hat"`` when the estimate is not finite.
         """
-        ux, uy, weight = steer(self.field.packed, *self.field.lattice, px, py, self._scale, self.u_max)
+        ux, uy, weight = steer(self.field.packed, *self.field.lattice, px, py, self._scale, self.u_max, self.hold, self._floor)
         if weight < 0.0:
             raise ProblemValueError("r_hat", f"the estimate must be finite, got ({px}, {py})")
         return ux, uy

@@ -99,6 +99,14 @@ class CostToGo:
             getattr(self, name).flags.writeable = False
 
     @property
+    def disc_value(self) -> float:
+        """The largest ``J`` at a node of the target disc (where the march starts): a point
+        with ``J`` at or below it is, to the grid's resolution, in the target set."""
+        xx, yy = np.meshgrid(self.x - self.target[0], self.y - self.target[1], indexing="ij")
+        inside = (np.hypot(xx, yy) <= self.target_radius) & self.reachable
+        return float(self.J[inside].max()) if inside.any() else 0.0
+
+    @property
     def shape(self) -> tuple[int, int]:
         """``(nx, ny)``."""
         return self.J.shape

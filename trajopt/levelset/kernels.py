@@ -71,9 +71,17 @@ def interpolate(packed, x0: float, y0: float, dx: float, dy: float, px: float, p
 
 
 @nb.njit(cache=True)
-def steer(packed, x0: float, y0: float, dx: float, dy: float, px: float, py: float, scale: float, u_max: float):
+def steer(packed, x0: float, y0: float, dx: float, dy: float, px: float, py: float, scale: float, u_max: float,
+          hold: float, floor: float):
     """The saturated steering ``u = scale · ∇J(p)``, ``|u| ≤ u_max`` — (2.8)/(6.15) with
-    ``scale = −σ K``.
+    ``scale = −σ K`` — and, when ``hold > 0``, ``|u| ≤ (J(p) − floor)⁺ / (|∇J(p)| · hold)``.
+
+    The second bound is for a command held constant over ``hold`` time units (a sampled
+    loop), ``floor`` being ``J`` on the target disc: ``(J − floor)/|∇J|`` is, by the eikonal
+    equation, the distance left to the disc along the descent where ``l`` is locally
+    constant, so the held step ends on the disc instead of overshooting it, and ``u = 0`` in
+    the disc; the continuous law never overshoots, and this keeps its sampled copy from doing
+    so. ``hold = 0`` gives (6.15) as written.
 
     Returns
     -------
@@ -87,7 +95,13 @@ def steer(packed, x0: float, y0: float, dx: float, dy: float, px: float, py: flo
     ux = scale * gx
     uy = scale * gy
     norm = math.sqrt(ux * ux + uy * uy)
-    if norm > u_max:
-        ux *= u_max / norm
-        uy *= u_max / norm
+    bound = u_max
+    if hold > 0.0 and weight > 0.0:
+        grad = math.sqrt(gx * gx + gy * gy)
+        value, _, _ = interpolate(packed, x0, y0, dx, dy, px, py, PACK_VALUE)
+        if grad > 0.0:
+            bound = min(bound, max(value - floor, 0.0) / (grad * hold))
+    if norm > bound:
+        ux *= bound / norm
+        uy *= bound / norm
     return ux, uy, weight
