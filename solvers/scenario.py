@@ -17,6 +17,7 @@ from typing import Any
 from solvers.options import Options
 from solvers.protocols import ScenarioProblem
 from solvers.result import Result, Status
+from trajopt import progress
 
 __all__ = ["ScenarioOutcome", "ScenarioOptions", "solve_scenario"]
 
@@ -56,7 +57,8 @@ def solve_scenario(problem: ScenarioProblem, **options) -> Result:
     """Fly the problem's scenario and return it as a Result (status ``feasible``)."""
     ScenarioOptions.parse("solve(method='simulate')", options)
     t0 = time.perf_counter()
-    out = problem.simulate()
+    with progress.heartbeat("closed-loop scenario"):  # simulate() reports no steps to count; elapsed time only
+        out = problem.simulate()
     if not isinstance(out, ScenarioOutcome):
         raise TypeError(f"{type(problem).__name__}.simulate() must return a ScenarioOutcome, got {type(out).__name__}")
     stats = {"method": "simulate", "wall_time": time.perf_counter() - t0}

@@ -131,3 +131,16 @@ def test_level_set_closed_loop_counts_simulated_time(monkeypatch):
     result = solve(load_problem("refuelling_levelset", ["guidance.t_final=3.0"]), "levelset")
     assert result.success
     assert "simulated time: " in terminal.text and "/3.0 s [" in terminal.text
+
+
+def test_a_scenario_shows_its_elapsed_time(monkeypatch):
+    from solvers.scenario import ScenarioOutcome, solve_scenario
+
+    class Slow:
+        def simulate(self):
+            time.sleep(0.05)
+            return ScenarioOutcome(x={}, objective=0.0, message="flown")
+
+    terminal = _on_terminal(monkeypatch)
+    assert solve_scenario(Slow()).success
+    assert "closed-loop scenario: 00:00 elapsed" in terminal.text
