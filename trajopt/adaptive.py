@@ -23,7 +23,11 @@ Two departures from the plain algorithm are options of :class:`Scoring`, both of
 ``mode="steady"`` scores each candidate by the Gramian of vehicles already on it (as in Fig 5.4)
 instead of the transient from the current states (``"steady+transient"`` adds the two
 Gramians), and ``hysteresis=h`` keeps the current formation unless a candidate improves ξ by
-more than a fraction ``h``.
+more than a fraction ``h``. Other readings of step 4 are options of :class:`Scoring` too: where
+the steady score places the vehicles on a candidate (``placement``), whether all vehicles'
+measurements are pooled or one vehicle is scored (``vehicles``), the Gramian's horizon relative
+to ``T_opt`` (``window``), what the perturbation is a fraction of (``perturbation_of``) and the
+estimate scored under (``estimate``, MAP or posterior mean).
 """
 
 from __future__ import annotations
@@ -43,15 +47,24 @@ from trajopt.flows.rankine import RankineVortex, rankine_profile
 from trajopt.formations import formation_gramians, start_on_circle
 from trajopt.gramian import metric
 from trajopt.kernels.planar_circle import fly_circle
+from trajopt.vehicles.planar import heading_for_course
 
 __all__ = ["Fleet", "Steering", "GridEstimator", "Candidates", "Scoring", "Mission", "MissionResult",
            "MissionSummary", "run_mission", "circle_feasible", "score_candidates", "search_formation",
-           "PARAMS", "SCORING_MODES", "SEARCHES"]
+           "PARAMS", "SCORING_MODES", "SEARCHES", "PLACEMENTS", "POOLINGS", "PERTURBATION_BASES", "SCORING_ESTIMATES"]
 
 #: the estimated parameters, in the order of :attr:`RankineVortex.param_names`
 PARAMS = RankineVortex.param_names
 SCORING_MODES = ("transient", "steady", "steady+transient")
 SEARCHES = ("grid", "refine")
+#: where the steady score puts the vehicles on a candidate circle (:class:`Scoring`)
+PLACEMENTS = ("splay", "phase")
+#: whose measurements a candidate's Gramian holds
+POOLINGS = ("pooled", "single")
+#: what the Gramian perturbation is a fraction of
+PERTURBATION_BASES = ("estimate", "truth")
+#: which estimate of the filter the candidates are scored under
+SCORING_ESTIMATES = ("map", "mean")
 _WHOLE = 1e-9  # relative tolerance of "a whole number of steps"
 
 
@@ -252,6 +265,24 @@ class Scoring:
     hysteresis : float
         Keep the current formation unless a candidate improves ξ by more than this fraction
         (in [0, 1)).
+    placement : {"splay", "phase"}
+        Where the steady score starts the vehicles on the candidate circle ``c0 + a e^{iφ_k}``:
+        ``"splay"`` at ``φ_k = 2πk/n`` (evenly spaced); ``"phase"`` at each vehicle's current
+        azimuth about the candidate centre, ``φ_k = arg(r_k − c0)``, so a bunched fleet is
+        scored bunched (the distance law (3.77) steers the centres, not the spacing).
+    vehicles : {"pooled", "single"}
+        ``"pooled"``: one Gramian (2.15) of all ``n`` vehicles' measurements; ``"single"``: the
+        Gramian of the first vehicle flown alone (the single-vehicle analysis of §5.2).
+    window : float
+        Gramian horizon in units of ``T_opt`` (> 0): the candidates are scored over
+        ``window · T_opt`` and re-chosen every ``T_opt``.
+    perturbation_of : {"estimate", "truth"}
+        ``ε_i = perturbation · |Ω̂_i|`` (2.15) of the estimate the Gramian is computed at, or of
+        the true parameters (as §5.2 does in a known flow: 20 % of ``r_max = 30`` is 6) — an
+        oracle, for diagnosis.
+    estimate : {"map", "mean"}
+        The estimate candidates are scored under: the MAP ``sup p(Ω̂ | A)`` of Table 1 step 3
+        (2.23), or the posterior mean ``∫ Ω p(Ω | A) dΩ``. Steering always uses the MAP.
     """
 
     horizon: float = 150.0
@@ -259,6 +290,11 @@ class Scoring:
     metric: str = "unobservability_index"
     mode: Literal["transient", "steady", "steady+transient"] = "transient"
     hysteresis: float = 0.0
+    placement: Literal["splay", "phase"] = "splay"
+    vehicles: Literal["pooled", "single"] = "pooled"
+    window: float = 1.0
+    perturbation_of: Literal["estimate", "truth"] = "estimate"
+    estimate: Literal["map", "mean"] = "map"
 
     def __post_init__(self) -> None:
         _positive("horizon", self.horizon)
@@ -272,6 +308,19 @@ class Scoring:
             raise ProblemValueError("mode", f"must be one of {', '.join(SCORING_MODES)}, got {self.mode!r}")
         if not 0 <= self.hysteresis < 1:
             raise ProblemValueError("hysteresis", f"must be in [0, 1), got {self.hysteresis}")
+        for name, accepted in (("placement", PLACEMENTS), ("vehicles", POOLINGS),
+                               ("perturbation_of", PERTURBATION_BASES), ("estimate", SCORING_ESTIMATES)):
+            value = getattr(self, name)
+            if not isinstance(value, str):
+                raise ProblemTypeError(name, f"expected one of {', '.join(accepted)} as a string, got {value!r}")
+            if value not in accepted:
+                raise ProblemValueError(name, f"must be one of {', '.join(accepted)}, got {value!r}")
+        _positive("window", self.window)
+
+    @property
+    def gramian_horizon(self) -> float:
+        """``window · T_opt``: the time each candidate's Gramian integrates over."""
+        return self.window * self.horizon
 
 
 @dataclass(frozen=True)
@@ -330,6 +379,9 @@ class Mission:
             raise ProblemValueError("estimator.measure_every", f"must divide the horizon T_opt = {self.scoring.horizon}")
         if _whole_multiple(self.estimator.measure_every, self.dt) is None:
             raise ProblemValueError("dt", f"must divide the measurement interval {self.estimator.measure_every}")
+        if _whole_multiple(self.scoring.gramian_horizon, self.dt) is None:
+            raise ProblemValueError("scoring.window", f"window · T_opt = {self.scoring.gramian_horizon:g} must be a "
+                                                      f"whole number of steps dt = {self.dt}")
 
     @property
     def iterations(self) -> int:
@@ -447,25 +499,62 @@ def score_candidates(mission: Mission, estimate: NDArray, r: NDArray, heading: N
     -------
     ndarray, shape (B,)
         The metric; inf where a simulation was flagged.
+
+    Notes
+    -----
+    The Gramian (2.15) of candidate ``χ`` is ``W = Σ_i 1/(4ε_i²) ∫_0^T (y⁺ − y⁻)ᵀ(y⁺ − y⁻) dt``
+    over the measurements ``y`` of the scored vehicles (all ``n``, or one with
+    ``scoring.vehicles = "single"``), with ``T = scoring.window · T_opt`` and
+    ``ε_i = scoring.perturbation · |Ω_i|`` of the estimate (or of the truth,
+    ``scoring.perturbation_of``); the score is the metric of ``W`` (ξ = 1/σ_min, (2.20)).
     """
     sc = mission.scoring
     flow = RankineVortex(*estimate)
-    eps = sc.perturbation * np.maximum(np.abs(estimate), 1e-6)
+    nominal = np.asarray(mission.truth.params if sc.perturbation_of == "truth" else estimate, dtype=float)
+    eps = sc.perturbation * np.maximum(np.abs(nominal), 1e-6)
+    n = 1 if sc.vehicles == "single" else mission.fleet.n
+    r, heading = np.asarray(r)[:, :n], np.asarray(heading)[:, :n]
     b = center_distance.size
     kw = dict(distance=center_distance, gain=mission.steering.gain, u_max=mission.fleet.u_max,
-              nu_max=mission.steering.nu_max, horizon=sc.horizon, dt=mission.dt, engine=engine)
+              nu_max=mission.steering.nu_max, horizon=sc.gramian_horizon, dt=mission.dt, engine=engine)
     total = np.zeros((b, len(PARAMS), len(PARAMS)))
     bad = np.zeros(b, dtype=bool)
     starts = []
     if sc.mode in ("transient", "steady+transient"):
         starts.append((np.repeat(r, b, axis=0), np.repeat(heading, b, axis=0)))
     if sc.mode in ("steady", "steady+transient"):
-        starts.append(start_on_circle(flow, 1j * center_distance, radius, mission.fleet.n)[:2])
+        if sc.placement == "phase":
+            starts.append(_on_circle_at_phases(flow, 1j * center_distance, radius, r[0]))
+        else:
+            starts.append(start_on_circle(flow, 1j * center_distance, radius, n)[:2])
     for r0, h0 in starts:
         w, status = formation_gramians(flow, estimate, eps, r0, h0, radius, **kw)
         total += w
         bad |= status != 0
     return np.where(bad, np.inf, metric(total, sc.metric))
+
+
+def _on_circle_at_phases(flow: RankineVortex, center: NDArray, radius: NDArray, r: NDArray) -> tuple[NDArray, NDArray]:
+    """Vehicles on each candidate circle at their current azimuths about its centre.
+
+    Parameters
+    ----------
+    center : ndarray of complex, shape (B,)
+    radius : ndarray, shape (B,)
+    r : ndarray of complex, shape (n,)
+        Current positions.
+
+    Returns
+    -------
+    (r0, heading0) : shapes (B, n): ``r0 = c0 + a e^{iφ_k}`` with ``φ_k = arg(r_k − c0)``, and the
+        flow-relative headings whose inertial course is the circle's tangent ``φ_k + π/2``
+        (direction +1, as :func:`~trajopt.formations.start_on_circle`).
+    """
+    c = np.asarray(center, dtype=complex)[:, None]
+    phi = np.angle(np.asarray(r, dtype=complex)[None, :] - c)
+    r0 = c + np.asarray(radius, dtype=float)[:, None] * np.exp(1j * phi)
+    heading0, _, _ = heading_for_course(phi + np.pi / 2, flow.velocity(r0))
+    return r0, heading0
 
 
 class _CandidateScores:
@@ -482,7 +571,8 @@ class _CandidateScores:
         shape = mission.candidates.shape
         self.values = np.full(shape, np.nan)
         self.allowed = np.ones(shape, dtype=bool) if allowed is None else allowed
-        self.cache = cache if (cache is not None and mission.scoring.mode == "steady") else None
+        sc = mission.scoring  # a steady score depends on the vehicles' states only through "phase"
+        self.cache = cache if (cache is not None and sc.mode == "steady" and sc.placement == "splay") else None
         self.key = tuple(float(v) for v in estimate)
         self.computed = 0
 
@@ -640,6 +730,14 @@ class _ClosedLoop:
         self.history.record(self.filter, self.t)
 
 
+def _scoring_estimate(mission: Mission, loop: _ClosedLoop) -> NDArray:
+    """The estimate step 4 of Table 1 scores under: the MAP (2.23) or the posterior mean."""
+    if mission.scoring.estimate == "mean":
+        mean = loop.filter.mean()
+        return np.array([mean[p] for p in PARAMS], dtype=float)
+    return loop.estimate
+
+
 def run_mission(mission: Mission, seed: int) -> MissionResult:
     """Run one adaptive sampling mission (Table 1).
 
@@ -667,7 +765,7 @@ def run_mission(mission: Mission, seed: int) -> MissionResult:
     store_stride = max(1, round(mission.store_every / mission.estimator.measure_every))
     trajectory, times = [loop.r[0].copy()], [0.0]
     for _ in range(mission.iterations):
-        est = loop.estimate
+        est = _scoring_estimate(mission, loop)
         current, xi, values, n_eval = _choose(mission, est, loop.r, loop.heading, current, cache)
         evaluations += n_eval
         d, a = float(c.center_distances[current[0]]), float(c.radii[current[1]])

@@ -149,29 +149,51 @@ class Steering:
 
 
 #: library names of :class:`trajopt.adaptive.Scoring` -> fields of the ``algorithm`` table
-_SCORING = {"mode": "scoring", "hysteresis": "hysteresis"}
+_SCORING = {"mode": "scoring", "hysteresis": "hysteresis", "placement": "placement", "vehicles": "pooling",
+            "estimate": "estimate"}
+#: ... and of the ``observability`` table
+_OBSERVABILITY = {"window": "window", "perturbation_of": "perturbation_of"}
 
 
 @dataclass(frozen=True)
 class Observability:
-    """The objective: a Gramian metric over the horizon ``T_opt`` with relative perturbations."""
+    """The objective: a Gramian metric over the horizon ``T_opt`` with relative perturbations.
+
+    ``window`` is the Gramian's horizon in units of ``T_opt`` (1: over the next ``T_opt``);
+    ``perturbation_of`` = ``"estimate"`` (the perturbation is a fraction of the current
+    estimate) or ``"truth"`` (of the true parameters, an oracle for diagnosis).
+    """
 
     horizon: float = 150.0
     perturbation: float = 0.2
     metric: str = "unobservability_index"
+    window: float = 1.0
+    perturbation_of: Literal["estimate", "truth"] = "estimate"
 
     def __post_init__(self) -> None:
-        adaptive.Scoring(self.horizon, self.perturbation, self.metric)
+        with file_fields(_OBSERVABILITY):
+            adaptive.Scoring(self.horizon, self.perturbation, self.metric, window=self.window,
+                             perturbation_of=self.perturbation_of)
 
 
 @dataclass(frozen=True)
 class Algorithm:
     """The adaptive algorithm's settings (Table 1) and its stabilising options (the file's
-    ``[algorithm]`` table)."""
+    ``[algorithm]`` table).
+
+    ``placement`` (``"splay"`` or ``"phase"``): where the steady score starts the vehicles on a
+    candidate circle — evenly spaced, or at their current azimuths about its centre;
+    ``pooling`` (``"pooled"`` or ``"single"``): the Gramian of all vehicles' measurements or of
+    one vehicle flown alone; ``estimate`` (``"map"`` or ``"mean"``): the estimate the
+    candidates are scored under (steering always uses the MAP).
+    """
 
     duration: float = 1350.0
     scoring: Literal["transient", "steady", "steady+transient"] = "transient"
     hysteresis: float = 0.0
+    placement: Literal["splay", "phase"] = "splay"
+    pooling: Literal["pooled", "single"] = "pooled"
+    estimate: Literal["map", "mean"] = "map"
     feasibility: bool = False
     search: Literal["grid", "refine"] = "refine"
     stride: int = 4
@@ -181,7 +203,8 @@ class Algorithm:
         if not (math.isfinite(self.duration) and self.duration > 0):
             raise ProblemValueError("duration", f"must be finite and > 0, got {self.duration}")
         with file_fields(_SCORING):
-            adaptive.Scoring(mode=self.scoring, hysteresis=self.hysteresis)
+            adaptive.Scoring(mode=self.scoring, hysteresis=self.hysteresis, placement=self.placement,
+                             vehicles=self.pooling, estimate=self.estimate)
         with file_fields(_SEARCH):
             adaptive.Candidates(search=self.search, stride=self.stride, feasible_only=self.feasibility)
         if self.seed < 0:
@@ -230,7 +253,8 @@ class SolverSpec:
 
 
 #: library names of :class:`trajopt.adaptive.Mission`'s own checks -> paths in the file
-_MISSION = {"duration": "algorithm.duration", "dt": "simulation.dt", "estimator.measure_every": "estimator.measure_every"}
+_MISSION = {"duration": "algorithm.duration", "dt": "simulation.dt", "estimator.measure_every": "estimator.measure_every",
+            "scoring.window": "observability.window"}
 
 
 @dataclass(frozen=True)
@@ -264,8 +288,10 @@ class AdaptiveSampling:
             candidates = adaptive.Candidates(decision_values(self.decision.center_distance),
                                              decision_values(self.decision.radius), self.algorithm.search,
                                              self.algorithm.stride, self.algorithm.feasibility)
-        o = self.observability
-        scoring = adaptive.Scoring(o.horizon, o.perturbation, o.metric, self.algorithm.scoring, self.algorithm.hysteresis)
+        o, al = self.observability, self.algorithm
+        scoring = adaptive.Scoring(o.horizon, o.perturbation, o.metric, al.scoring, al.hysteresis, placement=al.placement,
+                                   vehicles=al.pooling, window=o.window, perturbation_of=o.perturbation_of,
+                                   estimate=al.estimate)
         with file_fields(_MISSION):
             built = adaptive.Mission(self.flow.build(), self.estimator.build(), candidates, scoring, self.steering.build(),
                                      self.vehicles.build(), self.algorithm.duration, self.simulation.dt)
