@@ -72,6 +72,14 @@ def test_seeds_are_a_dimension_and_each_task_gives_the_study_its_seed(seeded_pro
     assert ds["objective"].sel(seed=3).item() != ds["objective"].sel(seed=1).item()
 
 
+def test_the_seed_fields_are_the_ones_a_problem_file_sets():
+    from trajopt.sweep_plan import seed_fields
+
+    assert seed_fields(load_problem("adaptive_montecarlo")) == ["algorithm.seed"]
+    assert seed_fields(load_problem("refuelling_levelset")) == ["truth.seed"]  # not its derived receding-horizon copy
+    assert seed_fields(load_problem("rankine_circle_center")) == []
+
+
 def test_a_study_without_seeds_is_refused_in_one_line_naming_it(capsys, tmp_path):
     assert main(["sweep", "rankine_circle_center", "--seeds", "0:400", "--grid", "flow.v_max=0.5,0.6",
                  "--out", str(tmp_path / "s.nc")]) == 2
@@ -223,7 +231,7 @@ def test_the_command_line_writes_one_stdout_line_per_stage_and_nothing_on_stderr
     lines = captured.out.strip().splitlines()
     assert lines[0].startswith("trajopt: sweeping 2 variants of") and "on 1 worker(s)" in lines[0]
     assert lines[1].startswith("trajopt: writing the sweep's report")
-    assert lines[2].startswith(f"wrote {tmp_path / 's.nc'} (2 of 2 variants ran")
+    assert lines[2].startswith(f"wrote {tmp_path / 's.nc'} (2 variants: ")
     assert lines[3] == f"wrote {tmp_path / 's' / 'index.html'}"
 
 

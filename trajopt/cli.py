@@ -169,9 +169,12 @@ def _sweep(args: argparse.Namespace) -> int:
         set_progress(True)
     for overrides, message in outcome.failed:
         print(f"trajopt: sweep task failed: {' '.join(overrides)}: {message}", file=sys.stderr)
-    ran = len(outcome.rows) - len(outcome.failed)
-    print(f"wrote {outcome.written['dataset']} ({ran} of {len(outcome.rows)} variants ran"
-          + (f", {outcome.resumed} from checkpoints" if outcome.resumed else "") + f"; {outcome.seconds:.1f} s)")
+    counts: dict[str, int] = {}
+    for row in outcome.rows:
+        counts[row["status"]] = counts.get(row["status"], 0) + 1
+    statuses = ", ".join(f"{n} {s}" for s, n in sorted(counts.items(), key=lambda kv: -kv[1]))
+    print(f"wrote {outcome.written['dataset']} ({len(outcome.rows)} variants: {statuses}"
+          + (f"; {outcome.resumed} from checkpoints" if outcome.resumed else "") + f"; {outcome.seconds:.1f} s)")
     if "report" in outcome.written:
         print(f"wrote {outcome.written['report']}")
     return EXIT_OK if not outcome.failed else EXIT_SOLVER
@@ -272,7 +275,10 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--no-validate", action="store_true", help="skip the closed-loop validation")
     r.add_argument("--quiet", action="store_true", help="no progress bars (stage lines and errors only)")
     r.set_defaults(func=_run)
-    sw = sub.add_parser("sweep", help="solve a problem file over a grid of field values into one NetCDF dataset")
+    sw = sub.add_parser("sweep", help="solve a problem file over a grid of field values into one NetCDF dataset",
+                        description="Solve and validate every combination of the swept values (and seeds) into one "
+                        "NetCDF dataset and a report beside it. Exit 0 when every variant ran (a failed validation "
+                        "is a result, in the dataset), 1 when a task raised (listed on stderr), 2 on bad input.")
     sw.add_argument("file", help="problem file (*.toml) or the name of one")
     sw.add_argument("--grid", action="append", metavar="FIELD=START:STOP:NUM",
                     help="a swept field: START:STOP:NUM (ends included) or a,b,c (repeatable)")

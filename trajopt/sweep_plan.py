@@ -245,11 +245,17 @@ def parse_seeds(spec: Any) -> tuple[str | None, tuple[int, ...]]:
 
 
 def seed_fields(problem: Any, prefix: str = "") -> list[str]:
-    """Dotted paths of the integer fields named ``seed`` in a problem's (nested) dataclasses."""
+    """Dotted paths of the integer fields named ``seed`` in a problem's (nested) dataclasses.
+
+    Only the fields a problem file can set are looked at (derived, non-init fields and private
+    ones are not the file's).
+    """
     found: list[str] = []
     if not dataclasses.is_dataclass(problem) or isinstance(problem, type):
         return found
     for f in dataclasses.fields(problem):
+        if not f.init or f.name.startswith("_"):
+            continue
         value = getattr(problem, f.name, None)
         path = f"{prefix}.{f.name}" if prefix else f.name
         if f.name == "seed" and isinstance(value, int) and not isinstance(value, bool):

@@ -4,7 +4,8 @@ Figures (PNG, matplotlib's Agg backend):
 
 * the objective and each scalar decision against each swept field: the median over the other
   swept fields and the seeds, with the range between their minimum and maximum shaded (and,
-  with one swept field and seeds, every seed's value as a dot);
+  with one swept field and seeds, every seed's value as a dot; with one swept field and no
+  seeds, the variants whose closed-loop validation failed marked with a red cross);
 * a map of the objective over the first two swept fields (median over seeds), when there are
   two or more, drawn by :func:`trajopt.report.figures.plot_map`;
 * the count of each status, and the fraction of validated variants that passed against each
@@ -65,6 +66,10 @@ def _against(ds: Any, variable: str, dim: str, path: Path) -> Path | None:
         if others == ["seed"] and values.shape[1] <= 400:
             ax.plot(np.repeat(pos, values.shape[1]), values.ravel(), ".", color="C0", ms=2, alpha=0.4)
     ax.plot(pos, med, "o-", color="C0", ms=3, lw=1.2, label="median" if values.shape[1] > 1 else variable)
+    if values.shape[1] == 1 and "passed" in ds:
+        failed = np.asarray(ds["passed"].astype(float).values).ravel() == 0.0
+        if failed.any():
+            ax.plot(pos[failed], med[failed], "x", color="C3", ms=7, mew=1.5, label="validation failed")
     if categorical:
         ax.set_xticks(pos, [str(v) for v in x])
     if _log_scale(values):

@@ -213,8 +213,11 @@ def run_sweep(problem_or_path: Any, grid: Mapping[str, Any] | Sequence[str] | No
     where = f"on the Dask scheduler at {scheduler}" if scheduler else (
         f"on a Dask LocalCluster of {workers} worker(s)" if backend == "dask" else f"on {workers} worker(s)")
     stage = on_stage or (lambda text: None)
-    stage(f"sweeping {len(plan.tasks)} variants of {source.name} {where}"
-          + (f"; {resumed} from checkpoints in {store.folder}" if resumed else ""))
+    if not pending:
+        stage(f"all {len(plan.tasks)} variants of {source.name} from checkpoints in {store.folder}")
+    else:
+        stage(f"sweeping {len(plan.tasks)} variants of {source.name} {where}"
+              + (f"; {resumed} from checkpoints in {store.folder}" if resumed else ""))
 
     inputs = [TaskInput(source.table, source.problem, plan.tasks[i].overrides, threads) for i in pending]
     if pending:

@@ -114,12 +114,13 @@ def run_task(task: TaskInput) -> dict[str, Any]:
     dict
         ``status`` (a :class:`solvers.Status` value, or ``"error"`` when the task raised),
         ``message``, ``objective``, ``x`` (the scalar decisions), ``passed`` (1, 0, or NaN when
-        not validated), ``checks`` (each verdict check's value) and ``seconds`` (wall time).
+        not validated), ``checks`` (each verdict check's value), ``seconds`` (wall time) and
+        ``cpu_seconds`` (CPU time of the worker process while the task ran).
     """
     from trajopt.cli import run_study
     from trajopt.sweep import suspended_progress
 
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.process_time()
     restore = _limit_threads(task.threads)
     try:
         with suspended_progress():  # the sweep draws one bar for its tasks
@@ -130,6 +131,7 @@ def run_task(task: TaskInput) -> dict[str, Any]:
     finally:
         restore()
     row["seconds"] = time.perf_counter() - t0
+    row["cpu_seconds"] = time.process_time() - cpu0  # the worker process's, all its threads
     return row
 
 

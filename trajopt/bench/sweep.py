@@ -12,12 +12,18 @@ The LocalCluster's overhead is stated two ways: ``dask_overhead_per_task_seconds
 wall time per variant of the Dask sweep over the loky one on the same 2 workers, and
 ``dask_roundtrip_per_task_seconds`` against ``loky_roundtrip_per_task_seconds``, the wall time
 per task of 200 empty tasks through each back-end on 2 workers.
+
+``cpu_share_2_workers`` is the CPU the two workers got per second of wall time (2 on an idle
+2-core machine): on a shared machine whose kernel shares CPU among sessions
+(``sched_autogroup``) it stays near what one worker gets, and so does the ratio.
 """
 
 from __future__ import annotations
 
 import os
 import time
+
+import numpy as np
 
 from trajopt.bench import benchmark
 
@@ -41,15 +47,26 @@ def _roundtrip(n: int, **backend) -> float:
     return (time.perf_counter() - t0) / n
 
 
-def _timed(**kwargs) -> tuple[float, float, object]:
-    """Wall time, summed task time and dataset of the 40-variant sweep (after a warm-up)."""
+def _timed(**kwargs) -> tuple[float, float, float, object]:
+    """Wall time, summed task wall and CPU time, and dataset of the 40-variant sweep (after a warm-up)."""
     from trajopt.sweep_run import run_sweep
 
     run_sweep("rankine_circle_center", _WARMUP, progress=False, **kwargs)
     t0 = time.perf_counter()
     outcome = run_sweep("rankine_circle_center", VARIANTS, progress=False, **kwargs)
     wall = time.perf_counter() - t0
-    return wall, sum(r["seconds"] for r in outcome.rows), outcome.dataset
+    return (wall, sum(r["seconds"] for r in outcome.rows), sum(r["cpu_seconds"] for r in outcome.rows),
+            outcome.dataset)
+
+
+def _autogroup() -> bool:
+    """Whether the kernel shares CPU fairly among sessions (then workers started by one session
+    share that session's part of a loaded machine, and more workers add no CPU)."""
+    try:
+        with open("/proc/sys/kernel/sched_autogroup_enabled", encoding="ascii") as fh:
+            return fh.read().strip() == "1"
+    except OSError:
+        return False
 
 
 @benchmark("sweep")
@@ -60,15 +77,15 @@ def sweep_entry() -> dict:
     from distributed import LocalCluster
 
     load_before = os.getloadavg()
-    one, one_tasks, ds_one = _timed(n_jobs=1, threads=1)
-    two, two_tasks, ds_two = _timed(n_jobs=2, threads=1)
+    one, one_tasks, one_cpu, ds_one = _timed(n_jobs=1, threads=1)
+    two, two_tasks, two_cpu, ds_two = _timed(n_jobs=2, threads=1)
     loky_rt = _roundtrip(200, backend="loky")
     t0 = time.perf_counter()
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
                       silence_logs=40) as cluster:
         startup = time.perf_counter() - t0
         address = cluster.scheduler_address
-        dask, dask_tasks, ds_dask = _timed(n_jobs=2, threads=1, backend="dask", scheduler=address)
+        dask, dask_tasks, dask_cpu, ds_dask = _timed(n_jobs=2, threads=1, backend="dask", scheduler=address)
         dask_rt = _roundtrip(200, backend="dask", scheduler=address)
     n = len(ds_one["flow.v_max"])
     return {
@@ -79,15 +96,20 @@ def sweep_entry() -> dict:
         "goal_ratio": 1.8,
         "task_seconds_1_worker": one_tasks / n,
         "task_seconds_2_workers": two_tasks / n,
+        "task_cpu_seconds_1_worker": one_cpu / n,
+        "task_cpu_seconds_2_workers": two_cpu / n,
+        "cpu_share_2_workers": two_cpu / two,
         "dask_seconds": dask,
         "dask_ratio": one / dask,
         "dask_task_seconds": dask_tasks / n,
+        "dask_task_cpu_seconds": dask_cpu / n,
         "dask_overhead_per_task_seconds": (dask - two) / n,
         "dask_roundtrip_per_task_seconds": dask_rt,
         "loky_roundtrip_per_task_seconds": loky_rt,
         "localcluster_startup_seconds": startup,
         "identical": bool(ds_one.identical(ds_two) and ds_one.identical(ds_dask)),
-        "all_optimal": bool((ds_one["status"].values == "optimal").all()),
+        "statuses": {str(k): int(v) for k, v in zip(*np.unique(ds_one["status"].values.astype(str), return_counts=True))},
+        "sched_autogroup": _autogroup(),
         "load_average_before": list(load_before),
         "load_average_after": list(os.getloadavg()),
     }
