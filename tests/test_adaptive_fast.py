@@ -215,3 +215,20 @@ def test_direct_update_is_kept_as_the_reference(grid):
     m = _short_mission(grid, "direct")
     assert isinstance(m.estimator.likelihood(), GaussianLikelihood)
     assert isinstance(dataclasses.replace(m.estimator, update="statistics").likelihood(), RankineLikelihood)
+
+
+def test_mode_ties_go_to_the_first_cell_as_argmax(grid):
+    """Exact ties: a flat prior, and vehicles inside every r_max (then (3.34) does not depend on μ,
+    so the posterior stays flat along μ): the mode is the first tied cell in C order."""
+    f = GridFilter(grid, log_prior=np.zeros(grid.shape))
+    assert f.map_index() == (0, 0, 0)
+    rng = np.random.default_rng(18)
+    truth = RankineVortex(30.0, 0.6, 0.8)
+    lik = RankineLikelihood(grid, 0.05)
+    for _ in range(3):
+        z = rng.uniform(-1.4, 1.4, 5) + 1j * rng.uniform(-1.4, 1.4, 5)
+        f.update(lik, truth.velocity(z) + 0.002 * (rng.standard_normal(5) + 1j * rng.standard_normal(5)), z=z)
+    lp = f.log_posterior
+    assert np.all(lp == lp[:, :, :1])
+    assert f.map_index() == np.unravel_index(np.argmax(lp), grid.shape)
+    assert f.map_index()[2] == 0
