@@ -218,6 +218,7 @@ def test_a_bar_with_eta_on_a_terminal_nothing_off_it_or_when_quiet(fast_problem,
     monkeypatch.setattr(sys, "stderr", term)
     trajopt.sweep(fast_problem, grid={"flow.v_max": [0.5, 0.6]})
     assert "variants" in term.text and "/2 [" in term.text and "<" in term.text  # count and ETA
+    assert "candidates" not in term.text  # the tasks' own bars are held off under the sweep's
     term.text = ""
     trajopt.sweep(fast_problem, grid={"flow.v_max": [0.5, 0.6]}, progress=False)
     assert term.text == ""
@@ -293,3 +294,29 @@ def test_a_sweep_killed_with_sigkill_resumes_to_the_uninterrupted_result(tmp_pat
     resumed = xr.open_dataset(tmp_path / "resumed.nc", engine="h5netcdf").load()
     fresh = xr.open_dataset(tmp_path / "fresh.nc", engine="h5netcdf").load()
     xr.testing.assert_identical(resumed, fresh)
+
+
+def test_a_task_holds_every_kind_of_bar_off_and_the_last_one_out_restores_them(monkeypatch):
+    import threading
+
+    from trajopt import progress
+    from trajopt.sweep import progress_bar, suspended_progress
+
+    monkeypatch.setattr(sys, "stderr", _Terminal())
+    assert progress.shown() and not progress_bar(3, "x").disable
+    inside, release = threading.Event(), threading.Event()
+
+    def task():
+        with suspended_progress():
+            inside.set()
+            release.wait(5)
+
+    other = threading.Thread(target=task)
+    other.start()
+    inside.wait(5)
+    with suspended_progress():
+        assert not progress.shown() and progress_bar(3, "x").disable
+    assert not progress.shown()  # the other task is still running
+    release.set()
+    other.join()
+    assert progress.shown() and not progress_bar(3, "x").disable

@@ -156,10 +156,12 @@ def _run_file(args: argparse.Namespace) -> int:
 
 def _sweep(args: argparse.Namespace) -> int:
     """``trajopt sweep``: :func:`trajopt.sweep_run.run_sweep` with one stdout line per stage."""
+    from trajopt import progress
     from trajopt.sweep import set_progress
     from trajopt.sweep_run import run_sweep
 
     set_progress(not args.quiet)
+    progress.set_enabled(not args.quiet)
     try:
         out = Path(args.out) if args.out else Path("reports") / f"{Path(str(args.file)).stem}_sweep.nc"
         outcome = run_sweep(args.file, args.grid or [], seeds=args.seeds, n_jobs=args.n_jobs, backend=args.backend,
@@ -167,6 +169,7 @@ def _sweep(args: argparse.Namespace) -> int:
                             report=False if args.no_report else None, progress=not args.quiet, on_stage=_stage)
     finally:
         set_progress(True)
+        progress.set_enabled(True)
     for overrides, message in outcome.failed:
         print(f"trajopt: sweep task failed: {' '.join(overrides)}: {message}", file=sys.stderr)
     counts: dict[str, int] = {}

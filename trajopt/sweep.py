@@ -66,18 +66,26 @@ def progress_bar(total: int, desc: str | None, *, initial: int = 0):
 
 @contextmanager
 def suspended_progress() -> Iterator[None]:
-    """No new bars while the block runs (a sweep's task, under the sweep's own bar).
+    """No new bars while the block runs (a sweep's task, under the sweep's own bar): neither
+    :func:`progress_bar`'s nor :mod:`trajopt.progress`'s.
 
     Counted, not a flag: tasks running in threads of one process (a Dask worker) may nest and
     end in any order, and the last one out turns bars back on.
     """
+    from trajopt import progress
+
     with _SUSPEND_LOCK:
+        if _PROGRESS["suspended"] == 0:  # the first in holds trajopt.progress's bars off too
+            _PROGRESS["progress_was"] = progress.enabled()
+            progress.set_enabled(False)
         _PROGRESS["suspended"] += 1
     try:
         yield
     finally:
         with _SUSPEND_LOCK:
             _PROGRESS["suspended"] -= 1
+            if _PROGRESS["suspended"] == 0:
+                progress.set_enabled(_PROGRESS.pop("progress_was", True))
 
 
 def _indexed(func: Callable[[Any], Any], index: int, item: Any) -> tuple[int, Any]:
