@@ -8,7 +8,7 @@ import pytest
 
 from trajopt.control.parallel import ParallelFormation
 from trajopt.control.speed_regulation import ClimbRateControl, SpeedConsensus, SpeedControl
-from trajopt.control.splay import PhasePotential, SplaySteering, phase_spacing_error
+from trajopt.control.splay import PhasePotential, SplaySteering, dimensionless_gain, phase_spacing_error
 from trajopt.errors import ProblemValueError
 from trajopt.feasibility_shear import (altitude_for_flow_speed, circle_feasibility, required_flow_speeds,
                                        straight_feasibility)
@@ -235,26 +235,153 @@ def test_phase_potential_closed_form_and_gradient():
     assert np.allclose(g, fd, atol=1e-8)
 
 
-def test_splay_spacing_converges_to_2pi_over_n():
-    """Theorem 7 on (4.15) with s_k = s0: phase gaps → 2π/n (non-dimensional units)."""
-    n = 6
-    rng = np.random.default_rng(0)
-    law = SplaySteering(radius=1.0, center=0j, gain=1.0, phase=PhasePotential(n), phase_gain=1.0,
-                        informed=np.arange(n) < 3, nu_max=np.inf)
+# Fig 4.5/4.6 geometry in SI units: circle radius |ω0|⁻¹ = 20.1 km at s0 = 42.662 m/s
+SPLAY_RADIUS, SPLAY_SPEED = 20_100.0, 42.662
+
+
+def _fly_splay_ideal(law: SplaySteering, t_final: float, dt: float, seed: int = 0, spread: float = 0.1):
+    """(4.15) at the common speed ``s0`` (the speed loop settled) under ``law``, RK4; centre 0.
+
+    Returns the final ``(r, γ)`` and the composite potential ``S_c = S_m + w ω0⁻² U`` at every step.
+    """
+    n = law.phase.n
+    rng = np.random.default_rng(seed)
     g = rng.uniform(0, 2 * np.pi, n)
-    r = np.exp(1j * (g - np.pi / 2)) + rng.normal(0, 0.1, n)
-    s = np.ones(n)
+    r = law.radius * (np.exp(1j * (g - np.pi / 2)) + rng.normal(0, spread, n))
+    s = np.full(n, SPLAY_SPEED if law.radius > 1 else 1.0)
 
     def rhs(t, x):
         e = np.exp(1j * x[1])
         return s * e, law(x[0], e, s)
 
-    x = (r, g)
-    for k in range(20000):
-        x = rk4_step(rhs, 0.0, x, 0.01)
-    assert phase_spacing_error(x[1]) < 1e-3
-    c = x[0] + 1j * np.exp(1j * x[1])
+    x, pot = (r, g), []
+    for _ in range(int(round(t_final / dt))):
+        pot.append(_composite_potential(law, *x))
+        x = rk4_step(rhs, 0.0, x, dt)
+    return x, np.asarray(pot)
+
+
+def _composite_potential(law: SplaySteering, r, g) -> float:
+    """``S_c`` of (4.27) in consistent units: ``½ Σ|c_k − c̄|² + ½ Σ a_k0 |c_k − c0|² + w ω0⁻² U``."""
+    c = r + 1j * np.exp(1j * g) / law.omega0
+    a = np.asarray(law.informed, dtype=float)
+    s_m = 0.5 * np.sum(np.abs(c - c.mean()) ** 2) + 0.5 * np.sum(a * np.abs(c - law.center) ** 2)
+    return float(s_m + law.phase_weight * law.phase.value(g) / law.omega0**2)
+
+
+def test_splay_spacing_converges_to_2pi_over_n():
+    """Theorem 7 on (4.15) with s_k = s0: phase gaps → 2π/n (non-dimensional units)."""
+    n = 6
+    law = SplaySteering(radius=1.0, center=0j, gain=1.0, phase=PhasePotential(n), phase_weight=1.0,
+                        informed=np.arange(n) < 3, nu_max=np.inf)
+    (r, g), _ = _fly_splay_ideal(law, 200.0, 0.01)
+    assert phase_spacing_error(g) < 1e-3
+    c = r + 1j * np.exp(1j * g)
     assert np.max(np.abs(c)) < 1e-3
+
+
+def test_composite_potential_decreases_as_4_28_says():
+    """(4.28)–(4.29): along (4.15) at a common speed, dS_c/dt = −K_γ Σ_k (bracket_k)², in SI units."""
+    n = 6
+    law = SplaySteering(radius=SPLAY_RADIUS, center=3000.0 + 500.0j, gain=2.0e-6, phase=PhasePotential(n),
+                        phase_weight=1.0, informed=np.arange(n) < 3, nu_max=np.inf)
+    rng = np.random.default_rng(4)
+    r = rng.normal(0, 5000.0, n) + 1j * rng.normal(0, 5000.0, n)
+    g = rng.uniform(0, 2 * np.pi, n)
+    s = np.full(n, SPLAY_SPEED)
+
+    def rhs(t, x):
+        e = np.exp(1j * x[1])
+        return s * e, law(x[0], e, s)
+
+    h = 0.5
+    fwd, bwd = rk4_step(rhs, 0.0, (r, g), h), rk4_step(rhs, 0.0, (r, g), -h)
+    rate = (_composite_potential(law, *fwd) - _composite_potential(law, *bwd)) / (2 * h)
+    expect = -law.gain * np.sum(law.bracket(r, np.exp(1j * g), s) ** 2)
+    assert expect < 0
+    assert rate == pytest.approx(expect, rel=1e-4)
+
+
+def test_splay_law_is_unit_invariant():
+    """(4.29) in SI units with K_γ = K̂/(s0 |ω0|⁻¹) is the non-dimensional law with gain K̂, scaled."""
+    n = 6
+    rng = np.random.default_rng(5)
+    r_hat = rng.normal(0, 1, n) + 1j * rng.normal(0, 1, n)
+    e = np.exp(1j * rng.uniform(0, 2 * np.pi, n))
+    informed = np.arange(n) < 3
+    for direction in (1, -1):
+        hat = SplaySteering(radius=1.0, gain=0.7, phase=PhasePotential(n), informed=informed, direction=direction,
+                            nu_max=np.inf)
+        si = SplaySteering(radius=SPLAY_RADIUS, gain=0.7 / (SPLAY_SPEED * SPLAY_RADIUS), phase=PhasePotential(n),
+                           informed=informed, direction=direction, nu_max=np.inf)
+        nu_hat = hat(r_hat, e, np.ones(n))
+        nu_si = si(SPLAY_RADIUS * r_hat, e, np.full(n, SPLAY_SPEED))
+        assert np.allclose(nu_si * SPLAY_RADIUS / SPLAY_SPEED, nu_hat, rtol=1e-12, atol=1e-12)
+    assert dimensionless_gain(si.gain, SPLAY_SPEED, SPLAY_RADIUS) == pytest.approx(0.7)
+
+
+def test_splay_gain_sweep_fig45_horizon():
+    """Why Figs 4.5/4.6 use K̂_γ = K_γ s0 |ω0|⁻¹ = 1 and not K_γ = 1e-4 s/m² (K̂_γ = 86).
+
+    On (4.15) over the 3 h of the problem files the splay spacing is reached at K̂_γ = 1
+    (any phase weight 1/3 to 3 gives < 0.1 rad, measured) but not at K̂_γ = 86: there the
+    relative phases decay no faster than exp(−t / (2 (1 + a) K_γ ω0⁻²)), a time constant of
+    about a day (see :class:`SplaySteering`).
+    """
+    n = 6
+    phase = PhasePotential(n)
+    informed = np.arange(n) < 3
+    horizon = 10_800.0
+    for seed in (0, 1):
+        errors, potentials = {}, {}
+        for k_hat, dt in ((1.0, 5.0), (86.0, 1.5)):
+            law = SplaySteering(radius=SPLAY_RADIUS, gain=k_hat / (SPLAY_SPEED * SPLAY_RADIUS), phase=phase,
+                                informed=informed, nu_max=np.inf)
+            (_, g), pot = _fly_splay_ideal(law, horizon, dt, seed=seed)
+            assert np.all(np.diff(pot) <= 1e-9 * pot[0])  # Ṡ_c ≤ 0 (4.28)
+            errors[k_hat], potentials[k_hat] = phase_spacing_error(g), phase.value(g)
+        # measured: 0.010 / 0.011 rad at K̂ = 1, 0.64 / 0.72 rad at K̂ = 86 (the error oscillates with a
+        # period of hours there, so another start can pass closer: 0.13 rad for seed 2)
+        assert errors[1.0] < 0.1
+        assert errors[86.0] > 0.3
+        assert potentials[86.0] > 1000 * potentials[1.0]
+    assert dimensionless_gain(1e-4, SPLAY_SPEED, SPLAY_RADIUS) == pytest.approx(85.75, rel=1e-3)
+
+
+def _fig46_loop(t_final: float, *, estimate: bool, aerosonde: bool):
+    from problems import load_problem
+
+    p = load_problem("splay_estimated_flow", [f"simulation.t_final={t_final}"])
+    veh, ctl, start = p.build_loop()
+    e = p.estimation
+    return (veh, ctl, start), dict(t_final=t_final, dt=p.simulation.dt, record_every=7,
+                                   aerosonde=p.aerosonde() if aerosonde else None,
+                                   estimator=e.build(p.flow.h_ref) if estimate else None, estimate_every=e.every,
+                                   vertical_noise=e.sigma_vertical, seed=3)
+
+
+@pytest.mark.parametrize("estimate,aerosonde", [(True, True), (False, False)])
+def test_compiled_closed_loop_equals_the_numpy_laws(estimate, aerosonde):
+    """The fused RK4 step flies the same loop as ShearController + ShearParticles + Aerosonde."""
+    args, kw = _fig46_loop(900.0, estimate=estimate, aerosonde=aerosonde)
+    fast = fly_shear(*args, compiled=True, **kw)
+    ref = fly_shear(*args, compiled=False, **kw)
+    for name in ("r", "z1", "z2", "speed", "course", "airspeed", "climb_error", "climb_demand_rate"):
+        a, b = getattr(fast, name), getattr(ref, name)
+        assert np.allclose(a, b, rtol=1e-9, atol=1e-7), name
+    assert np.ptp(ref.z1) > 10.0 and np.max(ref.climb_demand_rate) > 0  # the loop moved
+    if estimate:
+        assert fast.estimate_t.size == ref.estimate_t.size > 3
+        assert all(np.array_equal(fast.estimates[k], ref.estimates[k]) for k in ref.estimates)
+
+
+def test_compiled_path_refuses_what_it_does_not_fuse():
+    args, kw = _fig46_loop(10.0, estimate=False, aerosonde=False)
+    veh, ctl, start = args
+    other = ShearController(ParallelFormation(course=0.5, gain=0.1), ctl.speed, ctl.climb, ctl.altitude_band)
+    with pytest.raises(ProblemValueError, match="compiled"):
+        fly_shear(veh, other, start, compiled=True, **kw)
+    assert fly_shear(veh, other, start, **kw).t[-1] == pytest.approx(10.0)  # auto: the numpy laws
 
 
 # ---------------------------------------------------------------------- Aerosonde (4.1)
@@ -276,6 +403,26 @@ def test_sheared_rankine_prediction_matches_flow_model():
     vals = filt.grid.values_at(idx)
     flow = est.flow_of(vals)
     assert np.allclose(pred[(slice(None),) + idx], flow.velocity(r, altitude=z1))
+
+
+def test_separable_likelihood_equals_the_dense_one():
+    """(4.32) by separation of (4.3) equals the flow predicted at every grid point (up to a constant)."""
+    est = ShearFlowEstimator({"W_ref": (10, 40), "h0": (2, 30), "r_max": (5000, 40000), "mu": (0.2, 1.0)}, points=9,
+                             sigma=(2.0, 1.3))
+    grid = est.filter().grid
+    rng = np.random.default_rng(3)
+    r = rng.uniform(3000, 45_000, 6) * np.exp(1j * rng.uniform(0, 2 * np.pi, 6))
+    z1 = rng.uniform(100, 1500, 6)
+    meas = est.flow_of({"W_ref": 25.7, "h0": 12.0, "r_max": 20_100.0, "mu": 0.6}).velocity(r, altitude=z1)
+    meas = meas + rng.normal(0, 2, 6) + 1j * rng.normal(0, 1.3, 6)
+    fast = est.likelihood().loglik(grid.mesh, meas, positions=r, altitudes=z1)
+    dense = est.dense_likelihood().loglik(grid.mesh, meas, positions=r, altitudes=z1)
+    assert np.ptp(dense) > 100.0
+    assert np.allclose(fast - fast.max(), dense - dense.max(), atol=1e-9)
+    pts = tuple(np.ravel(np.broadcast_to(m, grid.shape))[::7] for m in grid.mesh)  # not an open mesh: dense path
+    fast_pts = est.likelihood().loglik(pts, meas, positions=r, altitudes=z1)
+    dense_pts = est.dense_likelihood().loglik(pts, meas, positions=r, altitudes=z1)
+    assert np.allclose(fast_pts - fast_pts.max(), dense_pts - dense_pts.max(), atol=1e-9)
 
 
 def test_grid_filter_recovers_the_flow_from_noisy_measurements():

@@ -25,6 +25,8 @@ EXPECTED = {
     # Figs 4.5/4.6: speed consensus of the Aerosonde-like vehicles within 1 m/s, climb-rate error
     # after settling within z2_max/K_λ = 2/1.5 m/s, estimates of W_ref, r_max, μ within 10 %
     "fig45_speed_tol": 1.0,
+    # Figs 4.5/4.6 and Theorem 7: sorted phase gaps within 0.1 rad of 2π/n after the 3 h
+    "splay_phase_tol": 0.1,
     "fig46_estimate_rtol": 0.1,
 }
 
@@ -90,21 +92,23 @@ def fig46():
 
 @pytest.mark.slow
 def test_fig45_speed_consensus_on_the_aerosonde_model(fig45):
-    """Fig 4.5 (slow, ~25 s): the horizontal speeds agree within 1 m/s on the model (4.1)."""
+    """Fig 4.5 (slow): the horizontal speeds agree within 1 m/s on the model (4.1)."""
     assert fig45.extra["final_speed_consensus_error"] <= EXPECTED["fig45_speed_tol"]
     assert "final_phase_spacing_error" in fig45.extra
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="splay spacing not reached: phase gaps stay ~0.8 rad from 2π/n after 3 h "
-                                       "with K_γ = 1e-4 (centres settle ~100× faster than the circle turns)")
-def test_fig45_full_verdict(fig45):
+def test_fig45_splay_spacing_and_full_verdict(fig45):
+    """Fig 4.5 (slow): phase gaps within 0.1 rad of 2π/n (measured 0.012), centres within 1 km
+    of c0 (measured 0.30 km), climb-rate error within z2_max/K_λ with Proposition 2's premise held."""
+    assert fig45.extra["final_phase_spacing_error"] <= EXPECTED["splay_phase_tol"]
+    assert fig45.validation.summary["prop2_premise_holds"]
     assert fig45.validation.passed
 
 
 @pytest.mark.slow
 def test_fig46_estimated_flow(fig46):
-    """Fig 4.6 (slow, ~30 s): W_ref and r_max within 10 %; every truth in its 95 % interval."""
+    """Fig 4.6 (slow): W_ref and r_max within 10 %; every truth in its 95 % interval."""
     checks = {c.name: c for c in fig46.validation.verdict.checks}
     assert checks["estimate"].value <= EXPECTED["fig46_estimate_rtol"]
     assert all(checks[f"{k}_credible"].passed for k in ("W_ref", "h0", "r_max", "mu"))
@@ -112,6 +116,17 @@ def test_fig46_estimated_flow(fig46):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="splay spacing not reached (see test_fig45_full_verdict)")
-def test_fig46_full_verdict(fig46):
+def test_fig46_splay_spacing_and_full_verdict(fig46):
+    """Fig 4.6 (slow): the splay spacing is reached on the estimated flow (measured 0.025 rad)."""
+    assert fig46.extra["final_phase_spacing_error"] <= EXPECTED["splay_phase_tol"]
     assert fig46.validation.passed
+
+
+def test_fig45_with_the_reference_gain_in_si_units_fails_its_verdict():
+    """K_γ = 1e-4 s/m² (K̂_γ = 86): the spacing is not reached in the 3 h (exit 3), see the file."""
+    result = run_study(load_problem("splay_aerosonde", ["control.course_gain=1e-4"]))
+    failed = [c.name for c in result.validation.verdict.failed]
+    assert "phase_spacing" in failed
+    assert result.extra["final_phase_spacing_error"] > 3 * EXPECTED["splay_phase_tol"]
+    # and Proposition 2's premise |ż2^d| <= z2_max fails: z2^d jumps between its clips (measured 4 m/s²)
+    assert not result.validation.summary["prop2_premise_holds"]

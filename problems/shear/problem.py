@@ -103,7 +103,12 @@ class VehicleSpec:
 
 @dataclass(frozen=True)
 class ControlSpec:
-    """Laws: (3.55) or (4.29) steering, (4.22) speed consensus, (4.25) climb-rate control."""
+    """Laws: (3.55) or (4.29) steering, (4.22) speed consensus, (4.25) climb-rate control.
+
+    ``course_gain`` is ``K_γ`` of (3.55) (1/s) or of (4.29) (s/m²; dimensionless value
+    ``K_γ · speed · radius``); ``phase_weight`` is the dimensionless weight of ``U`` in (4.27)
+    (see :class:`trajopt.control.splay.SplaySteering`).
+    """
 
     speed: float = 35.98
     speed_gain: float = 0.1
@@ -114,7 +119,7 @@ class ControlSpec:
     radius: float = 20_100.0
     center_x: float = 6_700.0
     center_y: float = 0.0
-    phase_gain: float = 3e5
+    phase_weight: float = 1.0
     altitude_band: tuple[float, float] = (100.0, 5000.0)
 
     def __post_init__(self) -> None:
@@ -124,8 +129,8 @@ class ControlSpec:
                 raise ProblemValueError(f"control.{name}", f"must be finite and > 0, got {v}")
         if self.informed < 1:
             raise ProblemValueError("control.informed", "at least one vehicle must be informed (Corollaries 3, 4)")
-        if self.phase_gain < 0:
-            raise ProblemValueError("control.phase_gain", f"must be >= 0, got {self.phase_gain}")
+        if not (math.isfinite(self.phase_weight) and self.phase_weight >= 0):
+            raise ProblemValueError("control.phase_weight", f"must be finite and >= 0, got {self.phase_weight}")
         if not 0 < self.altitude_band[0] < self.altitude_band[1]:
             raise ProblemValueError("control.altitude_band", f"need 0 < low < high, got {self.altitude_band}")
 
@@ -331,7 +336,7 @@ class ShearStudy:
         s_ref = c.speed if speed is None else speed
         if self.scenario == "splay":
             steer = SplaySteering(radius=c.radius, center=c.center, gain=c.course_gain, phase=PhasePotential(n),
-                                  phase_gain=c.phase_gain, informed=informed, nu_max=self.vehicles.turn_rate_max)
+                                  phase_weight=c.phase_weight, informed=informed, nu_max=self.vehicles.turn_rate_max)
             ang = rng.uniform(0, 2 * np.pi, n)
             r0 = c.center + c.radius * np.exp(1j * ang) + rng.normal(0, self.start.spread, n)
             th0 = ang + np.pi / 2

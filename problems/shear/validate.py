@@ -12,7 +12,21 @@ Closed-loop scenarios (``parallel``, ``splay``) are held to, at the end of the r
 * ``centres`` (splay) — every circle centre within ``validation.center_tol`` (1 km) of ``c0``;
 * ``climb_rate_bound`` — ``max |λ_k| ≤ z2_max / K_λ`` over the second part of the run (after
   ``settle_fraction`` of it): Propositions 1–2 make the set ``|λ| ≤ z2_max/K_λ`` attracting
-  and invariant, so the bound holds once it is entered (|λ| can reach 2 z2_max at the start);
+  and invariant, so the bound holds once it is entered (|λ| can reach 2 z2_max at the start).
+  Their proof rests on a premise, ``|ż2^d| ≤ z2_max`` (with (4.26), ``λ̇ = ż2^d − K_λ λ``, the
+  error settles within ``sup|ż2^d| / K_λ``); nothing in the laws enforces it — (4.14) clips
+  ``z2^d`` to ``±z2_max`` but not its rate. The summary reports the measured
+  ``max_climb_demand_rate`` (``sup|ż2^d|`` after settling, per-step differences) and whether the
+  premise held, so that a failed bound can be told from a failed premise. Measured on the
+  Fig 4.5 file: ``sup|ż2^d|`` = 1.8 m/s² with K̂_γ = 1 (premise holds, |λ| ≤ 0.90 m/s); with
+  K_γ = 1e-4 s/m² (K̂_γ = 86) the desired climb rate jumps between its clips within one step,
+  ``sup|ż2^d|`` = 4 m/s² = 2 z2_max/dt, and the bound is no longer guaranteed — on either
+  vehicle model (4.5) or (4.1), so it is the steering gain and not the Aerosonde model that
+  breaks the premise (with that gain and the earlier phase weight the Fig 4.5 file measured
+  |λ| = 1.49 m/s > 1.33). A bound exceeded always means the premise failed: at a maximum of
+  |λ| (4.26) gives ``|ż2^d| = K_λ |λ| > z2_max``. On the estimated flow (Fig 4.6) the control
+  model changes at every filter update, so ``z2^d`` jumps there (measured 3.8 m/s²); the bound
+  held (|λ| ≤ 1.10 m/s) but is not guaranteed;
 * ``estimate`` (with estimation) — the MAP estimates of ``W_ref`` and ``r_max`` within
   ``estimate_rtol`` (10 %) of the truth, and ``<name>_credible`` — each true parameter inside
   its final 95 % credible interval (Fig 4.6: the marginals converge to the truth). ``h0`` enters
@@ -93,9 +107,16 @@ def _validate_loop(result) -> Validation:
     checks.append(at_most("speed_consensus", speed_err, tol.speed_tol, "max_k |s_k - s0| at the end (m/s)"))
     settle = tr.t >= tol.settle_fraction * tr.t[-1]
     lam = float(np.max(np.abs(tr.climb_error[settle])))
-    bound = p.vehicles.climb_rate_max / p.control.climb_gain
-    checks.append(at_most("climb_rate_bound", lam, bound, "max |λ_k| after settling vs z2_max/K_λ (m/s)"))
-    summary = {"final_speed_consensus_error": speed_err, "max_climb_rate_error": lam, "climb_rate_bound": bound}
+    z2_max = p.vehicles.climb_rate_max
+    bound = z2_max / p.control.climb_gain
+    demand = float(np.max(tr.climb_demand_rate[settle])) if tr.climb_demand_rate.size else float("nan")
+    premise = bool(demand <= z2_max)
+    checks.append(at_most("climb_rate_bound", lam, bound,
+                          f"max |λ_k| after settling vs z2_max/K_λ (m/s); Proposition 2's premise sup|ż2^d| "
+                          f"= {demand:.3g} <= z2_max = {z2_max:g}: {'holds' if premise else 'fails'}"))
+    summary = {"final_speed_consensus_error": speed_err, "max_climb_rate_error": lam, "climb_rate_bound": bound,
+               "max_climb_demand_rate": demand, "prop2_premise_holds": premise,
+               "climb_error_bound_from_demand": demand / p.control.climb_gain}
     if p.scenario == "parallel":
         course_err = float(np.max(np.abs(np.angle(np.exp(1j * (tr.course[-1] - p.control.course))))))
         checks.append(at_most("course", course_err, tol.course_tol, "max_k |γ_k - γ0| at the end (rad)"))

@@ -6,7 +6,11 @@ The baseline is a straightforward implementation of the same loop measured in th
 the flow and its derivatives through the generic flow methods (``velocity``, ``jacobian``,
 ``altitude_derivative``, one call each) and the grid update as a Python loop over the vehicles
 with linear-domain likelihoods normalised by the sum. It flies the first ``_BASELINE_FRACTION``
-of the horizon and is extrapolated linearly in time.
+of the horizon and is extrapolated linearly in time. The numpy laws of the library
+(``fly_shear(compiled=False)``: the same fixed-step RK4, one-pass flow evaluation, the separable
+likelihood) are timed on the same fraction, so that the gain of the fused compiled step shows
+apart from the rest. Before the timed run one 10 s flight loads (or, the first time on a
+machine, compiles and caches) the compiled step; its time is reported as ``warmup_seconds``.
 """
 
 from __future__ import annotations
@@ -85,16 +89,30 @@ def shear_fig46() -> dict:
     """The Fig 4.6 closed loop (``problems/splay_estimated_flow.toml``), against the baseline."""
     from problems import load_problem
 
+    from trajopt.shear_loop import fly_shear
+
     problem = load_problem(_FILE)
     t0 = time.perf_counter()
+    load_problem(_FILE, ["simulation.t_final=10"]).fly()
+    warmup = time.perf_counter() - t0
+    t0, c0 = time.perf_counter(), time.process_time()
     trace = problem.fly()
-    seconds = time.perf_counter() - t0
+    seconds, cpu = time.perf_counter() - t0, time.process_time() - c0
     horizon = problem.simulation.t_final
     part = horizon * _BASELINE_FRACTION
+    veh, ctl, start = problem.build_loop()
+    e = problem.estimation
+    t0 = time.perf_counter()
+    fly_shear(veh, ctl, start, t_final=part, dt=problem.simulation.dt, record_every=problem.simulation.record_every,
+              aerosonde=problem.aerosonde(), estimator=e.build(problem.flow.h_ref), estimate_every=e.every,
+              vertical_noise=e.sigma_vertical, seed=problem.start.seed, compiled=False)
+    numpy_laws = (time.perf_counter() - t0) * horizon / part
     base = _baseline(problem, part) * horizon / part
-    return {"seconds": seconds, "baseline_seconds": base, "ratio": base / seconds,
+    return {"seconds": seconds, "cpu_seconds": cpu, "warmup_seconds": warmup, "numpy_laws_seconds": numpy_laws,
+            "baseline_seconds": base, "ratio": base / seconds,
             "what": f"Fig 4.6: {problem.vehicles.n} vehicles, {horizon:g} s at dt = {problem.simulation.dt:g} s, "
                     f"{trace.estimate_t.size} grid updates of {problem.estimation.points}^4",
             "baseline": f"solve_ivp RK45 between updates + generic flow calls + per-vehicle linear-domain grid update, "
-                        f"{part:g} s flown and extrapolated",
+                        f"{part:g} s flown and extrapolated (numpy_laws_seconds: fly_shear(compiled=False), "
+                        f"the same fraction, extrapolated)",
             "goal_seconds": 10.0}

@@ -16,7 +16,7 @@ from trajopt.control.circle import circle_center
 from trajopt.errors import ProblemValueError
 from trajopt.geometry import inner, sat
 
-__all__ = ["PhasePotential", "SplaySteering", "phase_spacing_error"]
+__all__ = ["PhasePotential", "SplaySteering", "dimensionless_gain", "phase_spacing_error"]
 
 
 @dataclass(frozen=True)
@@ -113,20 +113,22 @@ def phase_spacing_error(psi: ArrayLike) -> NDArray:
 
 @dataclass(frozen=True)
 class SplaySteering:
-    """Steering to a symmetric circular formation about ``c0`` (4.29).
+    """Steering to a symmetric circular formation about ``c0`` (4.29), in consistent units.
 
     Parameters
     ----------
     radius : float
         ``|ω0|⁻¹`` (m), > 0.
     center : complex
-        ``c0``.
+        ``c0`` (m).
     gain : float
-        ``K_γ`` (> 0).
+        ``K_γ`` (s/m², > 0), the gain of (4.29) on the bracket, whose terms are in m²/s.
+        Its dimensionless value is ``K̂_γ = K_γ s0 |ω0|⁻¹`` (:func:`dimensionless_gain`).
     phase : PhasePotential
         The phase potential ``U``.
-    phase_gain : float
-        Weight of ``U`` in the composite potential (4.27), ≥ 0 (in the units of ``s·|c|``).
+    phase_weight : float
+        Dimensionless weight ``w ≥ 0`` of ``U`` in the composite potential (4.27) (default 1,
+        the reference's weight in its units).
     informed : array of bool, shape (n,), optional
         ``a_k0``: which vehicles know ``c0`` (default: all).
     direction : {+1, -1}
@@ -136,15 +138,33 @@ class SplaySteering:
 
     Notes
     -----
-    ``ν_k = ω0 s_k [1 + K_γ (s_k <e^{iγ_k}, P_k c> + a_k0 s_k <e^{iγ_k}, c_k − c0> − ∂U/∂ψ_k)]`` (4.29)
-    with ``c_k = r_k + i ω0⁻¹ e^{iγ_k}`` (3.49) and ``P = I − 1 1ᵀ/n``.
+    (4.29) reads
+
+    ``ν_k = ω0 s_k [1 + K_γ (s_k <e^{iγ_k}, P_k c> + a_k0 s_k <e^{iγ_k}, c_k − c0> − κ_k ∂U/∂ψ_k)]``
+
+    with ``c_k = r_k + i ω0⁻¹ e^{iγ_k}`` (3.49), ``P = I − 1 1ᵀ/n`` and the phase ``ψ_k = γ_k``.
+    The reference writes ``κ_k = 1``: its composite potential (4.27),
+    ``S_c = S_m + (T/2π) U`` with ``T/2π = (ω0 s)⁻¹``, adds a potential in m² (3.72) to one in
+    seconds, which is consistent only in units with ``|ω0|⁻¹ = s0 = 1``. Written in any units,
+
+    ``S_c = S_m + w ω0⁻² U``,
+
+    which equals (4.27) in those units, and whose derivative along (4.15) at a common speed
+    (``Σ_k ∂U/∂ψ_k = 0``, the rotational symmetry of ``U``) is (4.28) with
+    ``κ_k = w s_k / ω0`` (m²/s, like the other terms). Then (4.29) gives
+    ``Ṡ_c = −K_γ Σ_k (…)² ≤ 0`` for either direction of rotation.
+
+    On the circle the relative phases can only move by a transient change of radius: with
+    ``K̂_γ = K_γ s0 |ω0|⁻¹ ≫ 1`` that radial mode relaxes at the rate ``s0 |ω0| / ((1 + a_k0) K̂_γ)``
+    and the phase error decays no faster than ``exp(−t / (2 (1 + a_k0) K_γ ω0⁻²))``, whatever the
+    phase weight; ``K̂_γ`` of order 1 is needed for convergence within a few orbits.
     """
 
     radius: float
     center: complex = 0j
     gain: float = 1e-4
     phase: PhasePotential | None = None
-    phase_gain: float = 1.0
+    phase_weight: float = 1.0
     informed: ArrayLike | None = None
     direction: int = 1
     nu_max: float = 0.5
@@ -154,8 +174,8 @@ class SplaySteering:
             raise ProblemValueError("radius", f"must be > 0, got {self.radius}")
         if not (np.isfinite(self.gain) and self.gain > 0):
             raise ProblemValueError("gain", f"must be finite and > 0, got {self.gain}")
-        if not self.phase_gain >= 0:
-            raise ProblemValueError("phase_gain", f"must be >= 0, got {self.phase_gain}")
+        if not (np.isfinite(self.phase_weight) and self.phase_weight >= 0):
+            raise ProblemValueError("phase_weight", f"must be finite and >= 0, got {self.phase_weight}")
         if self.direction not in (1, -1):
             raise ProblemValueError("direction", f"must be +1 or -1, got {self.direction}")
         if self.informed is not None and not np.any(np.asarray(self.informed, dtype=bool)):
@@ -163,15 +183,36 @@ class SplaySteering:
 
     @property
     def omega0(self) -> float:
+        """``ω0`` (rad/m), signed by the direction of rotation."""
         return self.direction / self.radius
 
-    def __call__(self, r: NDArray, e_gamma: NDArray, s: NDArray) -> NDArray:
-        """Course rate ``ν`` (4.29) for arrays of shape ``(..., n)``."""
+    def bracket(self, r: NDArray, e_gamma: NDArray, s: NDArray) -> NDArray:
+        """The bracket of (4.29), ``s_k <e^{iγ_k}, P_k c> + a_k0 s_k <e^{iγ_k}, c_k − c0> − κ_k ∂U/∂ψ_k`` (m²/s)."""
         w0 = self.omega0
         c = circle_center(r, e_gamma, w0)
         n = c.shape[-1]
         a = np.ones(n) if self.informed is None else np.asarray(self.informed, dtype=float)
         term = s * inner(e_gamma, c - c.mean(axis=-1, keepdims=True)) + a * s * inner(e_gamma, c - self.center)
-        if self.phase is not None and self.phase_gain > 0:
-            term = term - self.phase_gain * self.phase.gradient_from_directions(e_gamma)
-        return sat(w0 * s * (1.0 + self.gain * term), self.nu_max)
+        if self.phase is not None and self.phase_weight > 0:
+            term = term - (self.phase_weight / w0) * s * self.phase.gradient_from_directions(e_gamma)
+        return term
+
+    def __call__(self, r: NDArray, e_gamma: NDArray, s: NDArray) -> NDArray:
+        """Course rate ``ν`` (4.29) (rad/s) for arrays of shape ``(..., n)``: positions (m), unit
+        course directions, speeds (m/s)."""
+        return sat(self.omega0 * s * (1.0 + self.gain * self.bracket(r, e_gamma, s)), self.nu_max)
+
+
+def dimensionless_gain(gain: float, speed: float, radius: float) -> float:
+    """``K̂_γ = K_γ s0 |ω0|⁻¹``: the gain of (4.29) in units of the circle radius and the speed.
+
+    Parameters
+    ----------
+    gain : float
+        ``K_γ`` (s/m²).
+    speed : float
+        ``s0`` (m/s).
+    radius : float
+        ``|ω0|⁻¹`` (m).
+    """
+    return float(gain) * float(speed) * float(radius)
