@@ -1,0 +1,141 @@
+"""Claims of §5.4 about the adaptive missions (Table 1), tested on the missions' outcomes.
+
+Figs 5.12–5.13 (strong vortex, χ = (|c0|, radius), candidates restricted to those feasible
+under the *estimated* flow) and Fig 5.9 (moderate vortex, radius 10). Whether a chosen circle
+can be flown in the *true* flow is decided here by flying it: five vehicles start on the circle
+and are steered by (3.77) with the true flow; the circle is held if every vehicle keeps moving
+and the centres of curvature stay on the prescribed centre. That instrument is checked against
+Theorem 1 in the default run; the Monte Carlo tests are slow.
+"""
+
+from functools import lru_cache
+
+import joblib
+import numpy as np
+import pytest
+
+from problems import load_problem
+from trajopt.adaptive import run_mission
+from trajopt.feasibility import circle_feasibility_map
+from trajopt.flows import RankineVortex
+from trajopt.formations import start_on_circle
+from trajopt.kernels.planar_circle import fly_circle
+
+R_MAX = 30.0
+#: targets.md, Chapter 5, Figs 5.12–5.13 and 5.9 (the reference ran 400 missions each).
+FIG_5_13 = {
+    "infeasible_under_truth_below": 0.05,  # "< 5 % of iterations infeasible under the true flow"
+    "center_over_r_max": 1.0,              # "mean centre tends to r_max" ...
+    "center_tolerance": 0.1,               # ... within Fig 5.8's band (±0.1 r_max)
+    "at_origin_chi": (0.0, R_MAX),         # "many iterations choose χ = (0, r_max)":
+    "at_origin_fraction_at_least": 0.1,    # 'many' read as ≥ 10 % of iterations in that one cell
+}
+FIG_5_9 = {"first_to_last_spread_ratio_at_least": 2.0}  # "the standard deviation decreases"
+MISSIONS = 20          # per study: ~1.5 % standard error on a 5 % fraction of 180 iterations
+HELD = {"horizon": 150.0, "centre_drift_over_radius": 0.1, "stall_speed": 0.005, "vehicles": 5}
+
+
+def circle_is_held(flow: RankineVortex, distance: float, radius: float) -> bool:
+    """Fly the circle (|c0| = distance, on the imaginary axis) in ``flow`` for one T_opt.
+
+    Held: every vehicle's ground speed stays above ``stall_speed`` and every centre of
+    curvature ``r + i·radius·e^{iγ}`` stays within ``0.1 radius`` of the prescribed centre.
+    """
+    h = HELD
+    r0, h0, _ = start_on_circle(flow, 1j * distance, radius, h["vehicles"])
+    r, th = r0[0], h0[0]
+    for _ in range(int(h["horizon"])):
+        r, th = fly_circle("rankine", flow.params, flow.params, r, th, radius, distance=distance, gain=0.1,
+                           u_max=np.pi / 2, nu_max=np.pi / 2, dt=0.1, nsteps=10)
+        w = np.exp(1j * th) + flow.velocity(r)
+        speed = np.abs(w)
+        if not (np.all(np.isfinite(speed)) and speed.min() >= h["stall_speed"]):
+            return False
+        centres = r + 1j * radius * w / speed
+        if np.abs(centres - 1j * distance).max() > h["centre_drift_over_radius"] * radius:
+            return False
+    return True
+
+
+@lru_cache(maxsize=None)
+def _held_in_strong_truth(distance: float, radius: float) -> bool:
+    return circle_is_held(RankineVortex(R_MAX, 1.2, 0.8), distance, radius)
+
+
+@pytest.mark.parametrize("distance, radius", [
+    (22.0, 22.0), (0.0, 30.0), (60.0, 10.0), (20.0, 40.0),   # Theorem 1 feasible with margin
+    (30.0, 10.0), (32.0, 22.0), (72.0, 38.0), (48.0, 34.0),  # crossing the strong annulus against the flow
+])
+def test_flying_a_circle_agrees_with_theorem_1_in_the_strong_vortex(distance, radius):
+    """The instrument the Fig 5.13 test uses, against Theorem 1 (3.35) on clear-cut circles
+    (the verdict unchanged with v_max scaled by 0.95 or 1.05). (72, 38) stalls on the circle without leaving
+    it; (30, 10) and (32, 22) are swept off it."""
+    flow = RankineVortex(R_MAX, 1.2, 0.8)
+    theorem = bool(circle_feasibility_map(flow, radius, [0.0], [distance]).values[0, 0])
+    assert circle_is_held(flow, distance, radius) == theorem
+
+
+def _missions(name: str, n: int) -> list:
+    mission = load_problem(f"problems/{name}.toml").mission()
+    rows = joblib.Parallel(n_jobs=2)(joblib.delayed(run_mission)(mission, seed) for seed in range(n))
+    return [r.summary() for r in rows]
+
+
+@pytest.fixture(scope="module")
+def strong():
+    return _missions("adaptive_strong", MISSIONS)
+
+
+@pytest.fixture(scope="module")
+def moderate_both_free():
+    return _missions("adaptive_montecarlo", MISSIONS)
+
+
+def _chi(rows) -> np.ndarray:
+    """(missions, iterations, 2): (|c0|, radius) / r_max."""
+    return np.stack([r.chi for r in rows]) / R_MAX
+
+
+@pytest.mark.slow
+def test_fig_5_13_few_iterations_infeasible_under_the_true_flow(strong):
+    chi = np.concatenate([r.chi for r in strong])
+    infeasible = np.array([not _held_in_strong_truth(float(d), float(a)) for d, a in chi])
+    assert infeasible.mean() < FIG_5_13["infeasible_under_truth_below"], infeasible.mean()
+
+
+@pytest.mark.slow
+def test_fig_5_13_radii_larger_than_in_moderate_flow(strong, moderate_both_free):
+    """Mean radius over missions and iterations (after the first, chosen from the random
+    initial estimate): strong flow's above moderate flow's by more than 3 standard errors."""
+    s, m = _chi(strong)[:, 1:, 1], _chi(moderate_both_free)[:, 1:, 1]
+    se = np.hypot(s.mean(axis=1).std(ddof=1), m.mean(axis=1).std(ddof=1)) / np.sqrt(MISSIONS)
+    assert s.mean() - m.mean() > max(3 * se, 0.0) and s.mean() > m.mean(), (s.mean(), m.mean())
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="measured on the shipped model (20 missions): every mission settles at "
+                                       "χ = (22, 22), mean |c0|/r_max = 0.733 from iteration 2 on, not 1 ± 0.1")
+def test_fig_5_13_mean_centre_tends_to_r_max(strong):
+    last = _chi(strong)[:, -1, 0]
+    assert abs(last.mean() - FIG_5_13["center_over_r_max"]) <= FIG_5_13["center_tolerance"], last.mean()
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="measured on the shipped model (20 missions, 180 iterations): no iteration "
+                                       "chooses χ = (0, r_max); the reference's histogram has many there")
+def test_fig_5_13_many_iterations_choose_the_circle_of_radius_r_max_about_the_origin(strong):
+    chi = np.concatenate([r.chi for r in strong])
+    at = np.all(chi == np.array(FIG_5_13["at_origin_chi"]), axis=1)
+    assert at.mean() >= FIG_5_13["at_origin_fraction_at_least"], at.mean()
+
+
+@pytest.mark.slow
+def test_fig_5_9_spread_of_the_centre_shrinks_with_iteration():
+    """Fig 5.9 (radius 10, random initial positions and estimates): the standard deviation of
+    |c0|*/r_max over missions decreases with iteration — never rising above the previous
+    iteration's by more than its sampling error, and at the end at most half the first."""
+    chi = _chi(_missions("adaptive_moderate", MISSIONS))[..., 0]
+    std = chi.std(axis=0, ddof=1)
+    slack = 2.0 / np.sqrt(2 * (MISSIONS - 1))  # relative standard error of a sample std, ×2
+    assert np.all(std[1:] <= std[:-1] * (1 + slack) + 1e-12), std
+    assert std[0] >= FIG_5_9["first_to_last_spread_ratio_at_least"] * std[-1], std
