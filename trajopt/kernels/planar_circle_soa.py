@@ -32,6 +32,7 @@ import numba as nb
 import numpy as np
 
 from trajopt.kernels.fastmath import pow_core
+from trajopt.kernels.planar_circle_split import circle_gramians_split
 from trajopt.kernels.planar_circle import (
     FLOW_RANKINE, MODE_CENTER, MODE_DISTANCE, STATUS_NONFINITE, STATUS_OK, STATUS_STALLED, kernel_inputs,
 )
@@ -395,11 +396,15 @@ def circle_gramians_soa(
     stall_speed: float = 1e-3,
     stall_time: float = np.inf,
     chunk: int = DEFAULT_CHUNK,
+    split_kinks: bool = False,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Empirical Gramians (2.15) of the flow parameters for a batch of circle formations, lane-parallel.
 
     Same parameters, returns and statuses as :func:`trajopt.kernels.planar_circle.circle_gramians`,
-    plus ``chunk``: candidates per lane block (``chunk · 2G`` lanes).
+    plus ``chunk``: candidates per lane block (``chunk · 2G`` lanes), and ``split_kinks``: split
+    every RK4 step at the ``r_max`` kink of (3.34) and the saturations of (3.62)/(3.77) with
+    :func:`trajopt.kernels.planar_circle_split.circle_gramians_split` (one vehicle, Rankine flow
+    only; fourth order through those points instead of first/second).
 
     Returns
     -------
@@ -414,6 +419,11 @@ def circle_gramians_soa(
     """
     if int(chunk) < 1:
         raise ValueError(f"chunk must be a positive number of candidates, got {chunk}")
+    if split_kinks:
+        return circle_gramians_split(
+            flow_model, theta, eps, r0, heading0, radius, center=center, distance=distance, direction=direction,
+            gain=gain, informed=informed, u_max=u_max, nu_max=nu_max, dt=dt, nsteps=nsteps, stall_speed=stall_speed,
+            stall_time=stall_time, chunk=chunk)
     return _circle_gramians_soa(*kernel_inputs(
         flow_model, theta, eps, r0, heading0, radius, center=center, distance=distance, direction=direction,
         gain=gain, informed=informed, u_max=u_max, nu_max=nu_max, dt=dt, nsteps=nsteps, stall_speed=stall_speed,
