@@ -161,8 +161,8 @@ class SplaySteering:
     """
 
     radius: float
+    gain: float
     center: complex = 0j
-    gain: float = 1e-4
     phase: PhasePotential | None = None
     phase_weight: float = 1.0
     informed: ArrayLike | None = None
