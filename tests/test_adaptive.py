@@ -13,6 +13,7 @@ from solvers import solve
 from solvers.mission import mission_summary
 from trajopt.adaptive import run_mission, search_formation
 from trajopt.errors import ProblemValueError
+from trajopt.flows import RankineVortex
 
 # targets.md, Chapter 5, Fig 5.8: n = 5, radius 10, T_opt = 150, nine optimisations
 FIG_5_8 = {
@@ -119,10 +120,17 @@ def test_interrupted_montecarlo_resumes_without_repeating(tmp_path):
         np.testing.assert_array_equal(a.chi, b.chi)
 
 
-def test_strong_flow_mission_respects_estimated_feasibility():
+def test_strong_flow_mission_chooses_circles_the_estimated_flow_can_hold():
+    """With ``algorithm.feasibility`` each chosen circle must be flyable in the flow estimated
+    when it was chosen: decided here by flying it in that flow (the instrument of
+    ``test_claims_adaptive``, checked there against Theorem 1), not by the library's flag."""
+    from test_claims_adaptive import circle_is_held
+
     p = load_problem("problems/adaptive_strong.toml", ["algorithm.duration=450.0"])
     r = solve(p)
-    assert r.details.feasible_estimated.all()
+    estimates = r.details.estimates[:-1]  # the estimate each iteration chose with
+    for (d, a), est in zip(r.details.chi, estimates):
+        assert circle_is_held(RankineVortex(*est), float(d), float(a)), (d, a, est)
 
 
 def test_bad_mission_fields_are_named():
