@@ -1,14 +1,16 @@
 """Benchmark ``rankine_map``: the Fig 5.4/5.6 observability map (81 × 40 candidates, T = 150).
 
-Times the library's batched Gramian path (the default ``"fused"`` engine: the lane-parallel
-kernel, all candidates in one call, after a warm-up call that compiles it or loads it from the
-cache; best of 3 calls, interleaved with the other kernel's) and, in the same run, the
-per-candidate reference kernel (``"fused_reference"``) and a
-plain per-candidate ``scipy.integrate.solve_ivp`` loop on 32 candidates spread over the grid
-(a stratified 8 × 4 sub-grid of centre distances and radii: unobservable candidates inside
-r_max as well as observable ones), extrapolated to the whole map. Reports the largest error in
-log10 ξ of the default engine against a step-refined (dt = 0.025) reference over every
-observable candidate of the map, and the largest difference from the reference kernel.
+Times the map by the lane-parallel kernel with RK4 steps split at the closed loop's non-smooth
+points (``circle_gramians_soa(..., split_kinks=True)``: the r_max kink of (3.34) and the
+saturations of (3.62)/(3.77)), all candidates in one call, after a warm-up call that compiles it
+or loads it from the cache; best of 3 calls, interleaved with the same kernel unsplit (the
+``"fused"`` engine) and the per-candidate reference kernel (``"fused_reference"``), so all three
+see the same machine load. The baseline is a plain per-candidate ``scipy.integrate.solve_ivp``
+loop on 32 candidates spread over the grid (a stratified 8 × 4 sub-grid of centre distances and
+radii: unobservable candidates inside r_max as well as observable ones), extrapolated to the
+whole map. The error is the largest difference in log10 ξ over every observable candidate of the
+map against a step-refined (dt = 0.025) split-step reference; the unsplit kernel's error against
+it, and every kernel's against an unsplit dt = 0.025 map, are reported beside it.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from trajopt.control import CircleFormation
 from trajopt.flows import RankineVortex
 from trajopt.formations import formation_gramians, start_on_circle
 from trajopt.gramian import empirical_observability_gramian, unobservability_index
+from trajopt.kernels.planar_circle_soa import circle_gramians_soa
 from trajopt.vehicles import PlanarParticles
 
 HORIZON = 150.0
@@ -37,7 +40,12 @@ def _candidates(flow):
 
 
 def _map(flow, d, a, r0, h0, dt, engine="fused"):
+    """The map's Gramians by ``engine``: a :func:`formation_gramians` engine or ``"split"``."""
     th = flow.params
+    if engine == "split":
+        b = np.size(d)
+        return circle_gramians_soa("rankine", np.broadcast_to(th, (b, 3)), np.broadcast_to(0.2 * th, (b, 3)), r0, h0,
+                                   a, distance=d, dt=dt, nsteps=round(HORIZON / dt), split_kinks=True)
     return formation_gramians(flow, th, 0.2 * th, r0, h0, a, distance=d, horizon=HORIZON, dt=dt, engine=engine)
 
 
@@ -69,55 +77,78 @@ def _spread(nd: int, na: int, per_d: int, per_a: int) -> np.ndarray:
     return (di[:, None] * na + ai[None, :]).ravel()
 
 
+def _log10_error(xi, xi_ref, mask):
+    e = np.abs(np.log10(xi[mask]) - np.log10(xi_ref[mask]))
+    return float(e.max()), float(np.percentile(e, 99))
+
+
 @benchmark("rankine_map")
 def rankine_map(baseline_grid: tuple[int, int] = (8, 4), repeat: int = 3) -> dict:
     flow = RankineVortex(30.0, 0.6, 0.8)
     d, a, r0, h0 = _candidates(flow)
-    _map(flow, d[:4], a[:4], r0[:4], h0[:4], DT)  # compile (or load from the cache) outside the timing
-    _map(flow, d[:4], a[:4], r0[:4], h0[:4], DT, engine="fused_reference")
-    seconds, seconds_old = float("inf"), float("inf")
-    cpu, cpu_old = float("inf"), float("inf")
-    for _ in range(repeat):  # interleaved, best of ``repeat``: both kernels see the same machine load
-        t0, c0 = time.perf_counter(), time.process_time()
-        w, status = _map(flow, d, a, r0, h0, DT)
-        seconds, cpu = min(seconds, time.perf_counter() - t0), min(cpu, time.process_time() - c0)
-        t0, c0 = time.perf_counter(), time.process_time()
-        w_old, status_old = _map(flow, d, a, r0, h0, DT, engine="fused_reference")
-        seconds_old, cpu_old = min(seconds_old, time.perf_counter() - t0), min(cpu_old, time.process_time() - c0)
-    xi, xi_old = unobservability_index(w), unobservability_index(w_old)
-    observable = np.isfinite(xi) & (status == 0)
-    w_ref, status_ref = _map(flow, d, a, r0, h0, 0.025)
-    xi_ref = unobservability_index(w_ref)
-    both = observable & np.isfinite(xi_ref) & (status_ref == 0)
-    err = np.abs(np.log10(xi[both]) - np.log10(xi_ref[both]))
-    err_old = np.abs(np.log10(xi_old[both]) - np.log10(xi_ref[both]))
-    kernel_diff = np.abs(np.log10(xi[both]) - np.log10(xi_old[both]))
+    engines = ("split", "fused", "fused_reference")
+    for engine in engines:  # compile (or load from the cache) outside the timing
+        _map(flow, d[:4], a[:4], r0[:4], h0[:4], DT, engine=engine)
+    wall = dict.fromkeys(engines, float("inf"))
+    cpu = dict.fromkeys(engines, float("inf"))
+    out = {}
+    for _ in range(repeat):  # interleaved, best of ``repeat``: the kernels see the same machine load
+        for engine in engines:
+            t0, c0 = time.perf_counter(), time.process_time()
+            out[engine] = _map(flow, d, a, r0, h0, DT, engine=engine)
+            wall[engine] = min(wall[engine], time.perf_counter() - t0)
+            cpu[engine] = min(cpu[engine], time.process_time() - c0)
+    xi = {e: unobservability_index(w) for e, (w, _s) in out.items()}
+    status = out["split"][1]
+    observable = np.isfinite(xi["split"]) & (status == 0)
+    w_ref, status_ref = _map(flow, d, a, r0, h0, 0.025, engine="split")
+    w_ref_unsplit, status_ref_unsplit = _map(flow, d, a, r0, h0, 0.025)
+    xi_ref, xi_ref_unsplit = unobservability_index(w_ref), unobservability_index(w_ref_unsplit)
+    both = (observable & np.isfinite(xi_ref) & (status_ref == 0) & np.isfinite(xi_ref_unsplit)
+            & (status_ref_unsplit == 0))
+    err, p99 = _log10_error(xi["split"], xi_ref, both)
+    err_unsplit, p99_unsplit = _log10_error(xi["fused"], xi_ref, both)
+    err_vs_unsplit_ref, _ = _log10_error(xi["split"], xi_ref_unsplit, both)
+    err_unsplit_vs_unsplit_ref, p99_unsplit_vs_unsplit_ref = _log10_error(xi["fused"], xi_ref_unsplit, both)
+    kernel_diff, _ = _log10_error(xi["fused"], xi["fused_reference"], both)
     sub = _spread(81, 40, *baseline_grid)
     t0 = time.perf_counter()
     for i in sub:
         _solve_ivp_candidate(flow, d[i], a[i], r0[i, 0], h0[i, 0])
     per = (time.perf_counter() - t0) / sub.size
     baseline = per * d.size
+    seconds = wall["split"]
     return {
         "seconds": seconds,
         "baseline_seconds": baseline,
         "ratio": baseline / seconds,
-        "reference_kernel_seconds": seconds_old,
-        "speedup_over_reference_kernel": seconds_old / seconds,
-        "cpu_seconds": cpu,
-        "reference_kernel_cpu_seconds": cpu_old,
-        "cpu_speedup_over_reference_kernel": cpu_old / cpu,
-        "max_log10_error": float(err.max()),
-        "reference_kernel_max_log10_error": float(err_old.max()),
-        "max_log10_difference_from_reference_kernel": float(kernel_diff.max()),
-        "observability_agrees_with_reference_kernel": bool(np.array_equal(np.isfinite(xi), np.isfinite(xi_old))),
+        "cpu_seconds": cpu["split"],
+        "max_log10_error": err,
+        "p99_log10_error": p99,
+        "unsplit_seconds": wall["fused"],
+        "unsplit_cpu_seconds": cpu["fused"],
+        "split_over_unsplit_time": seconds / wall["fused"],
+        "unsplit_max_log10_error": err_unsplit,
+        "unsplit_p99_log10_error": p99_unsplit,
+        "max_log10_error_vs_unsplit_dt_0.025": err_vs_unsplit_ref,
+        "unsplit_max_log10_error_vs_unsplit_dt_0.025": err_unsplit_vs_unsplit_ref,
+        "unsplit_p99_log10_error_vs_unsplit_dt_0.025": p99_unsplit_vs_unsplit_ref,
+        "reference_kernel_seconds": wall["fused_reference"],
+        "reference_kernel_cpu_seconds": cpu["fused_reference"],
+        "speedup_over_reference_kernel": wall["fused_reference"] / seconds,
+        "max_log10_difference_unsplit_vs_reference_kernel": kernel_diff,
+        "observability_agrees_with_reference_kernel": bool(
+            np.array_equal(np.isfinite(xi["split"]), np.isfinite(xi["fused_reference"]))),
         "candidates": int(d.size),
         "dt": DT,
+        "method": "lane-parallel RK4, each step split at the r_max crossing and the nu/u saturation switches "
+                  "(circle_gramians_soa(..., split_kinks=True))",
         "baseline": f"per-candidate solve_ivp (RK45, rtol 1e-6) loop, {sub.size} candidates measured on a stratified "
                     f"{baseline_grid[0]} x {baseline_grid[1]} sub-grid ({int(observable[sub].sum())} observable, "
                     f"{int((~observable[sub]).sum())} not; {per:.3g} s each), extrapolated to {d.size}",
-        "reference_kernel": "engine='fused_reference' (the per-candidate kernel), same process, both warmed",
-        "timing": f"best of {repeat} interleaved calls of each kernel; cpu_seconds is the process CPU time "
-                  f"(all threads), less sensitive than wall time to other load on the machine",
-        "error_reference": f"dt = 0.025 on all {int(both.sum())} observable candidates",
+        "reference_kernel": "engine='fused_reference' (the per-candidate kernel), same process, all warmed",
+        "timing": f"best of {repeat} interleaved calls of each kernel (split, unsplit, reference); cpu_seconds is the "
+                  f"process CPU time (all threads), less sensitive than wall time to other load on the machine",
+        "error_reference": f"split-step map at dt = 0.025 on all {int(both.sum())} observable candidates "
+                           f"(also against the unsplit dt = 0.025 map, whose own kink error is up to ~0.005)",
     }
