@@ -110,3 +110,26 @@ def test_soa_entry_point_dispatches_and_refuses_what_it_cannot_split():
     r3, h3, _ = start_on_circle(FLOW, np.array([40j]), np.array([10.0]), 3)
     with pytest.raises(ValueError, match="one vehicle"):
         circle_gramians_split("rankine", FLOW.params[None, :], 0.2 * FLOW.params[None, :], r3, h3, 10.0)
+
+
+def test_formation_gramians_engine_fused_split_is_the_split_kernel():
+    """``engine="fused_split"`` routes one vehicle in a Rankine vortex to the split kernel and
+    falls back to the unsplit lanes for several vehicles; an unknown engine is named."""
+    from trajopt.errors import ProblemValueError
+    from trajopt.formations import formation_gramians
+
+    d, a = GRAZING[:2, 0], GRAZING[:2, 1]
+    th, eps, r0, h0 = _batch(d, a)
+    w_split, _ = circle_gramians_split("rankine", th, eps, r0, h0, a, distance=d, dt=0.1, nsteps=300)
+    w, _ = formation_gramians(FLOW, th, eps, r0, h0, a, distance=d, horizon=30.0, dt=0.1, engine="fused_split")
+    np.testing.assert_array_equal(w, w_split)
+    unsplit, _ = formation_gramians(FLOW, th, eps, r0, h0, a, distance=d, horizon=30.0, dt=0.1, engine="fused")
+    assert np.abs(w - unsplit).max() > 1e-9  # these circles cross r_max: the split matters
+    r3, h3, _ = start_on_circle(FLOW, np.array([40j]), np.array([10.0]), 3)
+    several = dict(horizon=30.0, dt=0.1, distance=np.array([40.0]))
+    np.testing.assert_array_equal(formation_gramians(FLOW, FLOW.params, 0.2 * FLOW.params, r3, h3, 10.0,
+                                                     engine="fused_split", **several)[0],
+                                  formation_gramians(FLOW, FLOW.params, 0.2 * FLOW.params, r3, h3, 10.0,
+                                                     engine="fused", **several)[0])
+    with pytest.raises(ProblemValueError, match="fused_split"):
+        formation_gramians(FLOW, th, eps, r0, h0, a, distance=d, horizon=30.0, dt=0.1, engine="split")

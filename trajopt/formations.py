@@ -26,7 +26,10 @@ from trajopt.simulate import integrate
 from trajopt.vehicles.planar import PlanarParticles, heading_for_course
 from trajopt.vehicles.rotating import RotatingParticles
 
-__all__ = ["start_on_circle", "formation_gramians", "fused_flow_model", "spirograph_gramians"]
+#: engines of :func:`formation_gramians`
+ENGINES = ("fused", "fused_split", "fused_reference", "numpy")
+
+__all__ = ["ENGINES", "start_on_circle", "formation_gramians", "fused_flow_model", "spirograph_gramians"]
 
 
 def fused_flow_model(flow: Flow) -> str | None:
@@ -94,8 +97,12 @@ def formation_gramians(
         Prescribed centre (3.71) or centre distance (3.77) per candidate.
     horizon, dt : float
         Horizon T and RK4 step.
-    engine : {"fused", "fused_reference", "numpy"}
+    engine : {"fused", "fused_split", "fused_reference", "numpy"}
         ``"fused"``: the lane-parallel kernel of :mod:`trajopt.kernels.planar_circle_soa`;
+        ``"fused_split"``: the same with every RK4 step split at the ``r_max`` kink of (3.34)
+        and the saturation switches (:mod:`trajopt.kernels.planar_circle_split`) for one
+        vehicle in a Rankine vortex, fourth order through them (``"fused"`` otherwise; a
+        different discretisation from the CasADi and numpy models, by up to ~0.01 in log10 ξ);
         ``"fused_reference"``: the per-candidate kernel of :mod:`trajopt.kernels.planar_circle`
         it is tested against; ``"numpy"``: the batched model (any flow). The fused engines fall
         back to ``"numpy"`` for flows they do not evaluate natively.
@@ -115,15 +122,16 @@ def formation_gramians(
         raise ProblemValueError("dt", f"must divide the horizon {horizon} into whole steps, got {dt}")
     radius = np.broadcast_to(np.asarray(radius, dtype=float), (b,)).copy()
     model = fused_flow_model(flow)
-    fused = {"fused": circle_gramians_soa, "fused_reference": circle_gramians}
+    fused = {"fused": circle_gramians_soa, "fused_split": circle_gramians_soa, "fused_reference": circle_gramians}
     if engine in fused and model is not None and FLOW_IDS.get(model) is not None:
+        split = {"split_kinks": True} if engine == "fused_split" and model == "rankine" and r0.shape[1] == 1 else {}
         return fused[engine](
             model, th, ep, r0, heading0, radius, center=center, distance=distance, direction=direction,
             gain=gain, informed=informed, u_max=u_max, nu_max=nu_max, dt=dt, nsteps=nsteps,
-            stall_time=stall_time,
+            stall_time=stall_time, **split,
         )
-    if engine not in ("fused", "fused_reference", "numpy"):
-        raise ProblemValueError("engine", f"must be 'fused', 'fused_reference' or 'numpy', got {engine!r}")
+    if engine not in ENGINES:
+        raise ProblemValueError("engine", f"must be one of {', '.join(map(repr, ENGINES))}, got {engine!r}")
     pts, ep = perturbation_batch(th, ep)
     m = b * g * 2
     rep = lambda a: np.repeat(np.asarray(a), 2 * g, axis=0)  # noqa: E731 - candidate → its 2G runs

@@ -148,10 +148,16 @@ class Observability:
 
 @dataclass(frozen=True)
 class Simulation:
-    """Integration settings (fixed-step RK4)."""
+    """Integration settings (fixed-step RK4).
+
+    ``engine``: ``"fused"`` (compiled, lane-parallel), ``"fused_split"`` (the same with its steps
+    split at the ``r_max`` kink and the saturation switches, for one vehicle in a Rankine
+    vortex: within 0.0043 in log10 ξ of a refined reference at dt = 0.1, where ``"fused"`` is
+    off by up to 0.0125 on circles that graze r_max) or ``"numpy"`` (any flow).
+    """
 
     dt: float = 0.1
-    engine: Literal["fused", "numpy"] = "fused"
+    engine: Literal["fused", "fused_split", "numpy"] = "fused"
 
     def __post_init__(self) -> None:
         check_field_types(self, "simulation")
