@@ -121,8 +121,10 @@ def _coerce(value: Any, tp: Any, field: str) -> Any:
 
 
 def _unknown_field(prefix: str, name: str, accepted: list[str]) -> ProblemValueError:
-    """The error for an unknown key, with the closest accepted name when one is close."""
-    where = f"{prefix}.{name}" if prefix else name
+    """The error for an unknown key, with the closest accepted name when one is close (a key
+    holding unprintable characters is shown quoted, so the error stays on one line)."""
+    shown = name if name.isprintable() else repr(name)
+    where = f"{prefix}.{shown}" if prefix else shown
     close = difflib.get_close_matches(name, accepted, n=1, cutoff=0.6)
     hint = f"did you mean {close[0]!r}? " if close else ""
     return ProblemValueError(where, f"unknown field; {hint}accepted: {', '.join(accepted)}")
@@ -155,6 +157,11 @@ def build(cls: type, table: dict, prefix: str = "") -> Any:
     unknown = sorted(set(table) - set(fields), key=str)
     if unknown:
         raise _unknown_field(prefix, str(unknown[0]), sorted(fields))
+    missing = [n for n, f in fields.items() if n not in table and f.default is dataclasses.MISSING
+               and f.default_factory is dataclasses.MISSING]
+    if missing:
+        where = f"{prefix}.{missing[0]}" if prefix else missing[0]
+        raise ProblemValueError(where, f"missing; this table needs {', '.join(missing)}")
     kwargs = {}
     for name, value in table.items():
         path = f"{prefix}.{name}" if prefix else name

@@ -202,8 +202,6 @@ def test_each_shipped_file_reaches_the_solve(name, tmp_path, capsys, monkeypatch
     assert _check(dumps(read_toml(FILES[name])), tmp_path, capsys, monkeypatch) == -1
 
 
-@pytest.mark.xfail(reason="known bug in problems.spec: an unknown key is printed raw, so a key holding a newline "
-                          "or carriage return splits the one-line error (found by this fuzz)", strict=False)
 def test_an_unknown_key_with_a_control_character_is_still_one_line(tmp_path, capsys, monkeypatch):
     text = dumps(read_toml(FILES["rankine_circle_map"])).replace("[flow]", '"\\r" = 0\n\n[flow]', 1)
     assert tomllib.loads(text)["\r"] == 0
