@@ -79,8 +79,8 @@ def _map(mission: Mission, res: MissionResult) -> xr.Dataset:
 
 def _single(problem: MissionProblem, seed: int, t0: float) -> Result:
     mission = problem.mission()
-    with progress.heartbeat(f"mission of {mission.iterations} optimisations"):  # no per-iteration hook to count
-        res = run_mission(mission, seed)
+    with progress.bar(mission.iterations, "optimisations", unit="cycle") as bar:
+        res = run_mission(mission, seed, on_iteration=lambda done: bar.update(done - bar.n))
     stats = {"wall_time": time.perf_counter() - t0, "evaluations": res.evaluations, "iterations": len(res.chi),
              "method": "mission", "search": f"{mission.candidates.search} (stride {mission.candidates.stride})",
              "seed": seed}

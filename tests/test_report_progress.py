@@ -1,4 +1,4 @@
-"""Progress: bars with ETA on a terminal (MILP rounds, IPOPT solves, a mission's elapsed time),
+"""Progress: bars with ETA on a terminal (MILP rounds, IPOPT solves, a mission's optimisations),
 nothing on stderr off a terminal or under ``--quiet``, and ``--quiet`` holding for its own run only."""
 
 from __future__ import annotations
@@ -144,3 +144,26 @@ def test_a_scenario_shows_its_elapsed_time(monkeypatch):
     terminal = _on_terminal(monkeypatch)
     assert solve_scenario(Slow()).success
     assert "closed-loop scenario: 00:00 elapsed" in terminal.text
+
+
+def test_a_single_mission_counts_its_optimisations_on_a_terminal(monkeypatch):
+    """A mission's bar counts Table 1's cycles (the hook of ``run_mission``) to the last one."""
+    terminal = _on_terminal(monkeypatch)
+    from problems import load_problem
+    from solvers import solve
+
+    result = solve(load_problem("adaptive_moderate", ["algorithm.duration=450.0"]))
+    assert result.stats["iterations"] == 3
+    assert "optimisations" in terminal.text and "3/3 [" in terminal.text
+
+
+def test_the_iteration_hook_sees_every_cycle_and_changes_nothing():
+    from problems import load_problem
+    from trajopt.adaptive import run_mission
+
+    mission = load_problem("adaptive_moderate", ["algorithm.duration=450.0"]).mission()
+    seen: list[int] = []
+    hooked = run_mission(mission, 3, on_iteration=seen.append)
+    plain = run_mission(mission, 3)
+    assert seen == [1, 2, 3]
+    assert (hooked.chi == plain.chi).all() and (hooked.estimates == plain.estimates).all()

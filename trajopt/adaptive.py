@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -738,7 +739,7 @@ def _scoring_estimate(mission: Mission, loop: _ClosedLoop) -> NDArray:
     return loop.estimate
 
 
-def run_mission(mission: Mission, seed: int) -> MissionResult:
+def run_mission(mission: Mission, seed: int, on_iteration: Callable[[int], None] | None = None) -> MissionResult:
     """Run one adaptive sampling mission (Table 1).
 
     Parameters
@@ -746,6 +747,9 @@ def run_mission(mission: Mission, seed: int) -> MissionResult:
     mission : Mission
     seed : int
         Seeds the initial positions and headings, the initial estimate and the measurement noise.
+    on_iteration : callable, optional
+        Called with the number of finished optimisation cycles (steps 1–4) after each one, for
+        progress display; it does not change the mission.
 
     Returns
     -------
@@ -781,6 +785,8 @@ def run_mission(mission: Mission, seed: int) -> MissionResult:
                 trajectory.append(loop.r[0].copy())
                 times.append(loop.t)
         estimates.append(loop.estimate.copy())
+        if on_iteration is not None:
+            on_iteration(len(estimates) - 1)
     return MissionResult(
         seed=int(seed), chi=np.array(rec["chi"]), xi=np.array(rec["xi"]), feasible_estimated=np.array(rec["fe"]),
         feasible_true=np.array(rec["ft"]), estimates=np.array(estimates), evaluations=evaluations,
