@@ -56,40 +56,6 @@ EXP_CUTOFF = -700.0
 
 
 @numba.njit(cache=True, nogil=True)
-def log_normalise(buf: np.ndarray, prob: np.ndarray) -> tuple[float, int]:  # pragma: no cover - compiled
-    """Normalise log-masses in place and write the masses.
-
-    Returns ``(max, nan_count)`` of the input; when ``nan_count > 0`` or the maximum is not
-    finite nothing is modified. Otherwise ``buf`` becomes ``buf - logsumexp(buf)`` and
-    ``prob = exp(buf)`` (zero where ``buf - max < EXP_CUTOFF``).
-    """
-    n = buf.size
-    top = -np.inf
-    nans = 0
-    for j in range(n):
-        v = buf[j]
-        if v != v:
-            nans += 1
-        elif v > top:
-            top = v
-    if nans > 0 or not np.isfinite(top):
-        return top, nans
-    total = 0.0
-    for j in range(n):
-        v = buf[j] - top
-        buf[j] = v
-        e = np.exp(v) if v > EXP_CUTOFF else 0.0
-        prob[j] = e
-        total += e
-    log_total = np.log(total)
-    inv = 1.0 / total
-    for j in range(n):
-        buf[j] -= log_total
-        prob[j] *= inv
-    return top, nans
-
-
-@numba.njit(cache=True, nogil=True)
 def exp_shifted(src: np.ndarray, top: float, out: np.ndarray) -> None:  # pragma: no cover - compiled
     """``out = exp(src - top)``, exactly zero where ``src - top < EXP_CUTOFF``."""
     for j in range(src.size):
