@@ -111,7 +111,8 @@ def test_empirical_gramian_of_a_quadratic_map_is_its_sensitivity_gramian(seed):
         s = _quadratic_sensitivities(theta[b], t)
         ref = np.einsum("k,kpi,kpj->ij", wq, s, s)
         np.testing.assert_allclose(w[b], ref, rtol=1e-9, atol=1e-12 * np.abs(ref).max())
-        np.testing.assert_allclose(sensitivity_gramian(s, t), ref, rtol=1e-12)
+        # the same sums in another order: round-off scales with the largest entry, not each one
+        np.testing.assert_allclose(sensitivity_gramian(s, t), ref, rtol=1e-12, atol=1e-13 * np.abs(ref).max())
     np.testing.assert_array_equal(w, np.swapaxes(w, -1, -2))
     assert np.all(np.linalg.eigvalsh(w) >= -1e-10 * np.abs(w).max())
 
