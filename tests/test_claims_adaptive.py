@@ -75,8 +75,8 @@ def test_flying_a_circle_agrees_with_theorem_1_in_the_strong_vortex(distance, ra
     assert circle_is_held(flow, distance, radius) == theorem
 
 
-def _missions(name: str, n: int) -> list:
-    mission = load_problem(f"problems/{name}.toml").mission()
+def _missions(name: str, n: int, overrides: tuple[str, ...] = ()) -> list:
+    mission = load_problem(f"problems/{name}.toml", list(overrides)).mission()
     rows = joblib.Parallel(n_jobs=2)(joblib.delayed(run_mission)(mission, seed) for seed in range(n))
     return [r.summary() for r in rows]
 
@@ -87,8 +87,10 @@ def strong():
 
 
 @pytest.fixture(scope="module")
-def moderate_both_free():
-    return _missions("adaptive_montecarlo", MISSIONS)
+def strong_file_moderate_vortex():
+    """The strong-flow file (same candidates, prior, feasibility filter and seeds) with the
+    moderate vortex's v_max of Figs 5.8–5.11: only the flow's strength differs."""
+    return _missions("adaptive_strong", MISSIONS, ("flow.v_max=0.6",))
 
 
 def _chi(rows) -> np.ndarray:
@@ -104,10 +106,13 @@ def test_fig_5_13_few_iterations_infeasible_under_the_true_flow(strong):
 
 
 @pytest.mark.slow
-def test_fig_5_13_radii_larger_than_in_moderate_flow(strong, moderate_both_free):
+def test_fig_5_13_radii_larger_than_in_moderate_flow(strong, strong_file_moderate_vortex):
     """Mean radius over missions and iterations (after the first, chosen from the random
-    initial estimate): strong flow's above moderate flow's by more than 3 standard errors."""
-    s, m = _chi(strong)[:, 1:, 1], _chi(moderate_both_free)[:, 1:, 1]
+    initial estimate): strong flow's above the moderate vortex's by more than 3 standard errors,
+    everything else the same (against ``adaptive_montecarlo.toml`` instead, the claim also held
+    with the strong file flown at v_max = 0.6: its other settings, not the flow, made the radii
+    larger)."""
+    s, m = _chi(strong)[:, 1:, 1], _chi(strong_file_moderate_vortex)[:, 1:, 1]
     se = np.hypot(s.mean(axis=1).std(ddof=1), m.mean(axis=1).std(ddof=1)) / np.sqrt(MISSIONS)
     assert s.mean() - m.mean() > max(3 * se, 0.0) and s.mean() > m.mean(), (s.mean(), m.mean())
 
