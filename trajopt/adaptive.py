@@ -51,7 +51,7 @@ from trajopt.kernels.planar_circle import fly_circle
 from trajopt.vehicles.planar import heading_for_course
 
 __all__ = ["Fleet", "Steering", "GridEstimator", "Candidates", "Scoring", "Mission", "MissionResult",
-           "MissionSummary", "run_mission", "circle_feasible", "score_candidates", "search_formation",
+           "MissionSummary", "run_mission", "SteadyScoreCache", "SHARED_SCORES", "circle_feasible", "score_candidates", "search_formation",
            "PARAMS", "SCORING_MODES", "SEARCHES", "PLACEMENTS", "POOLINGS", "PERTURBATION_BASES", "SCORING_ESTIMATES"]
 
 #: the estimated parameters, in the order of :attr:`RankineVortex.param_names`
@@ -558,22 +558,87 @@ def _on_circle_at_phases(flow: RankineVortex, center: NDArray, radius: NDArray, 
     return r0, heading0
 
 
+def _steady_context(mission: Mission, engine: str = "fused") -> tuple | None:
+    """What a steady score reads besides the estimate and the candidate (None: the score depends on the states).
+
+    A steady score with ``placement="splay"`` starts the vehicles evenly spaced on the candidate
+    (:func:`score_candidates`), so it is a function of this context, the estimate and ``(|c0|, radius)``
+    only: every field :func:`score_candidates` reads is here.
+    """
+    sc = mission.scoring
+    if sc.mode != "steady" or sc.placement != "splay":
+        return None
+    truth = tuple(float(v) for v in mission.truth.params) if sc.perturbation_of == "truth" else None
+    return (float(sc.perturbation), sc.metric, sc.vehicles, float(sc.gramian_horizon), sc.perturbation_of, truth,
+            int(mission.fleet.n), float(mission.fleet.u_max), float(mission.steering.gain),
+            float(mission.steering.nu_max), float(mission.dt), engine)
+
+
+class SteadyScoreCache:
+    """Steady scores kept across optimisations and missions: ``(context, Ω̂, |c0|, radius) -> metric``.
+
+    Missions of a Monte Carlo converge on the same estimate (the truth's node, Fig 5.9), where
+    the same candidates are scored again; a process keeps one cache for the missions it flies
+    (:data:`SHARED_SCORES`). A score does not depend on which other candidates it was computed
+    with (the kernel integrates every candidate in its own lanes), so a cached value is the value
+    a fresh computation gives, and a Monte Carlo's result does not depend on how its missions are
+    spread over workers. At most ``max_entries`` are kept (the oldest are dropped first).
+    """
+
+    def __init__(self, max_entries: int = 200_000) -> None:
+        _count("max_entries", max_entries)
+        self.max_entries = int(max_entries)
+        self._values: dict[tuple, float] = {}
+        self.hits = 0
+        self.misses = 0
+
+    def __len__(self) -> int:
+        return len(self._values)
+
+    def clear(self) -> None:
+        """Forget every score (and the hit counts)."""
+        self._values.clear()
+        self.hits = self.misses = 0
+
+    def get(self, key: tuple) -> float | None:
+        value = self._values.get(key)
+        if value is None:
+            self.misses += 1
+        else:
+            self.hits += 1
+        return value
+
+    def put(self, key: tuple, value: float) -> None:
+        self._values[key] = float(value)
+        while len(self._values) > self.max_entries:
+            del self._values[next(iter(self._values))]
+
+
+#: the steady scores of the missions flown in this process (:func:`run_mission`, ``shared_scores=True``)
+SHARED_SCORES = SteadyScoreCache()
+
+
 class _CandidateScores:
     """The metric over the candidate grid, filled in as candidates are scored.
 
-    Steady scores depend on the estimate and the candidate only, so with ``cache`` (a dict
-    kept across iterations) a candidate already scored under the same estimate is not
-    scored again.
+    Steady scores (with ``placement="splay"``) depend on the estimate and the candidate only
+    (:func:`_steady_context`), so with ``cache`` (a dict kept across the iterations of a
+    mission) a candidate already scored under the same estimate is not scored again, and with
+    ``shared`` (a :class:`SteadyScoreCache` kept across missions) one scored by another mission
+    is not either. ``computed`` counts the scores the mission needed that were not in ``cache``
+    (as if ``shared`` were empty), so it does not depend on which missions ran before.
     """
 
     def __init__(self, mission: Mission, estimate: NDArray, r: NDArray, heading: NDArray,
-                 allowed: NDArray | None, cache: dict | None) -> None:
+                 allowed: NDArray | None, cache: dict | None, shared: SteadyScoreCache | None = None) -> None:
         self.mission, self.estimate, self.r, self.heading = mission, estimate, r, heading
         shape = mission.candidates.shape
         self.values = np.full(shape, np.nan)
         self.allowed = np.ones(shape, dtype=bool) if allowed is None else allowed
-        sc = mission.scoring  # a steady score depends on the vehicles' states only through "phase"
-        self.cache = cache if (cache is not None and sc.mode == "steady" and sc.placement == "splay") else None
+        self.context = _steady_context(mission)
+        cacheable = self.context is not None
+        self.cache = cache if (cache is not None and cacheable) else None
+        self.shared = shared if cacheable else None
         self.key = tuple(float(v) for v in estimate)
         self.computed = 0
 
@@ -583,25 +648,45 @@ class _CandidateScores:
         i, j = np.unravel_index(np.argmin(filled), filled.shape)
         return int(i), int(j)
 
+    def _lookup(self, store: Any, rows: NDArray, cols: NDArray, keys: list[tuple]
+                ) -> tuple[NDArray, NDArray, list[tuple]]:
+        """Fill in the values ``store`` holds; the rows, columns and keys still missing."""
+        found = [store.get(k) for k in keys]
+        hit = np.array([v is not None for v in found], dtype=bool)
+        if hit.any():
+            self.values[rows[hit], cols[hit]] = [v for v in found if v is not None]
+        return rows[~hit], cols[~hit], [k for k, h in zip(keys, hit) if not h]
+
     def evaluate(self, mask: NDArray) -> None:
         """Score the candidates of ``mask`` not scored yet (excluded ones get inf)."""
         todo = mask & np.isnan(self.values)
         self.values[todo & ~self.allowed] = np.inf
         rows, cols = np.nonzero(todo & self.allowed)
+        if self.cache is None and self.shared is None:
+            keys: list[tuple] = []
+        else:
+            c = self.mission.candidates
+            d, a = c.center_distances.tolist(), c.radii.tolist()
+            keys = [(self.context, self.key, d[i], a[j]) for i, j in zip(rows.tolist(), cols.tolist())]
         if self.cache is not None:
-            hit = np.array([(self.key, i, j) in self.cache for i, j in zip(rows, cols)], dtype=bool)
-            for i, j in zip(rows[hit], cols[hit]):
-                self.values[i, j] = self.cache[(self.key, i, j)]
-            rows, cols = rows[~hit], cols[~hit]
+            rows, cols, keys = self._lookup(self.cache, rows, cols, keys)
         if rows.size == 0:
             return
-        c = self.mission.candidates
-        self.values[rows, cols] = score_candidates(self.mission, self.estimate, self.r, self.heading,
-                                                   c.center_distances[rows], c.radii[cols])
         self.computed += rows.size
+        fresh_rows, fresh_cols, fresh_keys = rows, cols, keys
+        if self.shared is not None:
+            fresh_rows, fresh_cols, fresh_keys = self._lookup(self.shared, rows, cols, keys)
+        if fresh_rows.size:
+            c = self.mission.candidates
+            self.values[fresh_rows, fresh_cols] = score_candidates(
+                self.mission, self.estimate, self.r, self.heading, c.center_distances[fresh_rows],
+                c.radii[fresh_cols])
+            if self.shared is not None:
+                for k, i, j in zip(fresh_keys, fresh_rows, fresh_cols):
+                    self.shared.put(k, float(self.values[i, j]))
         if self.cache is not None:
-            for i, j in zip(rows, cols):
-                self.cache[(self.key, i, j)] = self.values[i, j]
+            for k, i, j in zip(keys, rows, cols):
+                self.cache[k] = float(self.values[i, j])
 
 
 def _coarse_mask(shape: tuple[int, int], stride: int) -> NDArray[np.bool_]:
@@ -625,21 +710,25 @@ def _window_mask(shape: tuple[int, int], centre: tuple[int, int], reach: int, st
 
 def search_formation(mission: Mission, estimate: NDArray, r: NDArray, heading: NDArray,
                      allowed: NDArray | None = None, search: str | None = None,
-                     cache: dict | None = None) -> tuple[tuple[int, int], NDArray, int]:
+                     cache: dict | None = None, shared: SteadyScoreCache | None = None
+                     ) -> tuple[tuple[int, int], NDArray, int]:
     """``argmin`` of the metric over the candidate grid (5.5).
 
     ``search="grid"`` scores every candidate; ``"refine"`` scores every ``stride``-th candidate
     along each axis, then repeatedly the nodes at half the previous step within one previous
     step of the incumbent, down to a step of one node (a coarse map plus pattern search).
     ``allowed`` (bool, grid-shaped) excludes candidates (infeasible under the estimate).
-    ``cache`` (a dict kept across calls) memoises steady scores (:class:`_CandidateScores`).
+    ``cache`` (a dict kept across calls) memoises steady scores, and ``shared`` (a
+    :class:`SteadyScoreCache`) is consulted before a steady score is computed
+    (:class:`_CandidateScores`).
 
     Returns
     -------
     (index, values, evaluations) : grid index of the best candidate, the grid of values (NaN
-        where not evaluated, inf where unusable or excluded), and the number of Gramians computed.
+        where not evaluated, inf where unusable or excluded), and the number of scores not found in
+        ``cache`` (Gramians computed or found in ``shared``).
     """
-    scores = _CandidateScores(mission, estimate, r, heading, allowed, cache)
+    scores = _CandidateScores(mission, estimate, r, heading, allowed, cache, shared)
     shape = mission.candidates.shape
     if (search or mission.candidates.search) == "grid":
         scores.evaluate(np.ones(shape, dtype=bool))
@@ -672,7 +761,7 @@ def _feasible_candidates(mission: Mission, estimate: NDArray) -> NDArray | None:
 
 
 def _choose(mission: Mission, estimate: NDArray, r: NDArray, heading: NDArray, current: tuple[int, int] | None,
-            cache: dict) -> tuple[tuple[int, int], float, NDArray, int]:
+            cache: dict, shared: SteadyScoreCache | None) -> tuple[tuple[int, int], float, NDArray, int]:
     """One optimisation (Table 1, step 4) with the hysteresis rule.
 
     Returns
@@ -680,7 +769,7 @@ def _choose(mission: Mission, estimate: NDArray, r: NDArray, heading: NDArray, c
     (index, xi, values, evaluations) : the chosen candidate, its metric, the map, Gramians computed.
     """
     best, values, n_eval = search_formation(mission, estimate, r, heading, _feasible_candidates(mission, estimate),
-                                            cache=cache)
+                                            cache=cache, shared=shared)
     h = mission.scoring.hysteresis
     if current is None or h == 0:
         return best, float(values[best]), values, n_eval
@@ -739,7 +828,8 @@ def _scoring_estimate(mission: Mission, loop: _ClosedLoop) -> NDArray:
     return loop.estimate
 
 
-def run_mission(mission: Mission, seed: int, on_iteration: Callable[[int], None] | None = None) -> MissionResult:
+def run_mission(mission: Mission, seed: int, on_iteration: Callable[[int], None] | None = None, *,
+                shared_scores: bool = True) -> MissionResult:
     """Run one adaptive sampling mission (Table 1).
 
     Parameters
@@ -750,6 +840,10 @@ def run_mission(mission: Mission, seed: int, on_iteration: Callable[[int], None]
     on_iteration : callable, optional
         Called with the number of finished optimisation cycles (steps 1–4) after each one, for
         progress display; it does not change the mission.
+    shared_scores : bool
+        Look steady scores up in, and add them to, the process's :data:`SHARED_SCORES` (scores
+        other missions computed under the same estimate); False scores every candidate the
+        mission needs (the mission's own iterations still share theirs). The result is the same.
 
     Returns
     -------
@@ -770,7 +864,8 @@ def run_mission(mission: Mission, seed: int, on_iteration: Callable[[int], None]
     trajectory, times = [loop.r[0].copy()], [0.0]
     for _ in range(mission.iterations):
         est = _scoring_estimate(mission, loop)
-        current, xi, values, n_eval = _choose(mission, est, loop.r, loop.heading, current, cache)
+        current, xi, values, n_eval = _choose(mission, est, loop.r, loop.heading, current, cache,
+                                              SHARED_SCORES if shared_scores else None)
         evaluations += n_eval
         d, a = float(c.center_distances[current[0]]), float(c.radii[current[1]])
         for key, value in (("chi", (d, a)), ("xi", xi), ("maps", values), ("pos", loop.r[0].copy()),
