@@ -251,3 +251,46 @@ def test_validation_by_the_numpy_engine_for_the_centre_law():
     v = validate(r)
     assert v.passed, v.verdict.reasons()
     assert v.summary["engine"].startswith("numpy")
+
+
+def _perturbed_positions(problem, distance: float, radius: float, dt: float) -> np.ndarray:
+    """Positions every 1 time unit of the 2G perturbed closed loops of one candidate (numpy model)."""
+    from trajopt.control import CircleFormation
+    from trajopt.formations import perturbation_batch, start_on_circle
+    from trajopt.simulate import integrate
+    from trajopt.vehicles import PlanarParticles
+
+    flow = problem.flow.build()
+    theta = np.asarray(flow.params, dtype=float)
+    pts, _ = perturbation_batch(theta[None], problem.observability.perturbation * np.abs(theta)[None])
+    pts = pts.reshape(-1, theta.size)
+    r0, h0, _ = start_on_circle(flow, np.array([1j * distance]), np.array([radius]), 1, 1)
+    steer = CircleFormation(radius=radius, distance=distance, direction=1, gain=problem.steering.gain,
+                            nu_max=problem.steering.nu_max)
+    model = PlanarParticles(flow, steer, u_max=problem.vehicles.u_max, theta_true=pts)
+    n = len(pts)
+    sim = integrate(model.rhs, (np.repeat(r0, n, 0), np.repeat(h0, n, 0)), problem.observability.horizon, dt,
+                    store=True)
+    return sim.states[0][:: round(1.0 / dt), :, 0]
+
+
+@pytest.mark.parametrize(("v_max", "distance", "sensitive"), [(0.6, 28.0, False), (1.0, 27.0, True)])
+def test_sensitive_perturbed_loop_is_why_strong_vortex_designs_fail_validation(v_max, distance, sensitive):
+    """README, "Sweep it": at v_max = 1.0 the +20 % flow makes the chosen circle's loop step-sensitive.
+
+    Halving the step moves one perturbed trajectory along its circle by many length units, and
+    the solver's index disagrees with the CasADi re-simulation, so the verdict fails; at the
+    shipped v_max = 0.6 every perturbed loop agrees under halving and the verdict passes.
+    """
+    from problems.formation.validate import validate
+
+    # the circle the full grid chooses at this v_max (README), scored alone
+    p = load_problem("rankine_circle_center", overrides=[
+        f"flow.v_max={v_max}", f"decision.center_distance={{start={distance}, stop={distance}, num=1}}"])
+    moved = np.abs(_perturbed_positions(p, distance, 10.0, 0.1) - _perturbed_positions(p, distance, 10.0, 0.05))
+    result = solve(p, "grid")
+    passed = validate(result).verdict.passed
+    if sensitive:
+        assert moved.max() > 5.0 and not passed
+    else:
+        assert moved.max() < 0.05 and passed
