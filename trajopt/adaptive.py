@@ -44,6 +44,7 @@ from numpy.typing import NDArray
 from trajopt.errors import ProblemTypeError, ProblemValueError
 from trajopt.estimation import GaussianLikelihood, Grid, GridFilter, GridHistory, RankineLikelihood, as_leading
 from trajopt.feasibility import theorem1
+from trajopt.flows.base import split_params
 from trajopt.flows.rankine import RankineVortex, rankine_profile
 from trajopt.formations import formation_gramians, start_on_circle
 from trajopt.gramian import metric
@@ -787,11 +788,11 @@ def _choose(mission: Mission, estimate: NDArray, r: NDArray, heading: NDArray, c
 class _ClosedLoop:
     """The vehicles, the filter and the measurement noise of one mission (Table 1, steps 1–3)."""
 
-    def __init__(self, mission: Mission, seed: int) -> None:
+    def __init__(self, mission: Mission, seed: int, reference: bool = False) -> None:
         self.mission, self.seed = mission, seed
         self.rng = np.random.default_rng(seed)
         grid = mission.estimator.grid
-        self.filter = GridFilter(grid)
+        self.filter = GridFilter(grid, sparse=not reference)
         self.likelihood = mission.estimator.likelihood()
         self.history = GridHistory(grid)
         self.estimate, self.r, self.heading = _initial_conditions(mission, self.rng, grid)
@@ -819,6 +820,38 @@ class _ClosedLoop:
         self.estimate = np.array([best[p] for p in PARAMS])
         self.history.record(self.filter, self.t)
 
+    def interval(self, center_distance: float, radius: float, count: int, store_stride: int,
+                 trajectory: list, times: list) -> None:
+        """``count`` times steps 1–3 (:meth:`fly`, then :meth:`assimilate`), with the per-step set-up done once.
+
+        The same numbers as the two methods: the measurement noise of all ``count`` steps is
+        drawn in one call (the generator's stream is the same), the true flow is evaluated on
+        parameters split once (:meth:`~trajopt.flows.base.Flow.evaluate`), and the MAP estimate
+        is read off the grid axes. Positions are appended to ``trajectory`` (and ``times``)
+        every ``store_stride`` steps.
+        """
+        m = self.mission
+        n, sigma, every = m.fleet.n, m.estimator.noise, m.estimator.measure_every
+        draws = self.rng.standard_normal(2 * n * count).reshape(count, 2, n)
+        noise = sigma * (draws[:, 0] + 1j * draws[:, 1])
+        truth, theta = m.truth, m.truth.params
+        split = split_params(theta, self.r[0], len(PARAMS))
+        axes, filt, lik = m.estimator.grid.axes, self.filter, self.likelihood
+        kw = dict(distance=center_distance, gain=m.steering.gain, u_max=m.fleet.u_max, nu_max=m.steering.nu_max,
+                  dt=m.dt, nsteps=m.steps_per_measurement)
+        for k in range(count):
+            r, heading = fly_circle("rankine", theta, self.estimate, self.r[0], self.heading[0], radius, **kw)
+            if not (np.isfinite(r).all() and np.isfinite(heading).all()):
+                raise FloatingPointError(f"mission seed {self.seed}: non-finite vehicle state after t = {self.t:g}")
+            self.r, self.heading = r[None, :], heading[None, :]
+            self.t += every
+            filt.update(lik, truth.evaluate(r, *split) + noise[k], z=r)
+            self.estimate = np.array([a[i] for a, i in zip(axes, filt.map_index())])
+            self.history.record(filt, self.t)
+            if (k + 1) % store_stride == 0:
+                trajectory.append(r.copy())
+                times.append(self.t)
+
 
 def _scoring_estimate(mission: Mission, loop: _ClosedLoop) -> NDArray:
     """The estimate step 4 of Table 1 scores under: the MAP (2.23) or the posterior mean."""
@@ -829,7 +862,7 @@ def _scoring_estimate(mission: Mission, loop: _ClosedLoop) -> NDArray:
 
 
 def run_mission(mission: Mission, seed: int, on_iteration: Callable[[int], None] | None = None, *,
-                shared_scores: bool = True) -> MissionResult:
+                shared_scores: bool = True, reference: bool = False) -> MissionResult:
     """Run one adaptive sampling mission (Table 1).
 
     Parameters
@@ -844,6 +877,10 @@ def run_mission(mission: Mission, seed: int, on_iteration: Callable[[int], None]
         Look steady scores up in, and add them to, the process's :data:`SHARED_SCORES` (scores
         other missions computed under the same estimate); False scores every candidate the
         mission needs (the mission's own iterations still share theirs). The result is the same.
+    reference : bool
+        Fly and assimilate one measurement at a time through the general interfaces, with the
+        dense normalisation of the filter (:class:`~trajopt.estimation.GridFilter`,
+        ``sparse=False``): the path the fast one (``False``) is tested against. Same result.
 
     Returns
     -------
@@ -855,7 +892,7 @@ def run_mission(mission: Mission, seed: int, on_iteration: Callable[[int], None]
         If a vehicle state becomes non-finite.
     """
     t_start = time.perf_counter()
-    loop = _ClosedLoop(mission, seed)
+    loop = _ClosedLoop(mission, seed, reference)
     truth, c = mission.truth, mission.candidates
     rec: dict[str, list] = {k: [] for k in ("chi", "xi", "maps", "fe", "ft", "pos", "head")}
     estimates = [loop.estimate.copy()]
@@ -873,12 +910,15 @@ def run_mission(mission: Mission, seed: int, on_iteration: Callable[[int], None]
                            ("fe", bool(circle_feasible(RankineVortex(*est), est, d, a))),
                            ("ft", bool(circle_feasible(truth, truth.params, d, a)))):
             rec[key].append(value)
-        for k in range(mission.measurements_per_iteration):
-            loop.fly(d, a)
-            loop.assimilate()
-            if (k + 1) % store_stride == 0:
-                trajectory.append(loop.r[0].copy())
-                times.append(loop.t)
+        if reference:
+            for k in range(mission.measurements_per_iteration):
+                loop.fly(d, a)
+                loop.assimilate()
+                if (k + 1) % store_stride == 0:
+                    trajectory.append(loop.r[0].copy())
+                    times.append(loop.t)
+        else:
+            loop.interval(d, a, mission.measurements_per_iteration, store_stride, trajectory, times)
         estimates.append(loop.estimate.copy())
         if on_iteration is not None:
             on_iteration(len(estimates) - 1)

@@ -37,6 +37,10 @@ class GridFilter:
         uniform density within the cells (equal masses on a uniformly spaced grid).
     log_prior : array_like, shape ``grid.shape``, optional
         The prior as log-masses instead (``-inf`` allowed); give at most one of the two.
+    sparse : bool
+        Normalise over the cells within ``exp(-700)`` of the mode only (the others have exactly
+        zero mass; :func:`~trajopt.estimation._posterior_kernels.log_normalise_mode`), bit for bit
+        what ``sparse=False``, the dense passes over every cell, gives.
 
     Notes
     -----
@@ -55,10 +59,15 @@ class GridFilter:
     {'r_max': 30.2, 'v_max': 0.61}
     """
 
-    def __init__(self, grid: Grid, *, prior: object | None = None, log_prior: object | None = None) -> None:
+    def __init__(self, grid: Grid, *, prior: object | None = None, log_prior: object | None = None,
+                 sparse: bool = True) -> None:
         if not isinstance(grid, Grid):
             raise ProblemTypeError("grid", f"expected a trajopt.estimation.Grid, got {type(grid).__name__}")
+        if not isinstance(sparse, (bool, np.bool_)):
+            raise ProblemTypeError("sparse", f"expected true or false, got {sparse!r}")
         self.grid = grid
+        self.sparse = bool(sparse)
+        self._active = np.empty(int(np.prod(grid.shape)), dtype=np.int64)
         self._logp = np.empty(grid.shape)
         self._scratch = np.empty(grid.shape)
         self._prob = np.empty(grid.shape)
@@ -101,8 +110,12 @@ class GridFilter:
         if buf is not self._scratch:
             np.copyto(self._scratch, buf)
             buf = self._scratch
-        top, nans, mode = _posterior_kernels.log_normalise_mode(buf.reshape(-1), self._prob.reshape(-1), self._shape,
-                                                                self._marg_scratch)
+        if self.sparse:
+            top, nans, mode = _posterior_kernels.log_normalise_mode(buf.reshape(-1), self._prob.reshape(-1),
+                                                                    self._shape, self._marg_scratch, self._active)
+        else:
+            top, nans, mode = _posterior_kernels.log_normalise_mode_dense(buf.reshape(-1), self._prob.reshape(-1),
+                                                                          self._shape, self._marg_scratch)
         if nans:
             raise ProblemValueError(
                 field, f"log-likelihood is NaN at {nans} grid point(s); check predict; posterior unchanged"
@@ -146,6 +159,8 @@ class GridFilter:
         """An independent copy of the filter and its posterior."""
         new = GridFilter.__new__(GridFilter)
         new.grid = self.grid
+        new.sparse = self.sparse
+        new._active = np.empty_like(self._active)
         new._logp = self._logp.copy()
         new._scratch = np.empty_like(self._scratch)
         new._prob = self._prob.copy()
@@ -410,12 +425,15 @@ class GridHistory:
         """Append the filter's 1-D marginals, MAP and mean (``t`` defaults to the step count)."""
         if filt.grid is not self.grid:
             raise ProblemValueError("filt", "the filter's grid is not this history's grid")
-        marg = filt.marginals()
-        for n, m in marg.items():
+        marg = filt._marg.copy()  # the marginals found by the last normalisation, one axis after another
+        mean = {}
+        for n, (lo, hi), a in zip(self.grid.names, filt._marg_bounds, self.grid.axes):
+            m = marg[lo:hi]
             self._marg[n].append(m)
+            mean[n] = float(m @ a)
         self.times.append(float(len(self.times) if t is None else t))
         self._map.append(filt.map_estimate())
-        self._mean.append({n: float(m @ a) for (n, m), a in zip(marg.items(), self.grid.axes)})
+        self._mean.append(mean)
 
     def __len__(self) -> int:
         return len(self.times)
