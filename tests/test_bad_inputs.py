@@ -119,6 +119,12 @@ def test_bad_override_is_one_line_naming_the_field(extra, field, capsys, tmp_pat
 @pytest.mark.parametrize("name, extra, field", [
     ("adaptive_moderate", ["--set", "estimator.cells=[5000,5000,5000]"], "estimator.cells"),
     ("sensor_config_montecarlo", ["--set", "validation.n_random=1000000000"], "validation.n_random"),
+    ("rheotaxis", ["--set", "foil.R=-1"], "foil.R"),
+    ("rheotaxis", ["--set", "foil.xi0=1"], "foil.xi0"),
+    ("rheotaxis", ["--set", "truth.xi0=-9"], "truth.xi0"),
+    ("shear_feasibility", ["--set", "estimation.sigma_vertical=-1"], "estimation.sigma_vertical"),
+    ("splay_estimated_flow", ["--set", "simulation.t_final=-5"], "simulation.t_final"),
+    ("splay_estimated_flow", ["--set", "simulation.t_final=inf"], "simulation.t_final"),
 ])
 def test_bad_override_of_other_studies(name, extra, field, capsys, tmp_path):
     _refused(capsys, [name, *extra], field, tmp_path)

@@ -50,3 +50,14 @@ def test_ranges_are_read_from_the_validation():
     assert rows["vehicles.n"].accepted.startswith("must be >= 1")
     flow = {r.path: r for r in field_rows(FlowSpec, "flow")}
     assert "> 0" in flow["flow.r_max"].accepted and flow["flow.psi"].accepted == "any number"
+
+
+def test_a_cross_field_rule_names_the_field_whose_check_refused():
+    """A probe refused by another field's rule (transient < duration) is shown as that field's, not as this range."""
+    from problems.sensor.problem import ValidationSpec
+
+    rows = {r.path: r for r in field_rows(ValidationSpec, "validation")}
+    duration = rows["validation.closed_loop_duration"].accepted
+    assert "`validation.closed_loop_transient`: must be shorter than closed_loop_duration" in duration
+    assert duration.startswith("must be > 0 s;")
+    assert "closed_loop_transient" not in rows["validation.closed_loop_seeds"].accepted

@@ -63,10 +63,12 @@ def _positive(name: str, value: float) -> float:
     return v
 
 
-def _foil(R: float, xi0: float, name: str) -> JoukowskiFoil:
+def _foil(R: float, xi0: float, r_name: str, xi0_name: str) -> JoukowskiFoil:
+    """The foil (7.1), its refusals naming ``R`` or ``xi0`` as the file spells them (shape rules: ``xi0``)."""
     try:
         return JoukowskiFoil(R=R, xi0=xi0)
     except ProblemValueError as exc:
+        name = r_name if exc.field == "R" else xi0_name
         raise ProblemValueError(name, str(exc).split(": ", 1)[-1]) from None
 
 
@@ -78,7 +80,7 @@ class FoilSpec:
     xi0: float = -1.5
 
     def __post_init__(self) -> None:
-        _foil(self.R, self.xi0, "xi0")
+        _foil(self.R, self.xi0, "R", "xi0")
 
     def build(self) -> JoukowskiFoil:
         return JoukowskiFoil(R=self.R, xi0=self.xi0)
@@ -445,7 +447,7 @@ class LateralLineLoop:
         if self.scenario == "station_holding_low_re":
             self._check_low_re()
             return
-        _foil(self.foil.R, self.truth.xi0, "truth.xi0")
+        _foil(self.foil.R, self.truth.xi0, "foil.R", "truth.xi0")
         ax = self.q_axis_values()
         lo, hi = self.seeds.q0_range
         if not (ax[0] <= lo and hi <= ax[-1] and ax[0] <= self.loop.q0 <= ax[-1]):
@@ -466,7 +468,7 @@ class LateralLineLoop:
                 raise ProblemValueError("truth.U", f"must lie on the filter's U grid [{u[0]:g}, {u[-1]:g}] m/s")
 
     def _check_low_re(self) -> None:
-        _foil(self.foil.R, self.truth.xi0, "truth.xi0")
+        _foil(self.foil.R, self.truth.xi0, "foil.R", "truth.xi0")
         lo, hi = self.seeds.q0_range
         ylo, yhi = self.particles.y_obs
         if not (ylo <= lo and hi <= yhi and ylo <= self.loop.q0 <= yhi):

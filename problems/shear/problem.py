@@ -157,7 +157,9 @@ class SimulationSpec:
     record_every: int = 10
 
     def __post_init__(self) -> None:
-        if not (self.t_final > 0 and self.dt > 0 and self.dt <= self.t_final):
+        if not 0 < self.t_final < float("inf"):
+            raise ProblemValueError("simulation.t_final", f"must be finite and > 0 s, got {self.t_final}")
+        if not (self.dt > 0 and self.dt <= self.t_final):
             raise ProblemValueError("simulation.dt", f"need 0 < dt <= t_final, got dt={self.dt}, t_final={self.t_final}")
         if self.record_every < 1:
             raise ProblemValueError("simulation.record_every", "must be >= 1")
@@ -180,8 +182,10 @@ class EstimationSpec:
     def __post_init__(self) -> None:
         if not self.every > 0:
             raise ProblemValueError("estimation.every", f"must be > 0, got {self.every}")
-        if not (self.sigma_horizontal > 0 and self.sigma_vertical >= 0):
-            raise ProblemValueError("estimation.sigma_horizontal", "need sigma_horizontal > 0, sigma_vertical >= 0")
+        if not 0 < self.sigma_horizontal < float("inf"):
+            raise ProblemValueError("estimation.sigma_horizontal", f"must be finite and > 0 m/s, got {self.sigma_horizontal}")
+        if not 0 <= self.sigma_vertical < float("inf"):
+            raise ProblemValueError("estimation.sigma_vertical", f"must be finite and >= 0 m/s, got {self.sigma_vertical}")
         if self.points < 2:
             raise ProblemValueError("estimation.points", f"must be >= 2, got {self.points}")
         for name in ("w_ref", "h0", "r_max", "mu"):

@@ -142,6 +142,10 @@ def _accepted(cls: type, name: str, tp: Any) -> str:
         except TrajoptError as exc:
             msg = str(exc).split(": ", 1)[-1]
             msg = re.sub(r",? got .*$", "", msg).strip()
+            other = getattr(exc, "field", name)
+            if other.rsplit(".", 1)[-1] != name:  # a cross-field rule, stated by the other field's check
+                msg = f"with the other defaults, `{other}`: {msg}"
+
             if msg and msg not in refused:
                 refused.append(msg)
         except Exception:  # a probe that breaks something else says nothing about the range
