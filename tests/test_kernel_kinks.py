@@ -85,12 +85,13 @@ def test_convergence_order_through_r_max_crossings():
 
 
 def test_split_kernel_is_the_lane_kernel_away_from_the_switches():
-    """Circles that never meet r_max (far out) or a saturation bound: same Gramians as the unsplit kernel."""
+    """Circles that never meet r_max (far out) or a saturation bound: same Gramians as the unsplit
+    kernel with the same (trapezoidal) quadrature."""
     d, a = np.array([80.0, 75.0, 70.0]), np.array([5.0, 8.0, 12.0])
     th, eps, r0, h0 = _batch(d, a)
     kw = dict(distance=d, dt=0.1, nsteps=400)
     w0, s0 = circle_gramians_soa("rankine", th, eps, r0, h0, a, **kw)
-    w1, s1, det = circle_gramians_split("rankine", th, eps, r0, h0, a, details=True, **kw)
+    w1, s1, det = circle_gramians_split("rankine", th, eps, r0, h0, a, details=True, quadrature="trapezoid", **kw)
     assert det["events"] == {"r_max": 0, "nu_max": 0, "u_max": 0}
     np.testing.assert_array_equal(s0, s1)
     scale = np.abs(w0).max(axis=(1, 2), keepdims=True)

@@ -404,7 +404,9 @@ def circle_gramians_soa(
     plus ``chunk``: candidates per lane block (``chunk · 2G`` lanes), and ``split_kinks``: split
     every RK4 step at the ``r_max`` kink of (3.34) and the saturations of (3.62)/(3.77) with
     :func:`trajopt.kernels.planar_circle_split.circle_gramians_split` (one vehicle, Rankine flow
-    only; fourth order through those points instead of first/second).
+    only; fourth order through those points instead of first/second), with that kernel's
+    defaults: the corrected time quadrature and, for circles tighter than ``dt / TURN_STEP``,
+    smaller steps (``dt`` is then the largest step).
 
     Returns
     -------

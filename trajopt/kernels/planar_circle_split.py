@@ -28,9 +28,22 @@ Only the one-vehicle Rankine loop (the Fig 5.4/5.6 maps) is handled here;
 ``split_kinks=True``. ``tests/test_kernel_kinks.py`` checks it against step-refined references on
 circles that graze ``r_max`` and measures its order of convergence through ``r_max`` crossings.
 
-The Gramian's time integral is still the trapezoidal rule on the step grid, so where the output
-(the flow at the vehicle) has a kink the quadrature, not the trajectory, sets the remaining
-(second-order, and small) error.
+Time quadrature of (2.15). With fourth-order trajectories the plain trapezoidal rule on the step
+grid (``quadrature="trapezoid"``) is what is left second order: its error is
+``h²/12 [f′(T) − f′(0)]`` for a smooth integrand ``f = ΔF_iᵀΔF_j`` plus, at each kink of ``f``, a
+term ``J h² (θ(1 − θ)/2 − 1/12)`` (``J`` the jump of ``f′`` at fraction ``θ`` of its step). The
+output (5.3), the flow (3.34) at the vehicle, is ``C¹`` in time through the saturation switches
+(the position is) but its rate ``Df · ṙ`` jumps where a trajectory crosses ``r_max``, by
+``± (v_max/r_max)(1 + μ)/|r|² (r · ṙ) (y, −x)``. ``quadrature="corrected"`` (the default)
+subtracts both terms — the end terms from the outputs' rates at ``t = 0`` and ``T``, the kink terms
+from every resolved ``r_max`` crossing (its time, its jump, the other trajectories' outputs
+interpolated linearly across the step) — which leaves ``O(h³)`` per kink and ``O(h⁴)`` elsewhere.
+
+Per-candidate steps. RK4's error on a circle of radius ``a`` grows like ``(h/a)⁴``: with
+``turn_step`` a candidate's step is at most ``turn_step · |a|`` (the time its nominal circle
+turns the heading by ``turn_step`` radians at unit airspeed), and at most ``dt``; candidates of one
+step count share lane blocks, and the blocks are dealt to the threads by their work
+(:func:`schedule`), so tight circles get small steps without slowing the rest of the map.
 """
 
 from __future__ import annotations
@@ -44,7 +57,8 @@ import numpy as np
 from trajopt.kernels.fastmath import pow_core
 from trajopt.kernels.planar_circle import MODE_CENTER, MODE_DISTANCE, STATUS_NONFINITE, STATUS_STALLED, kernel_inputs
 
-__all__ = ["circle_gramians_split", "MAX_SEGMENTS", "EVENT_KINDS"]
+__all__ = ["circle_gramians_split", "candidate_steps", "schedule", "MAX_SEGMENTS", "EVENT_KINDS", "QUADRATURES",
+           "TURN_STEP"]
 
 #: switches resolved within one step at most; a further switch in the same step is stepped over.
 MAX_SEGMENTS = 3
@@ -57,6 +71,14 @@ SAT_ITERS = 8
 #: event counters returned by :func:`split_gramians`: r_max crossings, ν saturation, u saturation.
 EVENT_KINDS = ("r_max", "nu_max", "u_max")
 FASTMATH = {"contract"}
+#: time quadratures of (2.15): the trapezoidal rule on the step grid, or the same corrected at the
+#: ends of the horizon and at every r_max crossing (see :func:`circle_gramians_split`).
+QUADRATURES = ("corrected", "trapezoid")
+#: default largest heading change per step, radians (~31 steps a lap of the nominal circle). On the
+#: Fig 5.6 map at dt = 0.5 (corrected quadrature) it gives the radius-1 circles a step of 0.2 and
+#: radius 2 one of 0.4: worst error 0.0014 in log10 ξ against dt = 0.025, where one step of 0.5 for
+#: every candidate leaves 0.044 (radius 1) — the other radii are within 0.0013 at 0.5.
+TURN_STEP = 0.2
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy", fastmath=FASTMATH)
@@ -112,6 +134,35 @@ def _loop(xx, yy, hxx, hyy, out, q1l, pl, q3l, io, iio, c0x, c0y, dl, mode, gain
     return wx, wy, -u * hyy, u * hxx, u_, v_, s, nu_raw, u_raw, fnu, fuu
 
 
+@nb.njit(cache=True, inline="always", error_model="numpy", fastmath=FASTMATH)
+def _rate_jump(xx, yy, vx, vy, q1l, q3l, now_out):
+    """Jump ``(Df_new − Df_old) ṙ`` of the output's rate of change where a trajectory crosses
+    ``|r| = r_max`` at ``r = (xx, yy)`` with velocity ``ṙ = (vx, vy)``.
+
+    On the circle ``|r| = r_max`` both branches of (3.34) have ``g = v_max/r_max``; the outer one
+    adds ``g m (y², x y; −x², −x y)``-type terms, ``m = (1+μ)/|r|²``, so the jump is
+    ``± g m (r · ṙ) (y, −x)`` (``+`` going out, ``−`` going in).
+    """
+    c = q1l * q3l / (xx * xx + yy * yy) * (xx * vx + yy * vy)
+    c = c if now_out else -c
+    return c * yy, -c * xx
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy", fastmath=FASTMATH)
+def _output_rate(xx, yy, vx, vy, out, q1l, q2l, q3l, q4l):
+    """Rate of change ``Df(r) ṙ`` of the output (5.3), the flow (3.34) at the vehicle, on the
+    branch ``out`` (scalar power: called at the ends of the horizon only)."""
+    rho2 = xx * xx + yy * yy
+    if not out:
+        return -q1l * vy, q1l * vx
+    g = q1l * (rho2 * q4l) ** q2l
+    m = q3l / rho2
+    ux = g * m * xx * yy
+    uy = -g * (1.0 - m * yy * yy)
+    vx_ = g * (1.0 - m * xx * xx)
+    return ux * vx + uy * vy, vx_ * vx - ux * vy
+
+
 @nb.njit(cache=True, inline="always")
 def _sat_side(v, bound):
     """Saturation branch of ``v`` against ``±bound``: −1, 0 or +1."""
@@ -120,7 +171,7 @@ def _sat_side(v, bound):
 
 #: compact work space of :func:`_resolve` (lanes that switch within the current step).
 Compact = namedtuple("Compact", "trem hpart active theta skind lo hi flo fhi level newb "
-                                "Se De Oe Sp Si Di Oi Dt Ka St Wf Wi")
+                                "Se De Oe Sp Si Di Oi Dt Ka St Wf Wi En Et Ej")
 
 
 @nb.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
@@ -269,7 +320,8 @@ def _compact(L):
                    np.empty(L), np.empty(L), np.empty(L), np.empty(L), np.empty(L), np.empty(L),
                    np.empty((4, L)), np.empty((4, L)), np.empty((2, L)), np.empty((4, L)), np.empty((4, L)),
                    np.empty((4, L)), np.empty((2, L)), np.empty((4, L)), np.empty((4, L)), np.empty((4, L)),
-                   np.empty((3, L)), np.empty((2, L), np.int64))
+                   np.empty((3, L)), np.empty((2, L), np.int64), np.zeros(L, np.int64),
+                   np.empty((MAX_SEGMENTS, L)), np.empty((2 * MAX_SEGMENTS, L)))
 
 
 @nb.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
@@ -284,10 +336,12 @@ def _resolve(K, P, mode, gain, inf_k, u_max, nu_max, dt, S, D, B, O, C, counts):
     lo, hi, flo, fhi, level, newb = C.lo, C.hi, C.flo, C.fhi, C.level, C.newb
     Se, De, Oe, Sp, Si, Di, Oi = C.Se, C.De, C.Oe, C.Sp, C.Si, C.Di, C.Oi
     Dt, Ka, St, Wf, Wi = C.Dt, C.Ka, C.St, C.Wf, C.Wi
+    En, Et, Ej = C.En, C.Et, C.Ej
     q0 = P[0]
     for l in range(K):
         trem[l] = dt
         active[l] = True
+        En[l] = 0
     for _seg in range(MAX_SEGMENTS):
         # the rest of the step on the current branches, continued past any switch
         _rk4(K, trem, P, mode, gain, inf_k, u_max, nu_max, S, D, B, Se, Dt, Ka, St, Wf, Wi)
@@ -371,6 +425,14 @@ def _resolve(K, P, mode, gain, inf_k, u_max, nu_max, dt, S, D, B, O, C, counts):
                 else:
                     B[k, l] = newb[l]
         _eval_full(K, False, P, mode, gain, inf_k, u_max, nu_max, S, B, D, O, Wf, Wi)
+        for l in range(K):  # r_max crossings: time in the step and the jump of the output's rate
+            if active[l] and skind[l] == 0:
+                e = En[l]
+                Et[e, l] = dt - trem[l]
+                jx, jy = _rate_jump(S[0, l], S[1, l], D[0, l], D[1, l], P[1, l], P[3, l], B[0, l] > 0.5)
+                Ej[2 * e, l] = jx
+                Ej[2 * e + 1, l] = jy
+                En[l] = e + 1
     for l in range(K):  # a further switch in this step is stepped over on the current branches
         if not active[l]:
             trem[l] = 0.0
@@ -382,13 +444,62 @@ def _resolve(K, P, mode, gain, inf_k, u_max, nu_max, dt, S, D, B, O, C, counts):
 
 
 @nb.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
-def _split_chunk(b0, chunk, theta, eps, x0, y0, hx0, hy0, radius, direction, mode, c0x, c0y, dist, gain, inf_k,
-                 u_max, nu_max, dt, nsteps, stall_speed, stall_steps, W, status, counts, final):
-    """Integrate candidates ``b0 .. b0 + chunk − 1`` (one vehicle each, Rankine flow) as lanes with
-    split steps; accumulate their Gramians (2.15) into ``W``."""
+def _end_correction(W, b, base, G, S, D, Bf, P, coef, Fr):
+    """``W[b, i, q] += coef · d/dt [ΔF_i · ΔF_q]`` at the current states of candidate ``b``'s lanes
+    ``base .. base + 2G − 1`` (``ΔF_i`` = output of the ``+ε_i`` trajectory minus the ``−ε_i`` one);
+    ``Fr`` (2, 2G) is scratch for the lanes' output rates."""
+    for j in range(2 * G):
+        l = base + j
+        fx, fy = _output_rate(S[0, l], S[1, l], D[0, l], D[1, l], Bf[0, l] > 0.5, P[1, l], P[2, l], P[3, l],
+                              P[4, l])
+        Fr[0, j] = fx
+        Fr[1, j] = fy
+    for i in range(G):
+        for q in range(i, G):
+            a, c = base + 2 * i, base + 2 * q
+            acc = 0.0
+            for comp in range(2):
+                fi = (D[comp, a] - S[2 + comp, a]) - (D[comp, a + 1] - S[2 + comp, a + 1])
+                fq = (D[comp, c] - S[2 + comp, c]) - (D[comp, c + 1] - S[2 + comp, c + 1])
+                acc += (Fr[comp, 2 * i] - Fr[comp, 2 * i + 1]) * fq + fi * (Fr[comp, 2 * q] - Fr[comp, 2 * q + 1])
+            W[b, i, q] += coef * acc
+
+
+@nb.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
+def _kink_correction(W, b, base, G, jl, En, Et, Ej, k, dt, FU, FV, S, D):
+    """Quadrature correction (see :func:`circle_gramians_split`) for the r_max crossings of lane
+    ``base + jl`` (compact lane ``k``: ``En[k]`` crossings at times ``Et[:, k]`` into the step, jumps
+    ``Ej`` of its output's rate) inside the step that ends at the states ``S``, ``D``; ``FU``, ``FV``
+    hold the outputs at its start."""
+    i0 = jl // 2
+    sg = 1.0 if jl % 2 == 0 else -1.0
+    for e in range(En[k]):
+        th = Et[e, k] / dt
+        coef = dt * dt * (1.0 / 12.0 - 0.5 * th * (1.0 - th))
+        jx, jy = Ej[2 * e, k], Ej[2 * e + 1, k]
+        for q in range(G):
+            a = base + 2 * q
+            du0 = FU[a] - FU[a + 1]
+            dv0 = FV[a] - FV[a + 1]
+            du1 = (D[0, a] - S[2, a]) - (D[0, a + 1] - S[2, a + 1])
+            dv1 = (D[1, a] - S[3, a]) - (D[1, a + 1] - S[3, a + 1])
+            jump = sg * (jx * ((1.0 - th) * du0 + th * du1) + jy * ((1.0 - th) * dv0 + th * dv1))
+            if q == i0:
+                W[b, i0, i0] += 2.0 * coef * jump
+            elif q > i0:
+                W[b, i0, q] += coef * jump
+            else:
+                W[b, q, i0] += coef * jump
+
+
+@nb.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
+def _split_chunk(b0, nbk, theta, eps, x0, y0, hx0, hy0, radius, direction, mode, c0x, c0y, dist, gain, inf_k,
+                 u_max, nu_max, dt, nsteps, stall_speed, stall_steps, corrected, W, status, counts, final):
+    """Integrate candidates ``b0 .. b0 + nbk − 1`` (one vehicle each, Rankine flow) as lanes with
+    split steps; accumulate their Gramians (2.15) into ``W`` (with ``corrected``, by the corrected
+    trapezoidal rule of :func:`circle_gramians_split`)."""
     B_, G = theta.shape
     J = 2 * G
-    nbk = min(B_, b0 + chunk) - b0
     L = nbk * J
     P = np.empty((10, L))
     S = np.empty((4, L))
@@ -428,6 +539,10 @@ def _split_chunk(b0, chunk, theta, eps, x0, y0, hx0, hy0, radius, direction, mod
     alive = np.ones(nbk, np.bool_)
     n_alive = nbk
     _eval_full(L, True, P, mode, gain, inf_k, u_max, nu_max, S, Bf, D, O, Wf, Wi)
+    Fr = np.empty((2, J))
+    if corrected:  # the rule's end terms at t = 0: + dt²/12 f'(0)
+        for cb in range(nbk):
+            _end_correction(W, b0 + cb, cb * J, G, S, D, Bf, P, dt * dt / 12.0, Fr)
     for step in range(nsteps + 1):
         wq = dt if 0 < step < nsteps else 0.5 * dt
         for l in range(L):  # the outputs (5.3): flow = ṙ − heading; the speed |ṙ|
@@ -445,6 +560,8 @@ def _split_chunk(b0, chunk, theta, eps, x0, y0, hx0, hy0, radius, direction, mod
                                         + (FV[base + 2 * i] - FV[base + 2 * i + 1]) * (FV[base + 2 * q] - FV[base + 2 * q + 1]))
         if step == nsteps:
             for cb in range(nbk):
+                if corrected and alive[cb]:  # and at t = T: − dt²/12 f'(T)
+                    _end_correction(W, b0 + cb, cb * J, G, S, D, Bf, P, -dt * dt / 12.0, Fr)
                 for j in range(J):
                     if alive[cb] and slow[cb * J + j] >= stall_steps:
                         status[b0 + cb] = STATUS_STALLED
@@ -493,6 +610,12 @@ def _split_chunk(b0, chunk, theta, eps, x0, y0, hx0, hy0, radius, direction, mod
                     Bf[c, l] = Bc[c, k]
                 for c in range(2):
                     O[c, l] = Oc[c, k]
+            if corrected:
+                for k in range(K):
+                    if C.En[k] > 0:
+                        l = idx[k]
+                        _kink_correction(W, b0 + l // J, (l // J) * J, G, l % J, C.En, C.Et, C.Ej, k, dt, FU, FV,
+                                         S, D)
         # freezing of failed candidates (as the reference kernel: after this grid point's contribution)
         for cb in range(nbk):
             if not alive[cb]:
@@ -524,17 +647,75 @@ def _split_chunk(b0, chunk, theta, eps, x0, y0, hx0, hy0, radius, direction, mod
 
 @nb.njit(parallel=True, cache=True, error_model="numpy")
 def _split_gramians(theta, eps, x0, y0, hx0, hy0, radius, direction, mode, c0x, c0y, dist, gain, inf_k, u_max,
-                    nu_max, dt, nsteps, stall_speed, stall_steps, chunk):
+                    nu_max, cstart, csize, cdt, cnsteps, cstall, worker_start, worker_chunks, stall_speed, corrected):
     B_, G = theta.shape
     W = np.zeros((B_, G, G))
     status = np.zeros(B_, np.int8)
-    nchunks = (B_ + chunk - 1) // chunk
+    nchunks = cstart.size
     counts = np.zeros((nchunks, 3), np.int64)
     final = np.empty((B_, 2 * G, 4))
-    for c in nb.prange(nchunks):
-        _split_chunk(c * chunk, chunk, theta, eps, x0, y0, hx0, hy0, radius, direction, mode, c0x, c0y, dist, gain,
-                     inf_k, u_max, nu_max, dt, nsteps, stall_speed, stall_steps, W, status, counts[c], final)
+    for w in nb.prange(worker_start.size - 1):  # each worker takes its list of chunks
+        for k in range(worker_start[w], worker_start[w + 1]):
+            c = worker_chunks[k]
+            _split_chunk(cstart[c], csize[c], theta, eps, x0, y0, hx0, hy0, radius, direction, mode, c0x, c0y, dist,
+                         gain, inf_k, u_max, nu_max, cdt[c], cnsteps[c], stall_speed, cstall[c], corrected, W, status,
+                         counts[c], final)
     return W, status, counts, final
+
+
+def candidate_steps(radius: np.ndarray, dt: float, nsteps: int, turn_step: float | None) -> np.ndarray:
+    """Steps of each candidate over the horizon ``T = dt · nsteps``: ``nsteps``, or with ``turn_step``
+    at least ``T / (turn_step · |radius|)`` so a step turns the heading by at most ``turn_step``
+    radians on the nominal circle (unit airspeed: turn rate ``1/|radius|``).
+
+    Returns
+    -------
+    (B,) int64
+    """
+    n = np.full(np.shape(radius), int(nsteps), np.int64)
+    if turn_step is None:
+        return n
+    need = np.ceil(dt * nsteps / (turn_step * np.abs(np.asarray(radius, float))) - 1e-9)
+    return np.maximum(n, np.nan_to_num(need, posinf=np.iinfo(np.int32).max).astype(np.int64))
+
+
+def schedule(steps: np.ndarray, chunk: int, workers: int) -> tuple:
+    """Candidates grouped into chunks of one step count, chunks dealt to workers.
+
+    Candidates are ordered by step count (stably); each group of one step count is cut into
+    ``ceil(size / chunk)`` chunks of near-equal size; the chunks, longest first, go to the worker
+    with the least work so far (work = candidates × steps), so the workers finish together
+    although the chunks' costs differ.
+
+    Returns
+    -------
+    order : (B,) int64
+        The candidates in chunk order.
+    (start, size, nsteps) : three (C,) int64
+        Each chunk's first position in ``order``, its number of candidates and its steps.
+    (worker_start, worker_chunks) : (workers + 1,) and (C,) int64
+        Worker ``w`` takes the chunks ``worker_chunks[worker_start[w]:worker_start[w + 1]]``.
+    """
+    order = np.argsort(steps, kind="stable")
+    s = steps[order]
+    start, size, nst = [], [], []
+    edges = np.flatnonzero(np.diff(s)) + 1
+    for g0, g1 in zip(np.r_[0, edges], np.r_[edges, s.size]):
+        m = -(-(g1 - g0) // chunk)
+        cuts = g0 + np.round(np.linspace(0, g1 - g0, m + 1)).astype(np.int64)
+        for c0, c1 in zip(cuts[:-1], cuts[1:]):
+            start.append(c0), size.append(c1 - c0), nst.append(s[g0])
+    start, size, nst = (np.array(v, np.int64) for v in (start, size, nst))
+    workers = max(1, min(int(workers), start.size))
+    load = np.zeros(workers)
+    mine = [[] for _ in range(workers)]
+    for c in np.argsort(-(size * nst), kind="stable"):
+        w = int(np.argmin(load))
+        mine[w].append(c)
+        load[w] += size[c] * nst[c]
+    worker_start = np.cumsum([0] + [len(m) for m in mine]).astype(np.int64)
+    worker_chunks = np.array([c for m in mine for c in m], np.int64)
+    return order, (start, size, nst), (worker_start, worker_chunks)
 
 
 def circle_gramians_split(
@@ -557,6 +738,8 @@ def circle_gramians_split(
     stall_speed: float = 1e-3,
     stall_time: float = np.inf,
     chunk: int = 64,
+    quadrature: str = "corrected",
+    turn_step: float | None = TURN_STEP,
     details: bool = False,
 ) -> tuple:
     """Empirical Gramians (2.15) of one-vehicle Rankine circle formations, RK4 split at the switches.
@@ -569,6 +752,18 @@ def circle_gramians_split(
 
     Parameters
     ----------
+    dt : float
+        RK4 step, s; with ``turn_step`` the largest step (the horizon is ``T = dt · nsteps``).
+    chunk : int
+        Candidates per lane block at most (``chunk · 2G`` lanes).
+    quadrature : {"corrected", "trapezoid"}
+        Time quadrature of (2.15) on each candidate's step grid: the trapezoidal rule corrected at
+        the ends of the horizon and at every ``r_max`` crossing (fourth order away from kinks,
+        ``O(h³)`` per kink), or the plain trapezoidal rule (second order); see the module notes.
+    turn_step : float or None
+        Largest heading change per step on the nominal circle, radians: candidate ``b`` takes
+        ``max(nsteps, ⌈T / (turn_step · |radius_b|)⌉)`` steps of ``T / steps`` (see
+        :func:`candidate_steps`); ``None``: every candidate takes ``nsteps`` steps of ``dt``.
     details : bool
         Also return a dict with ``"events"`` (switches taken inside steps, by kind
         :data:`EVENT_KINDS`, summed over all trajectories) and ``"final_state"`` ((B, 2G, 4):
@@ -583,12 +778,15 @@ def circle_gramians_split(
     Raises
     ------
     ValueError
-        For another flow than ``"rankine"``, more than one vehicle, or ``chunk < 1``.
+        For another flow than ``"rankine"``, more than one vehicle, ``chunk < 1``, an unknown
+        ``quadrature`` or a ``turn_step`` that is not a positive angle.
     """
     if flow_model != "rankine":
         raise ValueError(f"the split-step kernel handles flow_model='rankine' only, got {flow_model!r}")
     if int(chunk) < 1:
         raise ValueError(f"chunk must be a positive number of candidates, got {chunk}")
+    if quadrature not in QUADRATURES:
+        raise ValueError(f"quadrature must be one of {', '.join(map(repr, QUADRATURES))}, got {quadrature!r}")
     inputs = kernel_inputs(flow_model, theta, eps, r0, heading0, radius, center=center, distance=distance,
                            direction=direction, gain=gain, informed=informed, u_max=u_max, nu_max=nu_max, dt=dt,
                            nsteps=nsteps, stall_speed=stall_speed, stall_time=stall_time)
@@ -596,9 +794,20 @@ def circle_gramians_split(
      dt, nsteps, stall_speed, stall_steps) = inputs
     if x0.shape[1] != 1:
         raise ValueError(f"the split-step kernel handles one vehicle per candidate, got {x0.shape[1]}")
-    W, status, counts, final = _split_gramians(theta, eps, x0, y0, hx0, hy0, radius, direction, mode, c0x, c0y, dist,
-                                               gain, float(informed[0]), u_max, nu_max, dt, nsteps, stall_speed,
-                                               stall_steps, int(chunk))
+    if turn_step is not None and not (np.isfinite(turn_step) and turn_step > 0):
+        raise ValueError(f"turn_step must be a finite angle > 0 (radians), got {turn_step}")
+    steps = candidate_steps(radius, dt, nsteps, turn_step)
+    order, (cstart, csize, cnsteps), (worker_start, worker_chunks) = schedule(steps, int(chunk), nb.get_num_threads())
+    horizon = dt * nsteps
+    cdt = horizon / cnsteps
+    cstall = np.array([np.iinfo(np.int64).max if not np.isfinite(stall_time) else max(1, int(round(stall_time / h)))
+                       for h in cdt], np.int64)
+    per = [np.ascontiguousarray(v[order]) for v in (theta, eps, x0, y0, hx0, hy0, radius, c0x, c0y, dist)]
+    Wp, sp, counts, fp = _split_gramians(*per[:7], direction, mode, *per[7:], gain, float(informed[0]), u_max,
+                                         nu_max, cstart, csize, cdt, cnsteps, cstall, worker_start, worker_chunks,
+                                         stall_speed, quadrature == "corrected")
+    W, status, final = np.empty_like(Wp), np.empty_like(sp), np.empty_like(fp)
+    W[order], status[order], final[order] = Wp, sp, fp
     if details:
         return W, status, {"events": dict(zip(EVENT_KINDS, counts.sum(axis=0).tolist())), "final_state": final}
     return W, status
