@@ -1,7 +1,8 @@
 """Station-holding at low Reynolds number (Fig 7.12): the street's compiled Routh step against the
 reference, the reduced model (7.32)–(7.33) against the library's flow, the handover, the particle
 filter on its own model, the loop obeying (7.30)/(7.17), bad fields named, and (slow) convergence
-of the shipped file from 21 starts with model error."""
+of the shipped file from 21 starts with model error (the renewal and the compiled likelihood are
+tested in test_low_re_renewal.py)."""
 
 import numpy as np
 import pytest
@@ -146,7 +147,8 @@ def test_result_holds_the_fields_and_the_bias_follows_from_the_traces(short_run)
     assert short_run.extra["diameter_bias"] == pytest.approx(np.mean(d_med) - p.truth.d, rel=1e-12)
     v = validate(short_run)
     assert {c.name for c in v.verdict.checks} == {"within_ultimate_bound", "final_within_bound", "steady_state_error",
-                                                   "filter_error", "diameter_estimate", "seeded_runs"}
+                                                   "filter_error", "diameter_estimate", "diameter_over_estimate",
+                                                   "seeded_runs"}
     assert not v.passed and "seeded_runs" in {c.name for c in v.verdict.failed}  # 2 seeded runs are not 20
 
 
@@ -167,11 +169,16 @@ def test_bad_fields_are_named(override, field):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="not reproduced yet: 12 of 21 starts hold within 2 cm, the rest drift "
-                   "2.1-6.5 cm (the filter locks onto an obstacle offset about d/2 off in ~40 % of seeds)")
 def test_station_holding_holds_from_21_starts_with_model_error():
+    """Fig 7.12 from the nominal start and 20 seeded ones, with model error: every run's mean
+    |y_obs| after 10 s at most 2 cm (measured worst 1.71 cm), the worst run's 90th percentile of
+    the filter's error at most 5 cm (measured 4.69 cm), every median d̂ within 1.5 cm of [d, w]
+    with w the street's deflected width at the array (measured d̂ − d from −0.19 to +3.96 cm,
+    w = 9.44 cm), and the diameter over-estimated on average (measured +2.45 cm), as the text reports."""
     r = solve(load_problem("station_holding_low_re"), "simulate")
     p = r.problem
     assert p.truth.xi0 != p.foil.xi0 and p.truth.U != p.flow.U and p.truth.x_obs != p.flow.x_obs
     v = validate(r)
     assert v.passed, v.verdict.reasons()
+    assert v.summary["diameter_bias"] > 0
+    assert len(v.summary["steady_state_error"]) == 21

@@ -17,7 +17,18 @@ downstream of the array's centre, the next one (``Δ`` behind it, on the other r
 opposite sign) is the nearer: the particle hands over, ``x_v ← x_v − Δ``, ``Γ_v ← −Γ_v``. Without
 the handover a particle's vortex would leave the array behind and the filter would lose the street.
 The prior is drawn the same way (:meth:`SingleVortexModel.nearest`): every particle starts with the
-street's vortex nearest the array, within ``Δ/2`` of it.
+street's vortex nearest the array, within ``Δ/2`` of it (:class:`ObstaclePrior`).
+
+Renewal of the obstacle hypothesis (:class:`RenewingModel`). ``(y_obs, d, Γ_v)`` are constant in
+(7.33), but the street is not the reduced model: its vortices bend around the foil, a row that
+meets the nose is carried over one side, and a second vortex is near the array at a handover.
+A particle set that has settled on a wrong ``(y_obs, d)`` while the foil moved (one row seen,
+the other not) has no particle near the right one, and resampling with small jitter cannot walk
+it there: the posterior stays confidently wrong. The filter's motion model therefore lets each
+particle's hypothesis renew — be redrawn from the prior, vortex and all — with probability
+``1 − exp(−λ dt)`` per step (a jump process on the static parameters, rate ``λ`` per second), so the
+transition density is ``(1 − ε) δ + ε p_0``. The bootstrap filter samples that transition and keeps
+the weights; a renewed particle survives only if the measurements favour it.
 
 Measurements (7.12)–(7.14): the normal flow component ``⟨f, e_n⟩`` (m/s) at each flow sensor's
 tip and the pressure differences ``P_i − P_j``, ``P = −ρ|f|²/2`` (kPa), of the flow (7.8) with
@@ -28,16 +39,18 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from trajopt.errors import ProblemValueError
 from trajopt.flows.foil import CM_PER_M, JoukowskiFoil
-from trajopt.flows.moving_street import kutta_circulation, street_dw
+from trajopt.flows.moving_street import _to_xi, kutta_circulation, street_dw
 from trajopt.lateral_line.model import LateralLine
 from trajopt.lateral_line.sensors import KPA_PER_PA, pair_indices
 
-__all__ = ["PARTICLE_NAMES", "CLEARANCE", "MIN_SPEED_FRACTION", "LineGeometry", "SingleVortexModel"]
+__all__ = ["PARTICLE_NAMES", "CLEARANCE", "MIN_SPEED_FRACTION", "LineGeometry", "SingleVortexModel", "ObstaclePrior",
+           "RenewingModel"]
 
 #: Columns of a particle.
 PARTICLE_NAMES = ("y_obs", "d", "x_v", "gamma")
@@ -45,6 +58,81 @@ PARTICLE_NAMES = ("y_obs", "d", "x_v", "gamma")
 CLEARANCE = 0.05
 #: The model's vortex moves downstream at no less than this fraction of U (see :meth:`SingleVortexModel.x_velocity`).
 MIN_SPEED_FRACTION = 0.5
+
+
+# ---------------------------------------------------------------------- compiled particle kernels
+@numba.njit(cache=True, nogil=True)
+def _model_vortex(y, d, xv, g, R, xi0, c0):
+    """``s = ξ_v − ξ0`` of one particle's vortex (7.32), moved out to ``(1 + CLEARANCE) R``
+    (as :meth:`SingleVortexModel.vortex_xi`)."""
+    sg = 1.0 if g > 0 else (-1.0 if g < 0 else 0.0)
+    s = _to_xi(complex(xv, y - sg * 0.5 * d), c0, xi0) - xi0
+    r = abs(s)
+    lim = R * (1.0 + CLEARANCE)
+    if r < lim:
+        s = s * (lim / max(r, 1e-12))
+    return s
+
+
+@numba.njit(cache=True, nogil=True)
+def _kutta(b, c, U, R, r2, ste):
+    """The Kutta circulation of one vortex ``c = −iΓ/2π`` at ``b`` (as :func:`kutta_circulation`, α = 0)."""
+    w = U - U * r2 / (ste * ste) + c * (1.0 / (ste - b) - 1.0 / (ste - r2 / np.conj(b)) + 1.0 / ste)
+    return (-1j * 2.0 * np.pi * R * w).real
+
+
+@numba.njit(cache=True, nogil=True)
+def _log_likelihood_kernel(x, s_pts, inv_dz, uni, normals, n_flow, pi, pj, R, xi0, c0, U, p_scale, beta, inv_sig, out):
+    """``out[p] = −½ Σ_m ((β_m(particle p) − beta_m) / σ_m)²`` for the one-vortex flow (7.8), (7.14).
+
+    ``s_pts`` are the sensor points ``ξ − ξ0``, ``inv_dz`` ``1/z'(ξ)`` there, ``uni`` the uniform
+    part ``U − U R²/s²`` of ``W'``; ``p_scale`` is ``−ρ/2`` in kPa per (m/s)².
+    """
+    n = x.shape[0]
+    S = s_pts.size
+    r2 = R * R
+    ste = complex(c0 - xi0, 0.0)
+    f = np.empty(S, dtype=np.complex128)
+    pres = np.empty(S - n_flow)
+    for p in range(n):
+        g = x[p, 3]
+        b = _model_vortex(x[p, 0], x[p, 1], x[p, 2], g, R, xi0, c0)
+        c = -1j * g / (2.0 * np.pi)
+        bi = r2 / np.conj(b)
+        gam_c = _kutta(b, c, U, R, r2, ste)
+        for k in range(S):
+            sk = s_pts[k]
+            dw = uni[k] + c * (1.0 / (sk - b) - 1.0 / (sk - bi) + 1.0 / sk) - 1j * gam_c / (2.0 * np.pi * sk)
+            f[k] = np.conj(dw * inv_dz[k])
+        acc = 0.0
+        for k in range(n_flow):
+            r = ((np.conj(normals[k]) * f[k]).real - beta[k]) * inv_sig[k]
+            acc += r * r
+        for k in range(S - n_flow):
+            v = f[n_flow + k]
+            pres[k] = p_scale * (v.real * v.real + v.imag * v.imag)
+        for m in range(pi.size):
+            r = (pres[pi[m]] - pres[pj[m]] - beta[n_flow + m]) * inv_sig[n_flow + m]
+            acc += r * r
+        out[p] = -0.5 * acc
+
+
+@numba.njit(cache=True, nogil=True)
+def _x_velocity_kernel(x, R, xi0, c0, U, floor, out):
+    """``ẋ_v = Re g`` (7.33) in cm/s, at least ``floor`` (as :meth:`SingleVortexModel.x_velocity_reference`)."""
+    r2 = R * R
+    ste = complex(c0 - xi0, 0.0)
+    for p in range(x.shape[0]):
+        g = x[p, 3]
+        s = _model_vortex(x[p, 0], x[p, 1], x[p, 2], g, R, xi0, c0)
+        c = -1j * g / (2.0 * np.pi)
+        gam_c = _kutta(s, c, U, R, r2, ste)
+        rest = U - U * r2 / (s * s) - 1j * gam_c / (2.0 * np.pi * s) - 1j * g / (2.0 * np.pi) * (-1.0 / (s - r2 / np.conj(s)) + 1.0 / s)
+        xi = s + xi0
+        d1 = 1.0 - c0 * c0 / (xi * xi)
+        corr = 1j * g / (4.0 * np.pi) * (2.0 * c0 * c0 / (xi * xi * xi)) / d1
+        u = 100.0 * (np.conj((rest + corr) / d1)).real
+        out[p] = max(u, floor)
 
 
 @dataclass(frozen=True)
@@ -80,7 +168,11 @@ class LineGeometry:
 
     def centre_x(self) -> float:
         """Mean streamwise position of the sensor points, cm."""
-        return float(np.mean(self.line.foil.to_z(self.xi).real))
+        c = self.__dict__.get("_centre")
+        if c is None:
+            c = float(np.mean(self.line.foil.to_z(self.xi).real))
+            object.__setattr__(self, "_centre", c)
+        return c
 
     def from_flow(self, f: NDArray) -> NDArray:
         """β (7.14) from the flow ``f`` (m/s, shape (..., S)) at the sensor points: normal components, then differences."""
@@ -166,6 +258,14 @@ class SingleVortexModel:
         return self.geometry.from_flow(self.geometry.flow(self.U, 0.0, xi_v, x[:, 3:4]))
 
     def x_velocity(self, particles: ArrayLike) -> NDArray:
+        """``ẋ_v = Re g`` (7.33), cm/s, compiled (equal to :meth:`x_velocity_reference`)."""
+        x = np.ascontiguousarray(particles, dtype=float)
+        f = self.foil
+        out = np.empty(x.shape[0])
+        _x_velocity_kernel(x, f.R, f.xi0, f.c0, self.U, MIN_SPEED_FRACTION * CM_PER_M * self.U, out)
+        return out
+
+    def x_velocity_reference(self, particles: ArrayLike) -> NDArray:
         """``ẋ_v = Re g`` (7.33), cm/s: Routh's rule (7.9) for the single vortex at its (7.32) position."""
         x = np.asarray(particles, dtype=float)
         foil = self.foil
@@ -200,24 +300,114 @@ class SingleVortexModel:
         return x
 
     def nearest(self, particles: NDArray) -> NDArray:
-        """Make every particle's vortex the street's nearest to the array, in place: a vortex more
-        than half a spacing downstream of the array's centre hands over to the next one (``x_v −= Δ``,
-        ``Γ_v ← −Γ_v``), one more than half a spacing upstream to the previous (``x_v += Δ``) —
-        the street has a vortex within ``Δ/2`` of any point."""
+        """Make every particle's vortex the street's nearest to the array, in place: a vortex ``k``
+        spacings downstream of the array's centre (beyond half a spacing) hands over ``k`` times
+        (``x_v −= k Δ``, ``Γ_v`` flipped when ``k`` is odd), one upstream likewise (``k < 0``) — the
+        street has a vortex within ``Δ/2`` of any point."""
         x = particles
-        xc = self.geometry.centre_x()
-        for _ in range(4):  # a particle is rarely more than one spacing out; four covers the prior
-            gap = self.spacing(x[:, 1])
-            ahead, behind = x[:, 2] > xc + 0.5 * gap, x[:, 2] < xc - 0.5 * gap
-            if not (ahead.any() or behind.any()):
-                break
-            x[ahead, 2] -= gap[ahead]
-            x[behind, 2] += gap[behind]
-            flip = ahead | behind
-            x[flip, 3] = -x[flip, 3]
+        gap = self.spacing(x[:, 1])
+        k = np.ceil((x[:, 2] - self.geometry.centre_x()) / gap - 0.5)
+        x[:, 2] -= k * gap
+        x[:, 3] = np.where(np.mod(k, 2.0) == 1.0, -x[:, 3], x[:, 3])
         return x
 
     def log_likelihood(self, particles: NDArray, beta: ArrayLike, sigma: ArrayLike) -> NDArray:
-        """Gaussian log-likelihood (7.24)–(7.26) of a measurement ``beta`` per particle, up to a constant."""
-        r = (self.measure(particles) - np.asarray(beta, dtype=float)) / np.asarray(sigma, dtype=float)
-        return -0.5 * np.einsum("pm,pm->p", r, r)
+        """Gaussian log-likelihood (7.24)–(7.26) of a measurement ``beta`` per particle, up to a constant:
+        ``−½ Σ ((β(particle) − beta)/σ)²`` with β of :meth:`measure`, one compiled pass per particle."""
+        x = np.ascontiguousarray(particles, dtype=float)
+        g = self.geometry
+        beta = np.ascontiguousarray(np.broadcast_to(np.asarray(beta, dtype=float), (g.size,)))
+        inv_sig = np.ascontiguousarray(1.0 / np.broadcast_to(np.asarray(sigma, dtype=float), (g.size,)))
+        s_pts, inv_dz, uni = self._points
+        out = np.empty(x.shape[0])
+        f = self.foil
+        _log_likelihood_kernel(x, s_pts, inv_dz, uni, g.normals, g.n_flow, g.pairs[0], g.pairs[1], f.R, f.xi0, f.c0,
+                               self.U, -0.5 * g.line.rho * KPA_PER_PA, beta, inv_sig, out)
+        return out
+
+    @property
+    def _points(self) -> tuple[NDArray, NDArray, NDArray]:
+        """Sensor points ``ξ − ξ0``, ``1/z'(ξ)`` and the uniform part ``U − U R²/s²`` of ``W'`` (α = 0)."""
+        cached = self.__dict__.get("_points_cache")
+        if cached is None:
+            f = self.foil
+            sp = np.ascontiguousarray(self.geometry.xi - f.xi0)
+            cached = (sp, np.ascontiguousarray(1.0 / f.dz_dxi(self.geometry.xi)), np.ascontiguousarray(self.U - self.U * f.R**2 / sp**2))
+            object.__setattr__(self, "_points_cache", cached)
+        return cached
+
+
+def _range(name: str, r) -> tuple[float, float]:
+    lo, hi = (float(v) for v in r)
+    if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
+        raise ProblemValueError(name, f"expected [low, high] with low < high, got {list(r)}")
+    return lo, hi
+
+
+@dataclass(frozen=True)
+class ObstaclePrior:
+    """The filter's prior over a particle ``(y_obs, d, x_v, Γ_v)``: uniform ranges, ``|Γ_v|`` of either
+    sign with equal probability, then each vortex moved to the street's nearest to the array
+    (:meth:`SingleVortexModel.nearest`).
+
+    Parameters
+    ----------
+    model : SingleVortexModel
+    y_obs, d, x_v : (float, float)
+        Ranges, cm (``d > 0``).
+    gamma : (float, float)
+        Range of ``|Γ_v|``, (m/s)·cm (``> 0``).
+    """
+
+    model: SingleVortexModel
+    y_obs: tuple[float, float]
+    d: tuple[float, float]
+    x_v: tuple[float, float]
+    gamma: tuple[float, float]
+
+    def __post_init__(self) -> None:
+        for name in ("y_obs", "d", "x_v", "gamma"):
+            object.__setattr__(self, name, _range(name, getattr(self, name)))
+        if self.d[0] <= 0 or self.gamma[0] <= 0:
+            raise ProblemValueError("d" if self.d[0] <= 0 else "gamma", "the prior range must be > 0")
+
+    def draw(self, n: int, rng: np.random.Generator) -> NDArray:
+        """``n`` particles, shape (n, 4), columns :data:`PARTICLE_NAMES`."""
+        x = np.column_stack([rng.uniform(*self.y_obs, n), rng.uniform(*self.d, n), rng.uniform(*self.x_v, n),
+                             rng.choice([-1.0, 1.0], n) * rng.uniform(*self.gamma, n)])
+        return self.model.nearest(x)
+
+
+@dataclass(frozen=True)
+class RenewingModel:
+    """(7.33) with the handover, and each particle's hypothesis renewed from the prior at rate
+    ``rate`` (module notes).
+
+    Parameters
+    ----------
+    prior : ObstaclePrior
+        Its ``model`` is the motion model.
+    rate : float
+        ``λ >= 0``, renewals per particle per second (0: the plain model).
+    """
+
+    prior: ObstaclePrior
+    rate: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.rate) and self.rate >= 0):
+            raise ProblemValueError("rate", f"must be >= 0 per s, got {self.rate}")
+
+    def probability(self, dt: float) -> float:
+        """``ε = 1 − exp(−λ dt)``, the chance that a particle renews in one step of ``dt`` s."""
+        return float(-np.expm1(-self.rate * dt))
+
+    def propagate(self, particles: NDArray, dt: float, rng: np.random.Generator, *, u: float = 0.0) -> NDArray:
+        """:meth:`SingleVortexModel.propagate`, then the renewal of a random ``ε`` fraction, in place."""
+        x = self.prior.model.propagate(particles, dt, rng, u=u)
+        if self.rate > 0:
+            renew = rng.random(x.shape[0]) < self.probability(dt)
+            k = int(np.count_nonzero(renew))
+            if k:
+                x[renew] = self.prior.draw(k, rng)
+        return x
