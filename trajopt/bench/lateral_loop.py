@@ -10,15 +10,18 @@ error and the speed estimate of each are reported, so a fast wrong loop shows.
 
 ``station_holding_low_re`` times one 20 s run at 10 Hz of ``problems/station_holding_low_re.toml``
 (Fig 7.12: 500 particles on the single-vortex model (7.33), the Karman street (7.17) as the truth,
-the compiled Routh step and the batched potential) against :func:`straightforward_low_re`, the
+the compiled Routh step, the compiled particle likelihood and vortex speed, the renewal) against
+:func:`straightforward_low_re`, the
 same loop written with the library's reference pieces (``routh_velocity``, ``FoilVortexFlow``,
 the particles' vortex speeds one call each), measured over its first 40 steps in the same run
-and scaled to 200 (it takes minutes for all of them); the process CPU time is reported beside
-the wall time (the shared machine's load moves wall time).
+and scaled to 200 (it takes minutes for all of them); the process CPU time (best of three) is
+reported beside the wall time, with the one-minute load average (the shared machine's load moves
+wall time).
 """
 
 from __future__ import annotations
 
+import os
 import time
 
 import numpy as np
@@ -106,12 +109,13 @@ def straightforward_low_re(problem, q0: float, steps: int, seed: int) -> dict:
     :class:`~trajopt.flows.foil.FoilVortexFlow`; each particle's flow is a one-vortex
     ``FoilVortexFlow`` evaluated for all particles at once, its vortex speed ``routh_velocity``
     called particle by particle; the particle filter is written out (log weights, systematic
-    resampling at ESS < N/2, jitter). Returns the true and estimated ``y_obs`` per step.
+    resampling at ESS < N/2, jitter) and the renewal from the prior drawn particle by particle.
+    Returns the true and estimated ``y_obs`` per step.
     """
     from trajopt.flows.foil import CM_PER_M, FoilVortexFlow, routh_velocity
     from trajopt.lateral_line.single_vortex import PARTICLE_NAMES  # noqa: F401  (the column order)
 
-    from problems.lateral_line_loop.low_re import low_re_parts
+    from problems.lateral_line_loop.low_re import RENEWAL_RATE, low_re_parts
 
     truth_g, model, sig = low_re_parts(problem)
     t, st, pa = problem.truth, problem.street, problem.particles
@@ -200,6 +204,17 @@ def straightforward_low_re(problem, q0: float, steps: int, seed: int) -> dict:
         passed = x[:, 2] > xc + 0.5 * gap
         x[passed, 2] -= gap[passed]
         x[passed, 3] *= -1.0
+        # renewal from the prior, particle by particle, each moved to the street's nearest vortex
+        for k in range(n):
+            if rng.uniform() < 1.0 - np.exp(-RENEWAL_RATE * dt):
+                yk, dk, xv = rng.uniform(*pa.y_obs), rng.uniform(*pa.d), rng.uniform(*pa.x_v)
+                g = rng.choice([-1.0, 1.0]) * rng.uniform(*pa.gamma)
+                gap_k = float(model.spacing(np.array([dk]))[0])
+                while xv > xc + 0.5 * gap_k:
+                    xv, g = xv - gap_k, -g
+                while xv < xc - 0.5 * gap_k:
+                    xv, g = xv + gap_k, -g
+                x[k] = (yk, dk, xv, g)
     return {"y_obs": np.asarray(qs), "y_hat": np.asarray(est)}
 
 
@@ -218,20 +233,26 @@ def bench_station_holding_low_re() -> dict:
         out["trace"] = fly_one_low_re(p, p.loop.q0, 1, parts)
 
     seconds = best_time(fast, repeat=3)
-    cpu0 = time.process_time()
-    fast()
-    cpu = time.process_time() - cpu0
+    cpus = []
+    for _ in range(3):
+        cpu0 = time.process_time()
+        fast()
+        cpus.append(time.process_time() - cpu0)
+    cpu = min(cpus)
     base_steps = 40
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     base = straightforward_low_re(p, p.loop.q0, base_steps, 1)
-    baseline = time.perf_counter() - t0
+    baseline, baseline_cpu = time.perf_counter() - t0, time.process_time() - c0
     per_step = baseline / base_steps
     tr = out["trace"].loop
     w = tr.t >= p.validation.transient
-    return {"seconds": seconds, "cpu_seconds": cpu, "steps": p.loop.steps, "particles": p.particles.n,
+    return {"seconds": seconds, "cpu_seconds": cpu, "load_average_1min": os.getloadavg()[0], "steps": p.loop.steps,
+            "particles": p.particles.n,
             "target_seconds": 0.5,
             "baseline_seconds_measured": baseline, "baseline_steps": base_steps,
             "baseline_seconds_extrapolated": per_step * p.loop.steps,
+            "baseline_cpu_seconds_extrapolated": baseline_cpu / base_steps * p.loop.steps,
+            "cpu_ratio": baseline_cpu / base_steps * p.loop.steps / cpu,
             "ratio": per_step * p.loop.steps / seconds,
             "steady_state_error_cm": float(np.mean(np.abs(tr.q[w]))),
             "baseline_final_y_obs_cm": float(base["y_obs"][-1]),
