@@ -122,3 +122,12 @@ def test_without_renewal_a_start_locks_onto_the_wrong_offset():
     w = off.t >= p.validation.transient
     assert np.mean(np.abs(off.q[w])) > 4.0
     assert np.mean(np.abs(on.q[w])) < 2.0
+
+
+@pytest.mark.slow
+def test_the_file_field_sets_the_renewal_rate():
+    """``particles.renewal_rate = 0`` in the file flies the filter without renewal (run 4 drifts as above)."""
+    p = load_problem("station_holding_low_re", overrides=["particles.renewal_rate=0.0"])
+    q0 = float(p.initial_values()[4])
+    off = fly_one_low_re(p, q0, p.seeds.seed + 1004).loop
+    assert np.mean(np.abs(off.q[off.t >= p.validation.transient])) > 4.0

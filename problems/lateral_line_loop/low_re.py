@@ -25,7 +25,7 @@ transient) to lie in ``[d − estimate_tol, w + estimate_tol]``, between the tru
 deflected width, ``estimate_tol`` either side; the diameter bias — the mean over runs of
 ``median d̂ − d`` — is reported, and ``diameter_over_estimate`` checks its sign.
 
-The filter's particles renew from the prior at :data:`RENEWAL_RATE` per second
+The filter's particles renew from the prior at ``particles.renewal_rate`` per second (default :data:`RENEWAL_RATE`)
 (:class:`~trajopt.lateral_line.single_vortex.RenewingModel`); without it a filter that has
 settled on the wrong obstacle offset while the foil moved — about ``d/2`` off, one row read as the
 other — keeps it, and 9 of 21 starts drifted 2–6.5 cm.
@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from problems.lateral_line_loop.problem import ParticleSpec
 from problems.lateral_line_loop.validate import bound_ratio
 from solvers.scenario import ScenarioOutcome
 from trajopt.control.station_holding_low_re import LowReTrace, run_low_re_loop
@@ -51,7 +52,8 @@ __all__ = ["fly_low_re", "fly_one_low_re", "validate_low_re", "low_re_parts", "d
 #: Renewals of a particle's obstacle hypothesis per second (module notes): about one per two
 #: shedding periods of one edge (ω = 0.75 Hz), so a wrong settled hypothesis is re-examined every
 #: few vortices while a right one, renewed in 5 % of its particles a step, keeps its weight.
-RENEWAL_RATE = 0.5
+#: The default of the file's ``particles.renewal_rate``.
+RENEWAL_RATE = ParticleSpec.renewal_rate
 
 
 def _line(problem, foil, *, offset_deg: float, length: float) -> LateralLine:
@@ -84,7 +86,7 @@ def _street(problem, y0: float) -> MovingStreet:
     return street
 
 
-def _filter(problem, model: SingleVortexModel, seed: int, rate: float = RENEWAL_RATE) -> ParticleFilter:
+def _filter(problem, model: SingleVortexModel, seed: int, rate: float) -> ParticleFilter:
     pa = problem.particles
     rng = np.random.default_rng(seed)
     prior = ObstaclePrior(model, y_obs=pa.y_obs, d=pa.d, x_v=pa.x_v, gamma=pa.gamma)
@@ -96,9 +98,11 @@ def _filter(problem, model: SingleVortexModel, seed: int, rate: float = RENEWAL_
                           ess_threshold=pa.ess_threshold)
 
 
-def fly_one_low_re(problem, q0: float, seed: int, parts=None, *, renewal_rate: float = RENEWAL_RATE) -> LowReTrace:
+def fly_one_low_re(problem, q0: float, seed: int, parts=None, *, renewal_rate: float | None = None) -> LowReTrace:
     """One closed-loop run from ``y_obs = q0`` (noise and particles from ``seed``); ``renewal_rate``
-    0 flies the filter without renewal."""
+    (default: the file's ``particles.renewal_rate``) 0 flies the filter without renewal."""
+    if renewal_rate is None:
+        renewal_rate = problem.particles.renewal_rate
     truth, model, sig = parts or low_re_parts(problem)
     street = _street(problem, q0)
     pf = _filter(problem, model, problem.particles.seed + seed, renewal_rate)
@@ -156,7 +160,7 @@ def fly_low_re(problem) -> ScenarioOutcome:
     extra = {"final_state": {"y_obs": nominal["final_state"]}, "final_estimate": nominal["final_estimate"],
              "truth": {"y_obs": problem.loop.target, "d": d}, "settling_time": nominal["settling_time"],
              "steady_state_error": nominal["steady_state_error"], "diameter_bias": bias, "deflected_width": deflected_width(problem),
-             "renewal_rate": RENEWAL_RATE, "runs": runs,
+             "renewal_rate": problem.particles.renewal_rate, "runs": runs,
              "model_error": dict(vars(problem.truth)) | {"model_xi0": problem.foil.xi0, "model_length": problem.sensors.length,
                                                          "model_U": problem.flow.U, "model_x_obs": problem.flow.x_obs}}
     worst = max(r["steady_state_error"] for r in runs)

@@ -240,7 +240,9 @@ class LoopValidation:
     model-error bias computed by the validation); ``estimate_sigmas``: that tolerance grows by this
     many of the filter's own posterior std of the auxiliary axis (median over the steady state),
     for estimates the measurements determine only loosely; ``zeta_max``: the largest accepted
-    filter error ``max |ψ|`` over the steady state.
+    filter error ``max |ψ|`` over the steady state (``station_holding_low_re``: the worst run's
+    90th percentile of ``|ψ|``, since brief hops of the particle posterior at vortex handovers make
+    the maximum no test of the filter).
     """
 
     transient: float = 20.0
@@ -371,8 +373,10 @@ class ParticleSpec:
     ``vortex_speed_std`` the process noise of the vortex motion, m/s; ``jitter`` the roughening
     after a resampling of ``(y_obs, d, x_v, Γ_v)`` (cm, cm, cm, (m/s)·cm); resampling when the
     ESS falls below ``ess_threshold``·n; ``drift`` a random walk per step of the static
-    ``(y_obs, d, Γ_v)`` (cm, cm, (m/s)·cm), so the filter can leave a wrong mode; ``seed`` offsets
-    every run's filter generator."""
+    ``(y_obs, d, Γ_v)`` (cm, cm, (m/s)·cm); ``renewal_rate`` (1/s) redraws each particle's obstacle
+    hypothesis, vortex included, from the prior with probability ``1 − exp(−rate·dt)`` per step (a
+    jump process on the static parameters, weights kept: the filter's way out of a wrong mode; 0
+    turns it off); ``seed`` offsets every run's filter generator."""
 
     n: int = 500
     vortex_speed_std: float = 0.05
@@ -383,6 +387,7 @@ class ParticleSpec:
     jitter: tuple[float, ...] = (0.1, 0.05, 0.3, 0.05)
     drift: tuple[float, ...] = (0.0, 0.0, 0.0)
     ess_threshold: float = 0.5
+    renewal_rate: float = 0.5
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -401,6 +406,9 @@ class ParticleSpec:
             raise ProblemValueError("particles.drift", f"expected three stds >= 0, got {list(self.drift)}")
         if not (np.isfinite(self.ess_threshold) and 0 <= self.ess_threshold <= 1):
             raise ProblemValueError("particles.ess_threshold", f"must be in [0, 1], got {self.ess_threshold}")
+        if not (isinstance(self.renewal_rate, (int, float)) and np.isfinite(self.renewal_rate)
+                and 0 <= self.renewal_rate <= 100):
+            raise ProblemValueError("particles.renewal_rate", f"must be in [0, 100] per second, got {self.renewal_rate!r}")
 
 
 @dataclass(frozen=True)
