@@ -33,6 +33,7 @@ estimate scored under (``estimate``, MAP or posterior mean).
 from __future__ import annotations
 
 import math
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -415,7 +416,8 @@ class MissionSummary:
     estimates : ndarray, shape (I + 1, 3)
         MAP estimate at each optimisation and at the end.
     evaluations : int
-        Candidate Gramians computed.
+        Candidate scores the mission needed (computed, or found in :data:`SHARED_SCORES`; the
+        same number either way).
     seconds : float
         Wall time of the mission.
     """
@@ -590,6 +592,7 @@ class SteadyScoreCache:
         _count("max_entries", max_entries)
         self.max_entries = int(max_entries)
         self._values: dict[tuple, float] = {}
+        self._lock = threading.Lock()
         self.hits = 0
         self.misses = 0
 
@@ -598,10 +601,12 @@ class SteadyScoreCache:
 
     def clear(self) -> None:
         """Forget every score (and the hit counts)."""
-        self._values.clear()
+        with self._lock:
+            self._values.clear()
         self.hits = self.misses = 0
 
     def get(self, key: tuple) -> float | None:
+        """The score kept under ``key``, or None."""
         value = self._values.get(key)
         if value is None:
             self.misses += 1
@@ -610,9 +615,11 @@ class SteadyScoreCache:
         return value
 
     def put(self, key: tuple, value: float) -> None:
-        self._values[key] = float(value)
-        while len(self._values) > self.max_entries:
-            del self._values[next(iter(self._values))]
+        """Keep ``value`` under ``key`` (dropping the oldest scores beyond ``max_entries``)."""
+        with self._lock:  # missions on threads of one process (a threading or in-process Dask backend) share it
+            self._values[key] = float(value)
+            while len(self._values) > self.max_entries:
+                del self._values[next(iter(self._values))]
 
 
 #: the steady scores of the missions flown in this process (:func:`run_mission`, ``shared_scores=True``)
