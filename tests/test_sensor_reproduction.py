@@ -143,13 +143,20 @@ def test_problem_files_end_to_end(tmp_path, name):
     from trajopt.cli import main
 
     out = tmp_path / name
-    assert main(["run", f"problems/{name}.toml", "--out", str(out)]) == 0
+    code = main(["run", f"problems/{name}.toml", "--out", str(out)])
     doc = json.loads((out / "result.json").read_text())
-    assert doc["status"] in ("optimal", "feasible") and "certified_gap" in doc["stats"]
     v = doc["validation"]
+    if name == "prototype_slots":
+        # the design loses to the prototype in the rheotaxis loop (README): exit 3, and only those checks fail
+        failed = {c["name"] for c in v["checks"] if not c["passed"]}
+        assert code == 3 and doc["status"] == "validation_failed"
+        assert failed and all(n.startswith("closed_loop_rheotaxis_") for n in failed)
+        assert doc["stats"]["solver_status"] == "optimal"  # the MILP certifies its design
+    else:
+        assert code == 0 and doc["status"] in ("optimal", "feasible")
+    assert "certified_gap" in doc["stats"]
     assert v["objective_relative_difference"] < 1e-9
     if name == "prototype_slots":
-        assert doc["status"] == "optimal"  # the MILP certifies its design
         # Fig 7.9: α → 0 from 10° (it ends within 1°) and stays within the bound ζ/K_α
         assert abs(v["rheotaxis"]["final_alpha_deg"]) < 1.0
         assert v["rheotaxis"]["within_bound"]

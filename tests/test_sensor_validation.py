@@ -17,9 +17,11 @@ from trajopt.errors import ProblemTypeError, ProblemValueError
 
 @pytest.fixture(scope="module")
 def solved():
-    """Solved shipped problems that are cheap: the single-sensor map and the prototype slots (greedy)."""
+    """Solved shipped problems that are cheap: the single-sensor map and the prototype slots (greedy),
+    the latter without its closed-loop comparison (tested on its own below, with shorter runs)."""
     return {"single_sensor_metrics": solve(load_problem("single_sensor_metrics"), "grid"),
-            "prototype_slots": solve(load_problem("prototype_slots"), "greedy")}
+            "prototype_slots": solve(load_problem("prototype_slots", overrides=["validation.closed_loop=false"]),
+                                     "greedy")}
 
 
 @pytest.fixture(scope="module")
@@ -279,3 +281,22 @@ def test_closed_loop_needs_squared_normal_flow_sensors():
     with pytest.raises(ProblemValueError) as exc:
         load_problem("sensor_config_montecarlo", overrides=["validation.closed_loop=true"])
     assert exc.value.field == "validation.closed_loop"
+
+
+def test_the_shipped_slot_design_is_validated_by_the_loop():
+    """issue: the placement study's validation flies the design against the prototype by default."""
+    v = load_problem("prototype_slots").validation
+    assert v.closed_loop and v.closed_loop_margin == 0.25 and v.closed_loop_seeds >= 5
+
+
+@pytest.mark.slow
+def test_the_robust_slot_design_loses_rheotaxis_and_wins_station_holding(solved):
+    """README, "Placement validated by the loop": with the shipped settings the robust E-optimal slot
+    design does worse than the prototype in rheotaxis (the verdict fails it) and no worse in
+    station-holding (every check of that loop passes)."""
+    r = solved["prototype_slots"]
+    r = dataclasses.replace(r, problem=load_problem("prototype_slots"))
+    checks = _closed_loop_checks(validate(r))
+    assert len(checks) == 6
+    assert all(c.passed for n, c in checks.items() if "station_holding" in n)
+    assert not checks["closed_loop_rheotaxis_settling_time"].passed
