@@ -44,6 +44,14 @@ Per-candidate steps. RK4's error on a circle of radius ``a`` grows like ``(h/a)�
 turns the heading by ``turn_step`` radians at unit airspeed), and at most ``dt``; candidates of one
 step count share lane blocks, and the blocks are dealt to the threads by their work
 (:func:`schedule`), so tight circles get small steps without slowing the rest of the map.
+``tests/test_map_speed.py`` measures the quadratures' orders (corrected: 3.4–4 on a smooth
+circle, one crossing and one grazing r_max; plain: 2) and pins mixed-step batches to single
+candidates run at their own steps.
+
+Measured on the Fig 5.6 map (81 × 40, T = 150; ``trajopt bench rankine_map``, 2-core AVX2 machine
+shared with other work): at a largest step of 0.5 with :data:`TURN_STEP` 1.27 CPU-s, max error
+0.0014 in log10 ξ against dt = 0.025; this kernel at dt = 0.1 with the plain rule and one step
+for all took 5.5 CPU-s (0.0031), the unsplit lanes 4.75 CPU-s (0.0103), in the same run.
 """
 
 from __future__ import annotations
