@@ -246,6 +246,24 @@ def test_a_failing_reproduction_is_listed_and_the_others_still_run(small_problem
     assert page.read_text().count("FAIL") == 2 and "made to fail" in page.read_text()
 
 
+def test_a_reproduction_that_crashes_is_recorded_with_its_exception(small_problems, tmp_path):
+    """Not only trajopt's own errors: an unexpected exception in one file is listed and the pass goes on."""
+    calls = []
+
+    def solve(rep, folder):
+        calls.append(rep.name)
+        if rep.name == "another_fig":
+            raise AttributeError("no attribute 'renewal_rate'")
+        shutil.copytree(_fake_run(tmp_path), folder)
+
+    (small_problems / "another_fig.toml").write_text((small_problems / "fig54_small.toml").read_text())
+    page, outcomes = run_reproductions(tmp_path / "r", problems_dir=small_problems, solve=solve)
+    assert calls == ["another_fig", "fig54_small"]
+    assert [o.state for o in outcomes] == ["error", "ran"]
+    assert outcomes[0].message == "AttributeError: no attribute 'renewal_rate'"
+    assert "AttributeError: no attribute" in page.read_text()
+
+
 def test_figures_of_reads_the_opening_comment(tmp_path):
     f = tmp_path / "x.toml"
     for first, figs in [("# Fig 6.4(d-f) (§6.5.1): formation", ["6.4"]), ("# Figs 7.5–7.6: nine", ["7.5", "7.6"]),

@@ -214,10 +214,11 @@ def run_reproductions(out: str | Path, *, only: Sequence[str] = (), force: bool 
         progress.stage(label)
         try:
             solve(rep, folder)
-        except TrajoptError as exc:
+        except Exception as exc:  # recorded, and the other reproductions still run (Ctrl-C is not an Exception)
             _discard(folder)
-            outcomes.append(Outcome(rep, "error", str(exc)))
-            progress.stage(f"{rep.name}: error: {exc}")
+            message = str(exc) if isinstance(exc, TrajoptError) else f"{type(exc).__name__}: {exc}"
+            outcomes.append(Outcome(rep, "error", message))
+            progress.stage(f"{rep.name}: error: {message}")
             continue
         outcomes.append(Outcome(rep, "ran"))
         write_index(_with_others(outcomes, problems_dir, out), out, targets)  # an interrupted pass still has an index
