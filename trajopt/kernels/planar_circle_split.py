@@ -48,10 +48,11 @@ step count share lane blocks, and the blocks are dealt to the threads by their w
 circle, one crossing and one grazing r_max; plain: 2) and pins mixed-step batches to single
 candidates run at their own steps.
 
-Measured on the Fig 5.6 map (81 × 40, T = 150; ``trajopt bench rankine_map``, 2-core AVX2 machine
-shared with other work): at a largest step of 0.5 with :data:`TURN_STEP` 1.27 CPU-s, max error
-0.0014 in log10 ξ against dt = 0.025; this kernel at dt = 0.1 with the plain rule and one step
-for all took 5.5 CPU-s (0.0031), the unsplit lanes 4.75 CPU-s (0.0103), in the same run.
+Measured on the Fig 5.6 map (81 × 40, T = 150; ``trajopt bench rankine_map``, 2-core AVX2 machine,
+load average 2.2–2.7): at a largest step of 0.5 with :data:`TURN_STEP`, 0.61 s wall / 1.22 CPU-s,
+max error 0.0014 in log10 ξ against dt = 0.025; in the same run this kernel at dt = 0.1 with the
+plain rule and one step for all took 2.73 s / 5.42 CPU-s (0.0031), the unsplit lanes 2.41 s /
+4.71 CPU-s (0.0103).
 """
 
 from __future__ import annotations
