@@ -420,6 +420,8 @@ class MissionSummary:
         same number either way).
     seconds : float
         Wall time of the mission.
+    cpu_seconds : float
+        CPU time of the process that flew it, over the mission (all its threads).
     """
 
     seed: int
@@ -430,6 +432,7 @@ class MissionSummary:
     estimates: NDArray
     evaluations: int
     seconds: float
+    cpu_seconds: float = float("nan")
 
 
 @dataclass(frozen=True, eq=False)
@@ -465,7 +468,7 @@ class MissionResult(MissionSummary):
     def summary(self) -> MissionSummary:
         """The mission without its traces."""
         return MissionSummary(self.seed, self.chi, self.xi, self.feasible_estimated, self.feasible_true,
-                              self.estimates, self.evaluations, self.seconds)
+                              self.estimates, self.evaluations, self.seconds, self.cpu_seconds)
 
 
 def circle_feasible(flow: RankineVortex, theta: NDArray, center_distance: NDArray, radius: NDArray,
@@ -898,7 +901,7 @@ def run_mission(mission: Mission, seed: int, on_iteration: Callable[[int], None]
     FloatingPointError
         If a vehicle state becomes non-finite.
     """
-    t_start = time.perf_counter()
+    t_start, cpu_start = time.perf_counter(), time.process_time()
     loop = _ClosedLoop(mission, seed, reference)
     truth, c = mission.truth, mission.candidates
     rec: dict[str, list] = {k: [] for k in ("chi", "xi", "maps", "fe", "ft", "pos", "head")}
@@ -932,7 +935,7 @@ def run_mission(mission: Mission, seed: int, on_iteration: Callable[[int], None]
     return MissionResult(
         seed=int(seed), chi=np.array(rec["chi"]), xi=np.array(rec["xi"]), feasible_estimated=np.array(rec["fe"]),
         feasible_true=np.array(rec["ft"]), estimates=np.array(estimates), evaluations=evaluations,
-        seconds=time.perf_counter() - t_start, xi_maps=np.stack(rec["maps"]), positions=np.array(rec["pos"]),
-        headings=np.array(rec["head"]), history=loop.history.to_dataset(), trajectory=np.array(trajectory),
-        times=np.array(times),
+        seconds=time.perf_counter() - t_start, cpu_seconds=time.process_time() - cpu_start,
+        xi_maps=np.stack(rec["maps"]), positions=np.array(rec["pos"]), headings=np.array(rec["head"]),
+        history=loop.history.to_dataset(), trajectory=np.array(trajectory), times=np.array(times),
     )

@@ -10,7 +10,7 @@ same formations and estimates. ``adaptive_mission_cpu`` flies the first missions
 ``problems/adaptive_montecarlo.toml`` one after another in this process, by the fast path (the
 shared cache emptied first) and by the reference path, and reports CPU seconds per mission of
 each. ``montecarlo_400`` times a subset of the 400-mission Monte Carlo of that file on two joblib
-workers and extrapolates to 400 missions; ``montecarlo_400_full`` flies all 400. Every entry
+workers, after a few warm-up missions on the same workers, and extrapolates to 400 missions; ``montecarlo_400_full`` flies all 400. Every entry
 reports the 1-minute load average before and after it: the machine may be shared.
 """
 
@@ -110,26 +110,31 @@ def adaptive_mission_cpu(missions: int = 8) -> dict:
             "load_average_1min": [load_before, _load()], "problem": "problems/adaptive_montecarlo.toml"}
 
 
-def _montecarlo(missions: int) -> dict:
+def _montecarlo(missions: int, warm_up: int = 0) -> dict:
     from problems import load_problem
     from solvers import solve
 
     problem = load_problem("adaptive_montecarlo", [f"montecarlo.missions={missions}"])
+    if warm_up:  # the same two workers (joblib reuses them) start, load the kernels and score the truth once
+        solve(load_problem("adaptive_montecarlo", [f"montecarlo.missions={warm_up}", f"algorithm.seed={10_000}"]),
+              n_jobs=2, cache_dir="")
     load_before = _load()
     t0 = time.perf_counter()
     result = solve(problem, n_jobs=2, cache_dir="")
     seconds = time.perf_counter() - t0
     return {"measured_seconds": seconds, "measured_missions": missions,
             "mission_seconds_mean": sum(r.seconds for r in result.details) / len(result.details),
+            "mission_cpu_seconds_mean": sum(r.cpu_seconds for r in result.details) / len(result.details),
             "load_average_1min": [load_before, _load()], "problem": "problems/adaptive_montecarlo.toml"}
 
 
 @benchmark("montecarlo_400")
 def montecarlo_400(subset: int = 16) -> dict:
-    report = _montecarlo(subset)
+    report = _montecarlo(subset, warm_up=4)
     report["seconds"] = report["measured_seconds"] * 400 / subset
-    report["extrapolated"] = (f"measured on {subset} missions with 2 workers, scaled linearly to 400 (each worker "
-                              "scores the truth's candidates once, so the scaling overstates 400 missions a little)")
+    report["extrapolated"] = (f"measured on {subset} missions with 2 workers after 4 warm-up missions on the same "
+                              "workers (other seeds: start-up, kernel loading and the truth's scores, which a worker "
+                              "of the full run pays once), scaled linearly to 400")
     return report
 
 
