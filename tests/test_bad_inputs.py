@@ -125,6 +125,11 @@ def test_bad_override_is_one_line_naming_the_field(extra, field, capsys, tmp_pat
     ("shear_feasibility", ["--set", "estimation.sigma_vertical=-1"], "estimation.sigma_vertical"),
     ("splay_estimated_flow", ["--set", "simulation.t_final=-5"], "simulation.t_final"),
     ("splay_estimated_flow", ["--set", "simulation.t_final=inf"], "simulation.t_final"),
+    ("rankine_circle_map", ["--set", 'simulation.engine="fused_split"', "--set", "simulation.split_step=0.7"],
+     "simulation.split_step"),
+    ("rankine_circle_map", ["--set", 'simulation.engine="fused_split"', "--set", "simulation.split_step=0.5",
+                            "--set", "vehicles.n=2"], "simulation.split_step"),
+    ("rankine_circle_map", ["--set", "simulation.split_step=nan"], "simulation.split_step"),
 ])
 def test_bad_override_of_other_studies(name, extra, field, capsys, tmp_path):
     _refused(capsys, [name, *extra], field, tmp_path)

@@ -294,3 +294,21 @@ def test_sensitive_perturbed_loop_is_why_strong_vortex_designs_fail_validation(v
         assert moved.max() > 5.0 and not passed
     else:
         assert moved.max() < 0.05 and passed
+
+
+def test_split_step_scores_with_the_split_kernel_at_that_step():
+    """``simulation.split_step`` reaches the split kernel (and only it): the map's candidates equal the
+    kernel run at dt = split_step, and ``dt`` stays the step of everything else."""
+    sub = ["decision.center_distance={start=20.0, stop=40.0, num=3}", "decision.radius={start=1.0, stop=21.0, num=3}",
+           'simulation.engine="fused_split"']
+    p = load_problem("rankine_circle_map", overrides=[*sub, "simulation.split_step=0.5"])
+    assert p.simulation.dt == 0.1 and p.describe()["scoring_step"] == 0.5
+    d, a = np.meshgrid([20.0, 30.0, 40.0], [1.0, 11.0, 21.0], indexing="ij")
+    w, status = p.gramians(d.ravel(), a.ravel())
+    w2, _ = load_problem("rankine_circle_map", overrides=[*sub, "simulation.dt=0.5"]).gramians(d.ravel(), a.ravel())
+    np.testing.assert_array_equal(w, w2)
+    at_dt = load_problem("rankine_circle_map", overrides=sub).gramians(d.ravel(), a.ravel())[0]
+    assert not np.array_equal(w, at_dt)  # a different step, so not the same bits
+    ok = (status == 0) & np.isfinite(unobservability_index(at_dt))
+    xi, xi_dt = unobservability_index(w)[ok], unobservability_index(at_dt)[ok]
+    assert np.max(np.abs(np.log10(xi) - np.log10(xi_dt))) <= LOG10_XI_STEP_TOLERANCE

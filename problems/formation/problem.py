@@ -154,15 +154,30 @@ class Simulation:
     split at the ``r_max`` kink and the saturation switches, for one vehicle in a Rankine
     vortex: within 0.0043 in log10 ξ of a refined reference at dt = 0.1, where ``"fused"`` is
     off by up to 0.0125 on circles that graze r_max) or ``"numpy"`` (any flow).
+
+    ``split_step``: the largest RK4 step of the ``"fused_split"`` engine, which also corrects the
+    time quadrature of (2.15) at the ends and at every r_max crossing and steps each candidate by
+    at most 0.2 × its radius (:mod:`trajopt.kernels.planar_circle_split`); at 0.5 the Fig 5.6
+    map is within 0.0014 in log10 ξ of a dt = 0.025 reference. Default: ``dt``. The other engines
+    (the closed-loop validation, IPOPT's model, the figures' trajectories) step at ``dt``, and so
+    does scoring with any other ``engine`` (``split_step`` is then unused).
     """
 
     dt: float = 0.1
     engine: Literal["fused", "fused_split", "numpy"] = "fused"
+    split_step: float | None = None
 
     def __post_init__(self) -> None:
         check_field_types(self, "simulation")
         if not (math.isfinite(self.dt) and self.dt > 0):
             raise ProblemValueError("simulation.dt", f"must be a finite number > 0, got {self.dt}")
+        if self.split_step is not None:
+            if not (math.isfinite(self.split_step) and 0 < self.split_step <= 1.0):
+                raise ProblemValueError("simulation.split_step", f"must be in (0, 1] time units, got {self.split_step}")
+
+    def step_of(self, engine: str) -> float:
+        """The RK4 step the engine ``engine`` integrates with (``split_step`` for ``"fused_split"``)."""
+        return self.split_step if engine == "fused_split" and self.split_step is not None else self.dt
 
 
 @dataclass(frozen=True)
@@ -210,6 +225,20 @@ class FormationSelection:
         n = round(self.observability.horizon / self.simulation.dt)
         if abs(n * self.simulation.dt - self.observability.horizon) > 1e-9 * self.observability.horizon:
             raise ProblemValueError("simulation.dt", f"must divide observability.horizon = {self.observability.horizon}")
+        step = self.simulation.split_step
+        if step is not None and self.simulation.engine == "fused_split":
+            if not self.split_applies("fused_split"):
+                raise ProblemValueError("simulation.split_step", "applies to the split kernel only: one vehicle on "
+                                                                 "circles in a Rankine vortex")
+            n = round(self.observability.horizon / step)
+            if abs(n * step - self.observability.horizon) > 1e-9 * self.observability.horizon:
+                raise ProblemValueError("simulation.split_step", f"must divide observability.horizon = "
+                                                                 f"{self.observability.horizon}, got {step}")
+
+    def split_applies(self, engine: str) -> bool:
+        """Whether ``engine`` scores this problem with the split kernel (one vehicle, Rankine, circles)."""
+        return (engine == "fused_split" and self.flow.model == "rankine" and self.vehicles.n == 1
+                and self.formation.family == "circle")
 
     # --- the problem protocol used by solvers ------------------------------------------
     @property
@@ -254,8 +283,10 @@ class FormationSelection:
         theta = flow.params
         eps = self.observability.perturbation * np.abs(theta)
         eps = np.where(eps > 0, eps, self.observability.perturbation)
+        engine = engine or self.simulation.engine
+        step = self.simulation.step_of(engine) if self.split_applies(engine) else self.simulation.dt
         kw = dict(direction=sign, gain=self.steering.gain, u_max=self.vehicles.u_max, nu_max=self.steering.nu_max,
-                  horizon=self.observability.horizon, dt=self.simulation.dt)
+                  horizon=self.observability.horizon, dt=step)
         law = "distance" if self.steering.law == "distance" else "center"
         if self.formation.family == "spirograph":
             omega = np.broadcast_to(np.asarray(0.0 if rotation_rate is None else rotation_rate, dtype=float).ravel(), cd.shape)
@@ -269,7 +300,7 @@ class FormationSelection:
         else:
             r0, h0, _ = start_on_circle(flow, c0, rad, self.vehicles.n, sign)
             prescribed = {"distance": cd} if law == "distance" else {"center": c0}
-            w, status = formation_gramians(flow, theta, eps, r0, h0, rad, engine=engine or self.simulation.engine,
+            w, status = formation_gramians(flow, theta, eps, r0, h0, rad, engine=engine,
                                            **prescribed, **kw)
         idx = [flow.param_names.index(p) for p in self.observability.observed]
         return w[:, idx][:, :, idx], status
@@ -283,7 +314,9 @@ class FormationSelection:
     def describe(self) -> dict:
         """Fields that a report states next to the results."""
         return {"flow": self.flow.__dict__, "perturbation": self.observability.perturbation,
-                "horizon": self.observability.horizon, "dt": self.simulation.dt, "n": self.vehicles.n,
+                "horizon": self.observability.horizon, "dt": self.simulation.dt,
+                "scoring_step": self.simulation.step_of(self.simulation.engine) if self.split_applies(self.simulation.engine)
+                else self.simulation.dt, "engine": self.simulation.engine, "n": self.vehicles.n,
                 "steering": self.steering.__dict__}
 
 
