@@ -74,6 +74,29 @@ def test_benchmark_entries_are_registered():
             "montecarlo_400"} <= names
 
 
+def test_bench_table_is_generated_from_a_saved_run(tmp_path, capsys, monkeypatch):
+    """``trajopt bench --json`` then ``--table``: every entry a row with its numbers and the load around it."""
+    import json
+
+    from trajopt.bench import core
+
+    monkeypatch.setitem(core.REGISTRY, "toy", lambda: {"seconds": 0.5, "cpu_seconds": 0.75, "baseline": "a | loop",
+                                                        "baseline_seconds": 2.0, "ratio": 4.0})
+    assert main(["bench", "--json", "toy"]) == 0
+    saved = tmp_path / "bench.json"
+    saved.write_text(capsys.readouterr().out)
+    doc = json.loads(saved.read_text())
+    assert doc["toy"]["entry_cpu_seconds"] >= 0 and len(doc["toy"]["entry_load_average_1min"]) == 2
+    assert main(["bench", "--table", str(saved)]) == 0
+    out = capsys.readouterr().out
+    row = next(line for line in out.splitlines() if line.startswith("| `toy`"))
+    cells = [c.strip() for c in row.strip("|").split(" | ")]
+    assert cells[:6] == ["`toy`", "0.5", "0.75", "a \\| loop", "2", "4"]
+    assert out.startswith("Machine: ") and "cores" in out.splitlines()[0]
+    saved.write_text("[1, 2]")
+    assert main(["bench", "--table", str(saved)]) == 2
+
+
 def test_run_a_placement_file_prints_angle_lists(tmp_path, capsys):
     code = main(["run", "single_sensor_metrics", "--out", str(tmp_path / "single")])
     assert code == 0

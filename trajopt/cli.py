@@ -211,6 +211,19 @@ def _list(args: argparse.Namespace) -> int:
 def _bench(args: argparse.Namespace) -> int:
     from trajopt import bench
 
+    if args.table:
+        from trajopt.bench.table import markdown_table
+
+        if args.names or args.json:
+            raise ProblemValueError("--table", "prints the table of a saved run; give no entry names and no --json")
+        try:
+            doc = json.loads(Path(args.table).read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, ValueError) as exc:
+            raise ProblemValueError("--table", f"cannot read a `trajopt bench --json` document from {args.table}: {exc}") from None
+        if not isinstance(doc, dict) or not all(isinstance(v, dict) for v in doc.values()):
+            raise ProblemValueError("--table", f"{args.table} is not a `trajopt bench --json` document")
+        print(markdown_table(doc), end="")
+        return EXIT_OK
     report = bench.run(args.names or None)
     if args.json:
         print(json.dumps(report, indent=2))
@@ -316,6 +329,7 @@ def build_parser() -> argparse.ArgumentParser:
     b = sub.add_parser("bench", help="run benchmark entries (all, or the named ones)")
     b.add_argument("names", nargs="*")
     b.add_argument("--json", action="store_true", help="print one JSON document keyed by entry name")
+    b.add_argument("--table", metavar="FILE", help="print the markdown table of a saved `trajopt bench --json` run")
     b.set_defaults(func=_bench)
     return p
 

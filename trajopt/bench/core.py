@@ -76,6 +76,14 @@ def machine() -> dict:
     }
 
 
+def _load() -> float | None:
+    """The one-minute load average (``None`` where the platform has none)."""
+    try:
+        return round(os.getloadavg()[0], 2)
+    except OSError:
+        return None
+
+
 def _threading_layer() -> str:
     import numba
 
@@ -92,13 +100,19 @@ def _peak_rss_mb() -> float:
 
 
 def run_entry(name: str) -> dict:
-    """Run the entry ``name`` and add ``peak_rss_mb`` (peak RSS of the process after it) and ``machine``.
+    """Run the entry ``name`` and add ``peak_rss_mb`` (peak RSS of the process after it), ``machine``,
+    the one-minute load average before and after it (``entry_load_average_1min``) and the CPU time
+    of this process over the whole entry, baselines and warm-ups included (``entry_cpu_seconds``).
 
     The peak is the process's high-water mark, so an entry run after a larger one reports the
     larger one's peak too; run one entry per process (``trajopt bench NAME``) for its own peak.
     Entries that fan out to worker processes add their workers' peaks themselves where they know them.
     """
+    before = _load()
+    cpu0 = time.process_time()
     report = dict(REGISTRY[name]())
+    report["entry_cpu_seconds"] = time.process_time() - cpu0
+    report["entry_load_average_1min"] = [before, _load()]
     report["peak_rss_mb"] = _peak_rss_mb()
     children = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
     if children:
