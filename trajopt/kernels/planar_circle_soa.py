@@ -144,11 +144,21 @@ def _rhs(flow_id, L, n, q0, q1, q2, q3, q4, io, iio, c0x, c0y, dl, mode, gain, i
                 g = q1[l] * (pl if out else 1.0)
                 m = ml if out else 0.0
                 gm = g * m
-                u_ = -g * yy
-                v_ = g * xx
-                ux = gm * xx * yy
-                uy = -g * (1.0 - m * yy * yy)
-                vx_ = g * (1.0 - m * xx * xx)
+                # the flow and its Jacobian first (ex, ey, cx hold ux, uy, vx until the loop below):
+                # two loops that each store few arrays vectorise where one fused loop did not
+                fu[o + l] = -g * yy
+                fv[o + l] = g * xx
+                ex[o + l] = gm * xx * yy
+                ey[o + l] = -g * (1.0 - m * yy * yy)
+                cx[o + l] = g * (1.0 - m * xx * xx)
+            for l in range(L):
+                xx = x[o + l]
+                yy = y[o + l]
+                u_ = fu[o + l]
+                v_ = fv[o + l]
+                ux = ex[o + l]
+                uy = ey[o + l]
+                vx_ = cx[o + l]
                 vy_ = -ux
                 hxx = hx[o + l]
                 hyy = hy[o + l]
@@ -159,8 +169,8 @@ def _rhs(flow_id, L, n, q0, q1, q2, q3, q4, io, iio, c0x, c0y, dl, mode, gain, i
                 inv_s = 1.0 / (s if pos else 1.0)
                 e1 = wx * inv_s if pos else hxx
                 e2 = wy * inv_s if pos else hyy
-                fu[o + l] = u_
-                fv[o + l] = v_
+                fdx[o + l] = ux * wx + uy * wy
+                fdy[o + l] = vx_ * wx + vy_ * wy
                 ex[o + l] = e1
                 ey[o + l] = e2
                 sp[o + l] = s
@@ -168,8 +178,6 @@ def _rhs(flow_id, L, n, q0, q1, q2, q3, q4, io, iio, c0x, c0y, dl, mode, gain, i
                 ccy = yy + e1 * io[l]
                 cx[o + l] = ccx
                 cy[o + l] = ccy
-                fdx[o + l] = ux * wx + uy * wy
-                fdy[o + l] = vx_ * wx + vy_ * wy
                 dx[o + l] = wx
                 dy[o + l] = wy
             for l in range(L):
