@@ -11,7 +11,7 @@ from typing import Any
 
 __all__ = ["markdown_table"]
 
-_HEADER = ("| entry | seconds | CPU s | baseline (same run) | baseline seconds | ratio | peak RSS MB | load before → after |\n"
+_HEADER = ("| entry | seconds | CPU s | baseline (same run) | baseline seconds | ratio | peak RSS MB (process so far) | load before → after |\n"
            "|---|---|---|---|---|---|---|---|")
 
 
