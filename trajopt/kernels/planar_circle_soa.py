@@ -32,7 +32,7 @@ import numba as nb
 import numpy as np
 
 from trajopt.kernels.fastmath import pow_core
-from trajopt.kernels.planar_circle_split import circle_gramians_split
+from trajopt.kernels.planar_circle_split import circle_gramians_split, ground_velocity
 from trajopt.kernels.planar_circle import (
     FLOW_RANKINE, MODE_CENTER, MODE_DISTANCE, STATUS_NONFINITE, STATUS_OK, STATUS_STALLED, kernel_inputs,
 )
@@ -76,13 +76,7 @@ def _rhs_single(L, q0, q1, q2, q3, q4, io, iio, c0x, c0y, dl, mode, gain, inf_k,
         vy_ = -ux
         hxx = hx[l]
         hyy = hy[l]
-        wx = hxx + u_
-        wy = hyy + v_
-        s = math.sqrt(wx * wx + wy * wy)
-        pos = s > 0.0
-        inv_s = 1.0 / (s if pos else 1.0)
-        e1 = wx * inv_s if pos else hxx
-        e2 = wy * inv_s if pos else hyy
+        wx, wy, s, e1, e2 = ground_velocity(hxx, hyy, u_, v_)
         fu[l] = u_
         fv[l] = v_
         sp[l] = s
@@ -167,15 +161,7 @@ def _rhs(flow_id, L, n, q0, q1, q2, q3, q4, io, iio, c0x, c0y, dl, mode, gain, i
             uy = ey[o + l]
             vx_ = cx[o + l]
             vy_ = -ux
-            hxx = hx[o + l]
-            hyy = hy[o + l]
-            wx = hxx + u_
-            wy = hyy + v_
-            s = math.sqrt(wx * wx + wy * wy)
-            pos = s > 0.0
-            inv_s = 1.0 / (s if pos else 1.0)
-            e1 = wx * inv_s if pos else hxx
-            e2 = wy * inv_s if pos else hyy
+            wx, wy, s, e1, e2 = ground_velocity(hx[o + l], hy[o + l], u_, v_)
             fdx[o + l] = ux * wx + uy * wy
             fdy[o + l] = vx_ * wx + vy_ * wy
             ex[o + l] = e1

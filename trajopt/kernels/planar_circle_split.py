@@ -91,6 +91,21 @@ TURN_STEP = 0.2
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy", fastmath=FASTMATH)
+def ground_velocity(hxx, hyy, u_, v_):
+    """Inertial velocity ``w = e^{iθ} + f`` (3.6) of a unit-speed vehicle with heading ``(hxx, hyy)``
+    in flow ``(u_, v_)``: returns ``(wx, wy, s, e1, e2)``, its speed ``s = |w|`` and course
+    ``e^{iγ} = w/s`` (the heading where ``s = 0``)."""
+    wx = hxx + u_
+    wy = hyy + v_
+    s = math.sqrt(wx * wx + wy * wy)
+    pos = s > 0.0
+    inv_s = 1.0 / (s if pos else 1.0)
+    e1 = wx * inv_s if pos else hxx
+    e2 = wy * inv_s if pos else hyy
+    return wx, wy, s, e1, e2
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy", fastmath=FASTMATH)
 def _loop(xx, yy, hxx, hyy, out, q1l, pl, q3l, io, iio, c0x, c0y, dl, mode, gain, inf_k, u_max, nu_max,
           natural, fnu, fuu):
     """Closed-loop right-hand side of one lane on given branches.
@@ -112,13 +127,7 @@ def _loop(xx, yy, hxx, hyy, out, q1l, pl, q3l, io, iio, c0x, c0y, dl, mode, gain
     uy = -g * (1.0 - m * yy * yy)
     vx_ = g * (1.0 - m * xx * xx)
     vy_ = -ux
-    wx = hxx + u_
-    wy = hyy + v_
-    s = math.sqrt(wx * wx + wy * wy)
-    pos = s > 0.0
-    inv_s = 1.0 / (s if pos else 1.0)
-    e1 = wx * inv_s if pos else hxx
-    e2 = wy * inv_s if pos else hyy
+    wx, wy, s, e1, e2 = ground_velocity(hxx, hyy, u_, v_)
     ccx = xx - e2 * io
     ccy = yy + e1 * io
     term = 0.0
