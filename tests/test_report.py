@@ -264,6 +264,21 @@ def test_a_reproduction_that_crashes_is_recorded_with_its_exception(small_proble
     assert "AttributeError: no attribute" in page.read_text()
 
 
+def test_ctrl_c_inside_compiled_code_stops_the_reproductions(small_problems, tmp_path):
+    """An interrupt that surfaces as SystemError (raised in compiled code) is not recorded as one file's error."""
+    import pytest
+
+    def solve(rep, folder):
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as exc:
+            raise SystemError("returned a result with an exception set") from exc
+
+    (small_problems / "another_fig.toml").write_text((small_problems / "fig54_small.toml").read_text())
+    with pytest.raises(SystemError):
+        run_reproductions(tmp_path / "r", problems_dir=small_problems, solve=solve)
+
+
 def test_figures_of_reads_the_opening_comment(tmp_path):
     f = tmp_path / "x.toml"
     for first, figs in [("# Fig 6.4(d-f) (§6.5.1): formation", ["6.4"]), ("# Figs 7.5–7.6: nine", ["7.5", "7.6"]),

@@ -27,7 +27,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from trajopt.errors import ProblemValueError, TrajoptError
+from trajopt.errors import ProblemValueError, TrajoptError, caused_by_interrupt
 
 __all__ = ["main", "run_study", "EXIT_OK", "EXIT_SOLVER", "EXIT_INPUT", "EXIT_VALIDATION", "EXIT_INTERRUPTED"]
 
@@ -364,20 +364,6 @@ def _sigint_to_main() -> Iterator[None]:
         signal.pthread_sigmask(signal.SIG_SETMASK, before)
 
 
-def _caused_by_interrupt(exc: BaseException) -> bool:
-    """Whether ``exc`` is, or was raised because of, a KeyboardInterrupt.
-
-    An interrupt that arrives while a compiled function runs surfaces as the SystemError
-    "returned a result with an exception set", caused by the KeyboardInterrupt.
-    """
-    seen = 0
-    while exc is not None and seen < 20:
-        if isinstance(exc, KeyboardInterrupt):
-            return True
-        exc, seen = exc.__cause__ or exc.__context__, seen + 1
-    return False
-
-
 def main(argv: list[str] | None = None) -> int:
     """Entry point; bad input exits 2 with a one-line error naming the field, Ctrl-C exits 130."""
     args = build_parser().parse_args(argv)
@@ -395,7 +381,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"trajopt: error: {msg}", file=sys.stderr)
         return EXIT_INPUT
     except Exception as exc:
-        if not _caused_by_interrupt(exc):
+        if not caused_by_interrupt(exc):
             raise
         print("trajopt: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED

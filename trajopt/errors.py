@@ -17,6 +17,7 @@ __all__ = [
     "CANDIDATE_BUDGET",
     "check_budget",
     "check_options",
+    "caused_by_interrupt",
 ]
 
 #: Bytes one array built from user input may take; sizes are checked against it before allocating.
@@ -128,3 +129,17 @@ def check_options(where: str, given: dict, accepted: tuple[str, ...] | list[str]
     unknown = [k for k in given if k not in accepted]
     if unknown:
         raise UnknownOptionError(where, unknown, accepted)
+
+
+def caused_by_interrupt(exc: BaseException) -> bool:
+    """Whether ``exc`` is, or was raised because of, a KeyboardInterrupt.
+
+    An interrupt that arrives while a compiled function runs surfaces as the SystemError
+    "returned a result with an exception set", caused by the KeyboardInterrupt.
+    """
+    seen = 0
+    while exc is not None and seen < 20:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        exc, seen = exc.__cause__ or exc.__context__, seen + 1
+    return False

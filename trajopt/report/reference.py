@@ -145,7 +145,6 @@ def _accepted(cls: type, name: str, tp: Any) -> str:
             other = getattr(exc, "field", name)
             if other.rsplit(".", 1)[-1] != name:  # a cross-field rule, stated by the other field's check
                 msg = f"with the other defaults, `{other}`: {msg}"
-
             if msg and msg not in refused:
                 refused.append(msg)
         except Exception:  # a probe that breaks something else says nothing about the range

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from trajopt import progress
-from trajopt.errors import ProblemValueError, TrajoptError
+from trajopt.errors import ProblemValueError, TrajoptError, caused_by_interrupt
 from trajopt.report.index import index_page
 from trajopt.report.page import number, read_run, verdict_word
 from trajopt.report.provenance import file_digest, software_versions
@@ -214,7 +214,9 @@ def run_reproductions(out: str | Path, *, only: Sequence[str] = (), force: bool 
         progress.stage(label)
         try:
             solve(rep, folder)
-        except Exception as exc:  # recorded, and the other reproductions still run (Ctrl-C is not an Exception)
+        except Exception as exc:  # recorded, and the other reproductions still run
+            if caused_by_interrupt(exc):  # Ctrl-C inside compiled code surfaces as a SystemError
+                raise
             _discard(folder)
             message = str(exc) if isinstance(exc, TrajoptError) else f"{type(exc).__name__}: {exc}"
             outcomes.append(Outcome(rep, "error", message))
