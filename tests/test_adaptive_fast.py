@@ -51,7 +51,10 @@ def _posterior_close(a: GridFilter, b: GridFilter, rtol: float = RTOL) -> None:
     np.testing.assert_allclose(pa[keep], pb[keep], rtol=rtol, atol=0)
     la, lb = a.log_posterior, b.log_posterior
     np.testing.assert_allclose(la[keep], lb[keep], rtol=rtol, atol=rtol)
-    assert a.map_index() == b.map_index()
+    # the same MAP cell, unless two cells tie to round-off: outside r_max (3.34) depends on v_max r_max^mu
+    # only, so cells with equal products (0.84 * 22 = 0.44 * 42 at mu = 1) can tie exactly
+    for x, y in ((a, b), (b, a)):
+        assert y.log_posterior[x.map_index()] >= y.log_posterior.max() - rtol * max(1.0, abs(y.log_posterior.max()))
 
 
 def test_rankine_loglik_equals_the_direct_one_on_random_measurements(grid):
@@ -97,7 +100,6 @@ def test_filter_sequence_equals_the_direct_filter(grid):
         a.update(direct, m, z=z)
         b.update(fast, m, z=z)
         _posterior_close(a, b, rtol=1e-10)
-    assert a.map_estimate() == b.map_estimate()
 
 
 def _linear_predict(params, x):

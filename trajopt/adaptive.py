@@ -42,6 +42,8 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from trajopt.adaptive_interval import (IMPOSSIBLE, INF_LIKELIHOOD, NAN_LIKELIHOOD, NONFINITE_MEASUREMENT, NONFINITE_STATE,
+                                       OK, run_interval)
 from trajopt.errors import ProblemTypeError, ProblemValueError
 from trajopt.estimation import GaussianLikelihood, Grid, GridFilter, GridHistory, RankineLikelihood, as_leading
 from trajopt.feasibility import theorem1
@@ -844,6 +846,9 @@ class _ClosedLoop:
         n, sigma, every = m.fleet.n, m.estimator.noise, m.estimator.measure_every
         draws = self.rng.standard_normal(2 * n * count).reshape(count, 2, n)
         noise = sigma * (draws[:, 0] + 1j * draws[:, 1])
+        if isinstance(self.likelihood, RankineLikelihood):
+            self._compiled_interval(center_distance, radius, noise, store_stride, trajectory, times)
+            return
         truth, theta = m.truth, m.truth.params
         split = split_params(theta, self.r[0], len(PARAMS))
         axes, filt, lik = m.estimator.grid.axes, self.filter, self.likelihood
@@ -861,6 +866,40 @@ class _ClosedLoop:
             if (k + 1) % store_stride == 0:
                 trajectory.append(r.copy())
                 times.append(self.t)
+
+
+    def _compiled_interval(self, center_distance: float, radius: float, noise: NDArray, store_stride: int,
+                           trajectory: list, times: list) -> None:
+        """:meth:`interval` as one compiled loop (:func:`~trajopt.adaptive_interval.run_interval`)."""
+        m = self.mission
+        every = m.estimator.measure_every
+        steps = run_interval(self.filter, self.likelihood, np.asarray(m.truth.params, dtype=float), self.estimate,
+                             self.r[0], self.heading[0], noise, radius=radius, distance=center_distance,
+                             gain=m.steering.gain, u_max=m.fleet.u_max, nu_max=m.steering.nu_max, dt=m.dt,
+                             nsteps=m.steps_per_measurement)
+        t, step_times = self.t, []
+        for _ in range(steps.marginals.shape[0]):
+            t += every
+            step_times.append(t)
+        self.history.extend(steps.marginals, steps.modes, step_times)
+        if steps.done:
+            self.r = (steps.x[-1] + 1j * steps.y[-1])[None, :]
+            self.heading = steps.heading[-1][None, :]
+        self.estimate = steps.estimate
+        for k in range(store_stride - 1, steps.marginals.shape[0], store_stride):
+            trajectory.append(steps.x[k] + 1j * steps.y[k])
+            times.append(step_times[k])
+        self.t = t
+        if steps.status == NONFINITE_STATE:
+            raise FloatingPointError(f"mission seed {self.seed}: non-finite vehicle state after t = {self.t:g}")
+        if steps.status != OK:
+            raise ProblemValueError("measurement", {
+                NONFINITE_MEASUREMENT: "every component must be finite (NaN or inf given)",
+                NAN_LIKELIHOOD: f"log-likelihood is NaN at {steps.nans} grid point(s); check predict; posterior "
+                                "unchanged",
+                INF_LIKELIHOOD: "log-likelihood is +inf somewhere; posterior unchanged",
+                IMPOSSIBLE: "zero likelihood at every grid point (the measurement is impossible under the model); "
+                            "posterior unchanged"}[steps.status])
 
 
 def _scoring_estimate(mission: Mission, loop: _ClosedLoop) -> NDArray:

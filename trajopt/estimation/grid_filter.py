@@ -155,6 +155,34 @@ class GridFilter:
         """Probability density (mass / cell volume), shape ``grid.shape``, in inverse parameter units."""
         return self._prob / self.grid.cell_volumes()
 
+    def kernel_buffers(self) -> tuple[np.ndarray, ...]:
+        """The state as flat arrays, for a compiled loop of measurement updates.
+
+        Returns
+        -------
+        (log_p, scratch, prob, marg, marg_scratch, shape, active)
+            The log-masses and a buffer of their size, the masses, the marginals and a buffer of
+            their size, the grid shape (int64) and the sparse normalisation's index buffer. An
+            update copies ``log_p`` to ``scratch``, adds the log-likelihood there, normalises it
+            (:func:`~trajopt.estimation._posterior_kernels.log_normalise_mode`, or the dense
+            passes when :attr:`sparse` is False, into ``prob`` and ``marg_scratch``) and then
+            swaps the pairs; :meth:`kernel_committed` tells the filter what was done.
+        """
+        return (self._logp.reshape(-1), self._scratch.reshape(-1), self._prob.reshape(-1), self._marg,
+                self._marg_scratch, self._shape, self._active)
+
+    def kernel_committed(self, updates: int, mode: int) -> None:
+        """Take the state a compiled loop left in :meth:`kernel_buffers` after ``updates`` committed updates.
+
+        The pairs were swapped once per update, so an odd count leaves the state in the buffers.
+        """
+        if updates % 2:
+            self._logp, self._scratch = self._scratch, self._logp
+            self._marg, self._marg_scratch = self._marg_scratch, self._marg
+        if updates:
+            self._mode = int(mode)
+        self.n_updates += int(updates)
+
     def copy(self) -> GridFilter:
         """An independent copy of the filter and its posterior."""
         new = GridFilter.__new__(GridFilter)
@@ -405,6 +433,13 @@ class GridHistory:
     grid : Grid
         The filter's grid.
 
+    Notes
+    -----
+    A step is kept as the filter's 1-D marginals (one row, the axes one after another) and the
+    flat index of its mode; the MAP and mean estimates are read off these rows when asked for, so
+    steps recorded one at a time (:meth:`record`) and in blocks (:meth:`extend`) give the same
+    record.
+
     Examples
     --------
     >>> hist = GridHistory(filt.grid)
@@ -417,38 +452,58 @@ class GridHistory:
     def __init__(self, grid: Grid) -> None:
         self.grid = grid
         self.times: list[float] = []
-        self._marg: dict[str, list[np.ndarray]] = {n: [] for n in grid.names}
-        self._map: list[dict[str, float]] = []
-        self._mean: list[dict[str, float]] = []
+        self._rows: list[np.ndarray] = []  # blocks (K, sum of axis lengths) of marginal rows
+        self._modes: list[np.ndarray] = []  # blocks (K,) of flat mode indices
+        self._bounds = [(int(a), int(b)) for a, b in zip(np.cumsum(grid.shape) - np.array(grid.shape),
+                                                          np.cumsum(grid.shape))]
 
     def record(self, filt: GridFilter, t: float | None = None) -> None:
         """Append the filter's 1-D marginals, MAP and mean (``t`` defaults to the step count)."""
         if filt.grid is not self.grid:
             raise ProblemValueError("filt", "the filter's grid is not this history's grid")
-        marg = filt._marg.copy()  # the marginals found by the last normalisation, one axis after another
-        mean = {}
-        for n, (lo, hi), a in zip(self.grid.names, filt._marg_bounds, self.grid.axes):
-            m = marg[lo:hi]
-            self._marg[n].append(m)
-            mean[n] = float(m @ a)
+        # the marginals found by the last normalisation, one axis after another
+        self._rows.append(filt._marg.copy()[None, :])
+        self._modes.append(np.array([filt._mode], dtype=np.int64))
         self.times.append(float(len(self.times) if t is None else t))
-        self._map.append(filt.map_estimate())
-        self._mean.append(mean)
+
+    def extend(self, marginals: np.ndarray, modes: np.ndarray, times: Sequence[float]) -> None:
+        """Append ``K`` steps at once: marginal rows (K, sum of axis lengths), flat mode indices (K,), times (K,).
+
+        The rows are a filter's ``_marg`` after each of ``K`` updates (what :meth:`record` copies),
+        as a compiled loop that updates the filter writes them.
+        """
+        marginals = np.asarray(marginals, dtype=np.float64)
+        modes = np.asarray(modes, dtype=np.int64)
+        width = self._bounds[-1][1]
+        if marginals.ndim != 2 or marginals.shape[1] != width or modes.shape != marginals.shape[:1] \
+                or len(times) != len(modes):
+            raise ProblemValueError("marginals", f"expected K rows of {width} masses with K modes and K times, got "
+                                                 f"{marginals.shape}, {modes.shape} and {len(times)}")
+        self._rows.append(marginals.copy())
+        self._modes.append(modes.copy())
+        self.times.extend(float(t) for t in times)
 
     def __len__(self) -> int:
         return len(self.times)
 
+    def _all_rows(self) -> np.ndarray:
+        return np.concatenate(self._rows) if self._rows else np.empty((0, self._bounds[-1][1]))
+
     def marginal(self, name: str) -> np.ndarray:
         """Recorded 1-D marginal of ``name``, shape (T, n)."""
         i = self.grid.axis_index(name, "name")
-        rows = self._marg[self.grid.names[i]]
-        return np.array(rows) if rows else np.empty((0, self.grid.shape[i]))
+        lo, hi = self._bounds[i]
+        return self._all_rows()[:, lo:hi].copy()
 
     def estimates(self, kind: str = "map") -> dict[str, np.ndarray]:
         """Recorded MAP (``"map"``) or mean (``"mean"``) estimates, ``{name: (T,)}``."""
         choice(kind, "kind", ("map", "mean"))
-        rows = self._map if kind == "map" else self._mean
-        return {n: np.array([r[n] for r in rows]) for n in self.grid.names}
+        if kind == "mean":
+            rows = self._all_rows()
+            return {n: rows[:, lo:hi] @ a for n, (lo, hi), a in zip(self.grid.names, self._bounds, self.grid.axes)}
+        modes = np.concatenate(self._modes) if self._modes else np.empty(0, dtype=np.int64)
+        index = np.unravel_index(modes, self.grid.shape)
+        return {n: a[i].astype(float) for n, a, i in zip(self.grid.names, self.grid.axes, index)}
 
     def to_dataset(self) -> Any:
         """The record as an ``xarray.Dataset``: ``marginal_<name>(time, <name>)``, ``map_<name>``, ``mean_<name>``."""

@@ -20,7 +20,7 @@ from trajopt.estimation.likelihood import Params, as_leading
 from trajopt.estimation.linear_gaussian import LinearGaussianLikelihood
 from trajopt.flows.rankine import rankine_profile
 
-__all__ = ["RankineLikelihood", "rankine_prediction", "RANKINE_AXES"]
+__all__ = ["RankineLikelihood", "rankine_prediction", "rankine_statistics", "RANKINE_AXES"]
 
 #: the grid axes, in order
 RANKINE_AXES = ("r_max", "v_max", "mu")
@@ -86,6 +86,23 @@ class RankineLikelihood(LinearGaussianLikelihood):
         self._table = np.ascontiguousarray(r[:, None] ** mu[None, :])
         self._sub = (r.size, 1, mu.size)
 
+    def compiled_terms(self, n: int) -> tuple[np.ndarray, ...]:
+        """The arrays a compiled loop needs to add this likelihood of ``n`` measurements to the grid.
+
+        Returns
+        -------
+        (half_wr, half_wi, radii, mu, table, v_max) : float64 arrays
+            The weights ``1 / (2 sigma**2)`` of each measurement's real and imaginary part (n,),
+            the ``r_max`` and ``mu`` nodes, the table ``r_max^mu`` and the ``v_max`` nodes. The
+            update of log-masses ``L`` (grid shape) at positions ``z`` by measurements ``m`` is
+            ``c = rankine_statistics(z, m, half_wr, half_wi, radii, mu, table, A, B)``, then
+            ``subtract_quadratic(L, v_max, A, B, c)``: what :meth:`accumulate` does on the grid's mesh.
+        """
+        plan = self._plan(self.grid.mesh, (int(n),))
+        if plan.layout is None:  # pragma: no cover - the grid's own mesh always has the layout
+            raise ProblemValueError("grid", "the grid's mesh does not have the layout of the compiled update")
+        return plan.half_wr, plan.half_wi, self._radii, self._mu, self._table, plan.layout[3]
+
     def reduce(self, unit: Params, m: np.ndarray, half_wr: np.ndarray, half_wi: np.ndarray, /, **inputs: Any
                ) -> tuple[float, np.ndarray, np.ndarray]:
         mesh = self.grid.mesh
@@ -97,13 +114,13 @@ class RankineLikelihood(LinearGaussianLikelihood):
         k = half_wr.size
         a_out = np.empty(self._table.shape)
         b_out = np.empty(self._table.shape)
-        c = _statistics(np.ascontiguousarray(z).reshape(k), np.ascontiguousarray(m, dtype=np.complex128).reshape(k),
+        c = rankine_statistics(np.ascontiguousarray(z).reshape(k), np.ascontiguousarray(m, dtype=np.complex128).reshape(k),
                         half_wr, half_wi, self._radii, self._mu, self._table, a_out, b_out)
         return float(c), a_out.reshape(self._sub), b_out.reshape(self._sub)
 
 
 @numba.njit(cache=True, nogil=True)
-def _statistics(
+def rankine_statistics(
     z: np.ndarray, meas: np.ndarray, half_wr: np.ndarray, half_wi: np.ndarray, radii: np.ndarray, mu: np.ndarray,
     table: np.ndarray, a_out: np.ndarray, b_out: np.ndarray,
 ) -> float:  # pragma: no cover - compiled

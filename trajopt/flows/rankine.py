@@ -7,21 +7,28 @@ Jacobian coefficient, :func:`rankine_components` the flow and its Jacobian in re
 CasADi sensitivity model (:mod:`trajopt.sensitivity`) all use them; the compiled kernel
 :mod:`trajopt.kernels.planar_circle` keeps a numba copy that ``tests/test_model_copies.py`` pins
 against :func:`rankine_components`.
+
+The velocity itself, :meth:`RankineVortex.velocity`, is one compiled scalar function
+(:func:`rankine_velocity_at`) applied as a ufunc: compiled loops that measure the flow (the
+adaptive mission's steps, :mod:`trajopt.adaptive_interval`) call the same function, so they get
+the numbers the array interface gives bit for bit, whatever SIMD paths numpy takes on the machine.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from types import ModuleType
 from typing import Any, ClassVar
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
 from trajopt.errors import ProblemValueError
 from trajopt.flows.base import Flow
 
-__all__ = ["RankineVortex", "rankine_profile", "rankine_components"]
+__all__ = ["RankineVortex", "rankine_profile", "rankine_components", "rankine_velocity_at"]
 
 
 def rankine_profile(rho: Any, r_max: Any, v_max: Any, mu: Any, xp: ModuleType | Any = np) -> tuple[Any, Any]:
@@ -83,6 +90,24 @@ def rankine_components(x: Any, y: Any, r_max: Any, v_max: Any, mu: Any,
     return -g * y, g * x, gw * x * y, -g * (1.0 - w * y * y), g * (1.0 - w * x * x), -gw * x * y
 
 
+@numba.njit(cache=True, nogil=True)
+def rankine_velocity_at(x: float, y: float, r_max: float, v_max: float, mu: float) -> complex:
+    """Flow (3.34) at one point ``x + iy``: ``i r g`` with the gain ``g`` of :func:`rankine_profile`.
+
+    Compiled; the scalar the ufunc of :meth:`RankineVortex.velocity` applies, callable from other
+    compiled code. ``|r| = hypot(x, y)``; inside ``r_max`` (and at ``r = 0``) the power's base is 1.
+    """
+    rho = math.hypot(x, y)
+    ratio = rho / r_max if rho > r_max else 1.0
+    g = (v_max / r_max) * ratio ** (-1.0 - mu)
+    return complex(-g * y, g * x)
+
+
+@numba.vectorize(["complex128(float64, float64, float64, float64, float64)"], cache=True)
+def _rankine_velocity(x: float, y: float, r_max: float, v_max: float, mu: float) -> complex:  # pragma: no cover
+    return rankine_velocity_at(x, y, r_max, v_max, mu)
+
+
 @dataclass(frozen=True)
 class RankineVortex(Flow):
     """Counter-clockwise Rankine vortex centred at the origin.
@@ -98,8 +123,8 @@ class RankineVortex(Flow):
 
     Notes
     -----
-    (3.34), evaluated by :func:`rankine_profile`: ``f = i r g(|r|)`` and
-    ``Df·dz = i g (dz − m r <r, dz>/|r|²)``.
+    (3.34): ``f = i r g(|r|)`` (:func:`rankine_velocity_at`, the gain of :func:`rankine_profile`)
+    and ``Df·dz = i g (dz − m r <r, dz>/|r|²)``.
     """
 
     r_max: float = 30.0
@@ -116,8 +141,7 @@ class RankineVortex(Flow):
             raise ProblemValueError("mu", f"must be finite and >= 0, got {self.mu}")
 
     def _velocity(self, z: NDArray, r_max: NDArray, v_max: NDArray, mu: NDArray) -> NDArray:
-        g, _ = rankine_profile(np.abs(z), r_max, v_max, mu)
-        return 1j * z * g
+        return _rankine_velocity(z.real, z.imag, r_max, v_max, mu)
 
     def _jacobian(self, z: NDArray, r_max: NDArray, v_max: NDArray, mu: NDArray) -> tuple[NDArray, NDArray]:
         _, _, ux, uy, vx, vy = rankine_components(z.real, z.imag, r_max, v_max, mu)

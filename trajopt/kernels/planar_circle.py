@@ -265,6 +265,28 @@ def _fly(flow_id, theta_true, theta_ctrl, x, y, hx, hy, radius, direction, mode,
     return X, Y, HX, HY
 
 
+@nb.njit(cache=True, error_model="numpy")
+def fly_headings(flow_id, theta_true, theta_ctrl, x, y, heading, radius, direction, mode, c0x, c0y, dist, gain,
+                 informed, u_max, nu_max, dt, nsteps):
+    """:func:`_fly` from headings θ, not unit vectors: ``h = (cos θ, sin θ)`` in, ``θ = atan2(h_y, h_x)`` out.
+
+    Compiled, so :func:`fly_circle` and compiled loops that fly a fleet between measurements
+    (:mod:`trajopt.adaptive_interval`) convert the headings with the same functions.
+    """
+    n = heading.shape[0]
+    hx = np.empty(n)
+    hy = np.empty(n)
+    for k in range(n):
+        hx[k] = math.cos(heading[k])
+        hy[k] = math.sin(heading[k])
+    X, Y, HX, HY = _fly(flow_id, theta_true, theta_ctrl, x, y, hx, hy, radius, direction, mode, c0x, c0y, dist,
+                        gain, informed, u_max, nu_max, dt, nsteps)
+    th = np.empty(n)
+    for k in range(n):
+        th[k] = math.atan2(HY[k], HX[k])
+    return X, Y, th
+
+
 def fly_circle(flow_model: str, theta_true: np.ndarray, theta_control: np.ndarray, r: np.ndarray,
                heading: np.ndarray, radius: float, *, center: complex | None = None, distance: float | None = None,
                direction: int = 1, gain: float = 0.1, informed: np.ndarray | None = None,
@@ -280,7 +302,7 @@ def fly_circle(flow_model: str, theta_true: np.ndarray, theta_control: np.ndarra
     (r, heading) : complex positions (n,) and headings θ (n,) after ``nsteps`` RK4 steps.
     """
     r = np.asarray(r, dtype=complex).ravel()
-    h = np.exp(1j * np.asarray(heading, dtype=float).ravel())
+    heading = np.ascontiguousarray(heading, dtype=float).ravel()
     n = r.size
     if center is not None:
         mode, c0x, c0y, dist = MODE_CENTER, float(np.real(center)), float(np.imag(center)), 0.0
@@ -289,11 +311,11 @@ def fly_circle(flow_model: str, theta_true: np.ndarray, theta_control: np.ndarra
     else:
         mode, c0x, c0y, dist = MODE_FREE, 0.0, 0.0, 0.0
     inf = np.ones(n) if informed is None else np.asarray(informed, dtype=float)
-    X, Y, HX, HY = _fly(FLOW_IDS[flow_model], np.asarray(theta_true, dtype=float), np.asarray(theta_control, dtype=float),
-                        np.ascontiguousarray(r.real), np.ascontiguousarray(r.imag), np.ascontiguousarray(h.real),
-                        np.ascontiguousarray(h.imag), float(radius), float(direction), mode, c0x, c0y, dist,
-                        float(gain), inf, float(u_max), float(nu_max), float(dt), int(nsteps))
-    return X + 1j * Y, np.arctan2(HY, HX)
+    X, Y, th = fly_headings(FLOW_IDS[flow_model], np.asarray(theta_true, dtype=float),
+                            np.asarray(theta_control, dtype=float), np.ascontiguousarray(r.real),
+                            np.ascontiguousarray(r.imag), heading, float(radius), float(direction), mode, c0x, c0y,
+                            dist, float(gain), inf, float(u_max), float(nu_max), float(dt), int(nsteps))
+    return X + 1j * Y, th
 
 
 def kernel_inputs(flow_model, theta, eps, r0, heading0, radius, *, center, distance, direction, gain, informed,

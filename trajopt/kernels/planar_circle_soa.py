@@ -37,7 +37,7 @@ from trajopt.kernels.planar_circle import (
     FLOW_RANKINE, MODE_CENTER, MODE_DISTANCE, STATUS_NONFINITE, STATUS_OK, STATUS_STALLED, kernel_inputs,
 )
 
-__all__ = ["circle_gramians_soa", "DEFAULT_CHUNK"]
+__all__ = ["circle_gramians_soa", "balanced_chunk", "DEFAULT_CHUNK"]
 
 #: candidates per lane block: 64 × 2G = 384 lanes for G = 3 (work arrays ~100 kB, in L2). Measured on
 #: the Fig 5.6 map against chunk = 16 / 48 / 96 / 128 in one process: 64 was fastest (16 is 1.5× slower,
@@ -347,6 +347,20 @@ def _circle_gramians_soa(flow_id, theta, eps, x0, y0, hx0, hy0, radius, directio
     return W, status
 
 
+def balanced_chunk(candidates: int, threads: int) -> int:
+    """Candidates per lane block for a batch: the fewest blocks of at most :data:`DEFAULT_CHUNK`, in a
+    multiple of ``threads`` blocks of (nearly) equal size.
+
+    A candidate's Gramian does not depend on its block (every lane is integrated on its own), so
+    this only decides how the work is dealt to the threads: eight candidates on two threads run
+    as two blocks of four instead of one block of eight on one thread.
+    """
+    threads = max(1, int(threads))
+    blocks = max(1, math.ceil(candidates / DEFAULT_CHUNK))
+    blocks = threads * math.ceil(blocks / threads)
+    return max(1, math.ceil(candidates / blocks))
+
+
 def circle_gramians_soa(
     flow_model: str,
     theta: np.ndarray,
@@ -366,13 +380,16 @@ def circle_gramians_soa(
     nsteps: int = 1500,
     stall_speed: float = 1e-3,
     stall_time: float = np.inf,
-    chunk: int = DEFAULT_CHUNK,
+    chunk: int | None = None,
     split_kinks: bool = False,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Empirical Gramians (2.15) of the flow parameters for a batch of circle formations, lane-parallel.
 
     Same parameters, returns and statuses as :func:`trajopt.kernels.planar_circle.circle_gramians`,
-    plus ``chunk``: candidates per lane block (``chunk · 2G`` lanes), and ``split_kinks``: split
+    plus ``chunk``: candidates per lane block (``chunk · 2G`` lanes; by default
+    :func:`balanced_chunk`: at most :data:`DEFAULT_CHUNK`, and the blocks a multiple of the
+    threads, so a small batch still runs on every thread; the split kernel's own default with
+    ``split_kinks``), and ``split_kinks``: split
     every RK4 step at the ``r_max`` kink of (3.34) and the saturations of (3.62)/(3.77) with
     :func:`trajopt.kernels.planar_circle_split.circle_gramians_split` (one vehicle, Rankine flow
     only; fourth order through those points instead of first/second), with that kernel's
@@ -390,13 +407,15 @@ def circle_gramians_soa(
     within 16 ulp of ``numpy.power`` for ``ρ/r_max ≤ 100`` and ``μ ≤ 1``; everything else is the
     same arithmetic as the reference kernel up to operation order.
     """
-    if int(chunk) < 1:
+    if chunk is not None and int(chunk) < 1:
         raise ValueError(f"chunk must be a positive number of candidates, got {chunk}")
     if split_kinks:
         return circle_gramians_split(
             flow_model, theta, eps, r0, heading0, radius, center=center, distance=distance, direction=direction,
             gain=gain, informed=informed, u_max=u_max, nu_max=nu_max, dt=dt, nsteps=nsteps, stall_speed=stall_speed,
-            stall_time=stall_time, chunk=chunk)
+            stall_time=stall_time, **({} if chunk is None else {"chunk": int(chunk)}))
+    if chunk is None:
+        chunk = balanced_chunk(np.atleast_2d(np.asarray(r0)).shape[0], nb.get_num_threads())
     return _circle_gramians_soa(*kernel_inputs(
         flow_model, theta, eps, r0, heading0, radius, center=center, distance=distance, direction=direction,
         gain=gain, informed=informed, u_max=u_max, nu_max=nu_max, dt=dt, nsteps=nsteps, stall_speed=stall_speed,
