@@ -14,6 +14,8 @@ from trajopt import adaptive
 from trajopt.adaptive_interval import NONFINITE_MEASUREMENT, NONFINITE_STATE, OK, run_interval
 from trajopt.errors import ProblemValueError
 from trajopt.estimation import Grid, GridFilter, GridHistory, RankineLikelihood
+from trajopt.estimation._linear_kernels import subtract_quadratic, subtract_quadratic_max
+from trajopt.estimation._posterior_kernels import _max_and_nans
 from trajopt.flows import RankineVortex
 from trajopt.flows.rankine import rankine_profile, rankine_velocity_at
 from trajopt.kernels.planar_circle import fly_circle
@@ -184,3 +186,21 @@ def test_gramians_do_not_depend_on_the_blocks():
     assert np.all(s1 == 0) and np.all(np.isfinite(w1)) and np.all(w1[:, 0, 0] > 0)
     np.testing.assert_array_equal(w1, w2)
     np.testing.assert_array_equal(s1, s2)
+
+
+def test_the_one_pass_update_equals_the_copy_the_quadratic_and_the_max():
+    rng = np.random.default_rng(6)
+    src = rng.normal(0.0, 50.0, (7, 5, 4))
+    src[0, 0, 0], src[1, 2, 3] = -np.inf, np.nan
+    theta, a, b = rng.uniform(0, 1, 5), rng.normal(size=(7, 4)), rng.uniform(0, 2, (7, 4))
+    for case in ("clean", "nan"):
+        s = src.copy()
+        if case == "clean":
+            s[1, 2, 3] = 3.0
+        want = s.copy()
+        subtract_quadratic(want, theta, a, b, 0.7)
+        got = np.empty_like(s)
+        top, nans = subtract_quadratic_max(s, got, theta, a, b, 0.7)
+        np.testing.assert_array_equal(got, want)
+        assert (top, nans) == _max_and_nans(want.reshape(-1))
+        assert nans == (case == "nan") and top == np.nanmax(want)

@@ -11,7 +11,10 @@ functions the general interfaces call — :func:`~trajopt.kernels.planar_circle.
 (:meth:`~trajopt.flows.RankineVortex.velocity`), the Rankine likelihood's statistics and quadratic
 (:meth:`~trajopt.estimation.RankineLikelihood.accumulate`) and the filter's normalisation — in the
 same order on the same numbers, so it gives the missions of one step at a time bit for bit
-(``tests/test_adaptive_speed.py``).
+(``tests/test_adaptive_speed.py``). One change of order that keeps the numbers: the copy of the
+log-masses, the likelihood's quadratic and the normalisation's search for the largest value are
+one pass over the grid (:func:`~trajopt.estimation._linear_kernels.subtract_quadratic_max`)
+instead of three.
 """
 
 from __future__ import annotations
@@ -22,8 +25,8 @@ import numba as nb
 import numpy as np
 
 from trajopt.estimation import GridFilter, RankineLikelihood
-from trajopt.estimation._linear_kernels import subtract_quadratic
-from trajopt.estimation._posterior_kernels import log_normalise_mode, log_normalise_mode_dense
+from trajopt.estimation._linear_kernels import subtract_quadratic, subtract_quadratic_max
+from trajopt.estimation._posterior_kernels import log_normalise_mode_after_max, log_normalise_mode_dense
 from trajopt.estimation.rankine_likelihood import rankine_statistics
 from trajopt.flows.rankine import rankine_velocity_at
 from trajopt.kernels.planar_circle import FLOW_RANKINE, MODE_DISTANCE, fly_headings
@@ -84,12 +87,14 @@ def _steps(count, truth, estimate, x, y, heading, radius, distance, gain, inform
             meas[i] = rankine_velocity_at(X[i], Y[i], truth[0], truth[1], truth[2]) + noise[k, i]
             if not (np.isfinite(meas[i].real) and np.isfinite(meas[i].imag)):
                 return k, NONFINITE_MEASUREMENT, 0, updates
-        scratch[:] = logp
         c = rankine_statistics(z, meas, half_wr, half_wi, radii, mu_nodes, table, a_buf, b_buf)
-        subtract_quadratic(scratch.reshape((n_r, n_v, n_mu)), v_nodes, a_buf, b_buf, c)
-        if sparse:
-            top, nans, mode = log_normalise_mode(scratch, prob, shape, marg_scratch, active)
+        if sparse:  # the copy, the quadratic and the normalisation's first pass in one pass over the grid
+            top, nans = subtract_quadratic_max(logp.reshape((n_r, n_v, n_mu)), scratch.reshape((n_r, n_v, n_mu)),
+                                               v_nodes, a_buf, b_buf, c)
+            top, nans, mode = log_normalise_mode_after_max(scratch, top, nans, prob, shape, marg_scratch, active)
         else:
+            scratch[:] = logp
+            subtract_quadratic(scratch.reshape((n_r, n_v, n_mu)), v_nodes, a_buf, b_buf, c)
             top, nans, mode = log_normalise_mode_dense(scratch, prob, shape, marg_scratch)
         if nans > 0:
             return k, NAN_LIKELIHOOD, nans, updates

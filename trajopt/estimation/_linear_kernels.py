@@ -78,3 +78,31 @@ def subtract_quadratic(
             tt = t * t
             for ll in range(n_post):
                 out[i, j, ll] -= c - t2 * a[i, ll] + tt * b[i, ll]
+
+
+@numba.njit(cache=True, nogil=True)
+def subtract_quadratic_max(
+    src: np.ndarray, out: np.ndarray, theta: np.ndarray, a: np.ndarray, b: np.ndarray, c: float
+) -> tuple[float, int]:  # pragma: no cover - compiled
+    """``out = src - (c - 2 theta[j] a[i, l] + theta[j]**2 b[i, l])`` for ``src, out`` (I, J, L), in one pass.
+
+    Also returns what the normalisation's first pass finds: the largest value of ``out`` that is
+    not NaN (``-inf`` if none) and the number of NaNs. The values are those of copying ``src`` to
+    ``out`` and calling :func:`subtract_quadratic`, bit for bit.
+    """
+    n_pre, n_lin, n_post = out.shape
+    top = -np.inf
+    nans = 0
+    for i in range(n_pre):
+        for j in range(n_lin):
+            t = theta[j]
+            t2 = 2.0 * t
+            tt = t * t
+            for ll in range(n_post):
+                v = src[i, j, ll] - (c - t2 * a[i, ll] + tt * b[i, ll])
+                out[i, j, ll] = v
+                if v != v:
+                    nans += 1
+                elif v > top:
+                    top = v
+    return top, nans

@@ -36,8 +36,20 @@ def log_normalise_mode(
     :func:`log_normalise_mode_dense`'s bit for bit. Where more than ``DENSE_FRACTION`` of the
     cells are above the cutoff the dense passes finish the work.
     """
-    n = buf.size
     top, nans = _max_and_nans(buf)
+    return log_normalise_mode_after_max(buf, top, nans, prob, shape, marginals, active)
+
+
+@numba.njit(cache=True, nogil=True)
+def log_normalise_mode_after_max(
+    buf: np.ndarray, top: float, nans: int, prob: np.ndarray, shape: np.ndarray, marginals: np.ndarray,
+    active: np.ndarray
+) -> tuple[float, int, int]:  # pragma: no cover - compiled
+    """:func:`log_normalise_mode` given the largest non-NaN value ``top`` of ``buf`` and its NaN count.
+
+    For loops that find both while writing ``buf`` (:func:`subtract_quadratic_max`).
+    """
+    n = buf.size
     if nans > 0 or not np.isfinite(top):
         return top, nans, -1
     na = 0
