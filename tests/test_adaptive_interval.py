@@ -188,7 +188,7 @@ def test_gramians_do_not_depend_on_the_blocks():
     np.testing.assert_array_equal(s1, s2)
 
 
-def test_the_one_pass_update_equals_the_copy_the_quadratic_and_the_max():
+def test_the_one_pass_update_is_the_quadratic_and_the_max():
     rng = np.random.default_rng(6)
     src = rng.normal(0.0, 50.0, (7, 5, 4))
     src[0, 0, 0], src[1, 2, 3] = -np.inf, np.nan
@@ -197,8 +197,10 @@ def test_the_one_pass_update_equals_the_copy_the_quadratic_and_the_max():
         s = src.copy()
         if case == "clean":
             s[1, 2, 3] = 3.0
-        want = s.copy()
-        subtract_quadratic(want, theta, a, b, 0.7)
+        want = s - (0.7 - 2.0 * theta[None, :, None] * a[:, None, :] + theta[None, :, None] ** 2 * b[:, None, :])
+        inplace = s.copy()
+        subtract_quadratic(inplace, theta, a, b, 0.7)
+        np.testing.assert_array_equal(inplace, want)
         got = np.empty_like(s)
         top, nans = subtract_quadratic_max(s, got, theta, a, b, 0.7)
         np.testing.assert_array_equal(got, want)

@@ -70,14 +70,7 @@ def subtract_quadratic(
     out: np.ndarray, theta: np.ndarray, a: np.ndarray, b: np.ndarray, c: float
 ) -> None:  # pragma: no cover - compiled
     """``out[i, j, l] -= c - 2 theta[j] a[i, l] + theta[j]**2 b[i, l]`` for ``out`` (I, J, L)."""
-    n_pre, n_lin, n_post = out.shape
-    for i in range(n_pre):
-        for j in range(n_lin):
-            t = theta[j]
-            t2 = 2.0 * t
-            tt = t * t
-            for ll in range(n_post):
-                out[i, j, ll] -= c - t2 * a[i, ll] + tt * b[i, ll]
+    subtract_quadratic_max(out, out, theta, a, b, c)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -87,8 +80,8 @@ def subtract_quadratic_max(
     """``out = src - (c - 2 theta[j] a[i, l] + theta[j]**2 b[i, l])`` for ``src, out`` (I, J, L), in one pass.
 
     Also returns what the normalisation's first pass finds: the largest value of ``out`` that is
-    not NaN (``-inf`` if none) and the number of NaNs. The values are those of copying ``src`` to
-    ``out`` and calling :func:`subtract_quadratic`, bit for bit.
+    not NaN (``-inf`` if none) and the number of NaNs. ``src`` may be ``out`` (then it is
+    :func:`subtract_quadratic`).
     """
     n_pre, n_lin, n_post = out.shape
     top = -np.inf
