@@ -396,13 +396,27 @@ def test_history_records_every_step():
     filt = GridFilter(grid)
     lik = GaussianLikelihood(lambda p: p[0] + p[1], 0.1)
     hist = GridHistory(grid)
+    maps, means = [], []
     for t in range(5):
-        filt.update(lik, 0.8)
+        filt.update(lik, 0.8 + 0.05 * t)
         hist.record(filt, t * 0.5)
+        maps.append(filt.map_estimate())
+        means.append(filt.mean())
     assert len(hist) == 5
     assert hist.marginal("a").shape == (5, 21)
     np.testing.assert_allclose(hist.marginal("b")[-1], filt.marginal("b"))
-    assert hist.estimates("map")["a"].shape == (5,)
+    for name in grid.names:  # the record's estimates are the filter's at each step
+        np.testing.assert_array_equal(hist.estimates("map")[name], [m[name] for m in maps])
+        np.testing.assert_allclose(hist.estimates("mean")[name], [m[name] for m in means], rtol=1e-14)
+    assert hist.times == [0.0, 0.5, 1.0, 1.5, 2.0]
+    # the same steps appended as one block
+    block = GridHistory(grid)
+    block.extend(np.array([hist._all_rows()[k] for k in range(5)]), np.concatenate(hist._modes), hist.times)
+    for kind in ("map", "mean"):
+        for name, v in block.estimates(kind).items():
+            np.testing.assert_array_equal(v, hist.estimates(kind)[name])
+    with pytest.raises(ProblemValueError, match="marginals"):
+        block.extend(np.zeros((2, 31)), np.zeros(2, dtype=int), [0.0, 1.0])
     xr = pytest.importorskip("xarray")
     ds = hist.to_dataset()
     assert isinstance(ds, xr.Dataset)
