@@ -108,7 +108,8 @@ def test_bad_options_exit_2_with_one_line_naming_the_option(args, option, capsys
     assert not any(tmp_path.iterdir())
 
 
-def test_an_unreachable_scheduler_is_one_line(capsys, tmp_path):
+def test_an_unreachable_scheduler_is_one_line(capsys, tmp_path, monkeypatch):
+    monkeypatch.setattr(sys.modules["trajopt.sweep"], "SCHEDULER_TIMEOUT", "2s")  # the shipped 10 s, shortened for the test
     assert main(["sweep", "rankine_circle_center", "--grid", "flow.v_max=0.5", "--backend", "dask",
                  "--scheduler", "tcp://127.0.0.1:9", "--out", str(tmp_path / "s.nc")]) == 2
     assert "--scheduler" in _one_line_error(capsys)

@@ -176,6 +176,10 @@ def cap_workers(n_jobs: int, tasks: int, *, cores: int | None = None, where: str
     return max(1, min(cores if n_jobs == -1 else n_jobs, cores, max(tasks, 1)))
 
 
+#: how long ``--scheduler ADDRESS`` is tried before the sweep stops with a one-line error
+SCHEDULER_TIMEOUT = "10s"
+
+
 @contextmanager
 def dask_client(scheduler: str | None, n_workers: int) -> Iterator[Any]:
     """A ``distributed.Client``: to ``scheduler`` (an address), else on a LocalCluster started here.
@@ -188,7 +192,7 @@ def dask_client(scheduler: str | None, n_workers: int) -> Iterator[Any]:
     ------
     ProblemValueError
         ``--backend`` when ``distributed`` is not installed; ``--scheduler`` when the address
-        cannot be reached.
+        cannot be reached within :data:`SCHEDULER_TIMEOUT`.
     """
     try:
         from distributed import Client, LocalCluster
@@ -196,7 +200,7 @@ def dask_client(scheduler: str | None, n_workers: int) -> Iterator[Any]:
         raise ProblemValueError("--backend", "dask needs the distributed package (pip install 'dask[distributed]')") from None
     if scheduler:
         try:
-            client = Client(scheduler, timeout="10s")
+            client = Client(scheduler, timeout=SCHEDULER_TIMEOUT)
         except (OSError, TimeoutError, ValueError) as exc:
             raise ProblemValueError("--scheduler", f"cannot reach a Dask scheduler at {scheduler}: {exc}") from None
         try:
