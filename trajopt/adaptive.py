@@ -867,7 +867,6 @@ class _ClosedLoop:
                 trajectory.append(r.copy())
                 times.append(self.t)
 
-
     def _compiled_interval(self, center_distance: float, radius: float, noise: NDArray, store_stride: int,
                            trajectory: list, times: list) -> None:
         """:meth:`interval` as one compiled loop (:func:`~trajopt.adaptive_interval.run_interval`)."""

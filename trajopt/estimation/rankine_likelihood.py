@@ -114,8 +114,9 @@ class RankineLikelihood(LinearGaussianLikelihood):
         k = half_wr.size
         a_out = np.empty(self._table.shape)
         b_out = np.empty(self._table.shape)
-        c = rankine_statistics(np.ascontiguousarray(z).reshape(k), np.ascontiguousarray(m, dtype=np.complex128).reshape(k),
-                        half_wr, half_wi, self._radii, self._mu, self._table, a_out, b_out)
+        c = rankine_statistics(np.ascontiguousarray(z).reshape(k),
+                               np.ascontiguousarray(m, dtype=np.complex128).reshape(k),
+                               half_wr, half_wi, self._radii, self._mu, self._table, a_out, b_out)
         return float(c), a_out.reshape(self._sub), b_out.reshape(self._sub)
 
 
