@@ -118,9 +118,10 @@ def test_fig_5_13_radii_larger_than_in_moderate_flow(strong, strong_file_moderat
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured on the shipped model (20 missions): every mission settles at "
-                                       "χ = (22, 22), mean |c0|/r_max = 0.733 from iteration 2 on, not 1 ± 0.1")
 def test_fig_5_13_mean_centre_tends_to_r_max(strong):
+    """Holds on the shipped code (20 missions: every one settles at χ = (28, 30), mean |c0|/r_max = 0.93),
+    but by round-off: which of (28, 30) and (22, 22) (0.73, the outcome before the velocity became one
+    compiled function) wins is decided by ulps (:func:`test_strong_vortex_steady_scores_are_decided_by_round_off`)."""
     last = _chi(strong)[:, -1, 0]
     assert abs(last.mean() - FIG_5_13["center_over_r_max"]) <= FIG_5_13["center_tolerance"], last.mean()
 
@@ -144,3 +145,39 @@ def test_fig_5_9_spread_of_the_centre_shrinks_with_iteration():
     slack = 2.0 / np.sqrt(2 * (MISSIONS - 1))  # relative standard error of a sample std, ×2
     assert np.all(std[1:] <= std[:-1] * (1 + slack) + 1e-12), std
     assert std[0] >= FIG_5_9["first_to_last_spread_ratio_at_least"] * std[-1], std
+
+
+def _xi_under_round_off(name: str, distance: float, radius: float, perturbed: int = 6) -> np.ndarray:
+    """The steady score (5.5) of one candidate under the true estimate, its start headings moved by
+    at most 2 ulp (``perturbed`` patterns, seeded) — the size of a change of libm or of operation order."""
+    from trajopt.formations import formation_gramians
+    from trajopt.gramian import metric
+
+    m = load_problem(f"problems/{name}.toml").mission()
+    est = np.array(m.truth.params, dtype=float)
+    flow = RankineVortex(*est)
+    r0, h0, _ = start_on_circle(flow, np.array([1j * distance]), np.array([radius]), m.fleet.n)
+    steps = np.random.default_rng(0).integers(-2, 3, (perturbed, h0.shape[1]))
+    steps[0] = 0
+    h = h0 + steps * np.spacing(np.abs(h0))
+    w, status = formation_gramians(flow, est, m.scoring.perturbation * np.abs(est), np.repeat(r0, perturbed, axis=0),
+                                   h, np.full(perturbed, radius), distance=np.full(perturbed, distance),
+                                   gain=m.steering.gain, u_max=m.fleet.u_max, nu_max=m.steering.nu_max,
+                                   horizon=m.scoring.gramian_horizon, dt=m.dt)
+    assert np.all(status == 0)
+    return metric(w, m.scoring.metric)
+
+
+def test_strong_vortex_steady_scores_are_decided_by_round_off():
+    """Why Fig 5.13's settling point is not a reproducible number (README, "Claims").
+
+    In the strong vortex (v_max = 1.2 above the vehicles' unit speed) the perturbed closed loops of
+    the two circles the missions settle on, χ = (22, 22) and (28, 30), are so sensitive that moving
+    the start headings by 2 ulp moves ξ by more than 10 %: which of the two wins is decided by
+    round-off. In the moderate vortex the Fig 5.8 optimum's ξ does not move by 1e-6.
+    """
+    for distance, radius in ((22.0, 22.0), (28.0, 30.0)):
+        xi = _xi_under_round_off("adaptive_strong", distance, radius)
+        assert xi.max() > 1.1 * xi.min(), (distance, radius, xi)
+    xi = _xi_under_round_off("adaptive_moderate", 28.0, 10.0)
+    assert xi.max() < (1 + 1e-6) * xi.min(), xi
