@@ -206,3 +206,11 @@ def test_the_one_pass_update_is_the_quadratic_and_the_max():
         np.testing.assert_array_equal(got, want)
         assert (top, nans) == _max_and_nans(want.reshape(-1))
         assert nans == (case == "nan") and top == np.nanmax(want)
+
+
+def test_a_likelihood_on_another_grid_is_refused(grid):
+    other = Grid({n: a for n, a in zip(grid.names, grid.axes)})
+    r, heading, _ = _start()
+    with pytest.raises(ProblemValueError, match="likelihood"):
+        run_interval(GridFilter(grid), RankineLikelihood(other, 0.05), TRUTH, TRUTH, r, heading,
+                     np.zeros((2, 5), complex), **KW)

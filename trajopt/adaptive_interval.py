@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
+from trajopt.errors import ProblemValueError
 from trajopt.estimation import GridFilter, RankineLikelihood
 from trajopt.estimation._linear_kernels import subtract_quadratic, subtract_quadratic_max
 from trajopt.estimation._posterior_kernels import log_normalise_mode_after_max, log_normalise_mode_dense
@@ -142,13 +143,18 @@ def run_interval(filt: GridFilter, likelihood: RankineLikelihood, truth: np.ndar
     IntervalSteps
         The steps done, with their record; ``status`` says why the loop stopped early, if it did.
 
+    Raises
+    ------
+    ProblemValueError
+        ``likelihood`` if it is not on the filter's own three-axis grid.
+
     Notes
     -----
     Table 1, steps 1–3, with (3.77), (4.32), (2.22)–(2.25) and (2.23).
     """
     grid = filt.grid
     if likelihood.grid is not grid or grid.ndim != 3:
-        raise ValueError("the likelihood must be on the filter's (r_max, v_max, mu) grid")
+        raise ProblemValueError("likelihood", "must be on the filter's own (r_max, v_max, mu) grid")
     count, n = noise.shape
     half_wr, half_wi, radii, mu_nodes, table, v_nodes = likelihood.compiled_terms(n)
     logp, scratch, prob, marg, marg_scratch, shape, active = filt.kernel_buffers()
