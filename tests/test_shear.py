@@ -320,7 +320,8 @@ def test_splay_law_is_unit_invariant():
     assert dimensionless_gain(si.gain, SPLAY_SPEED, SPLAY_RADIUS) == pytest.approx(0.7)
 
 
-def test_splay_gain_sweep_fig45_horizon():
+@pytest.mark.parametrize("seed", [0, pytest.param(1, marks=pytest.mark.slow)])  # a second start in the slow run
+def test_splay_gain_sweep_fig45_horizon(seed):
     """Why Figs 4.5/4.6 use K̂_γ = K_γ s0 |ω0|⁻¹ = 1 and not K_γ = 1e-4 s/m² (K̂_γ = 86).
 
     On (4.15) over the 3 h of the problem files the splay spacing is reached at K̂_γ = 1
@@ -332,19 +333,18 @@ def test_splay_gain_sweep_fig45_horizon():
     phase = PhasePotential(n)
     informed = np.arange(n) < 3
     horizon = 10_800.0
-    for seed in (0, 1):
-        errors, potentials = {}, {}
-        for k_hat, dt in ((1.0, 5.0), (86.0, 1.5)):
-            law = SplaySteering(radius=SPLAY_RADIUS, gain=k_hat / (SPLAY_SPEED * SPLAY_RADIUS), phase=phase,
-                                informed=informed, nu_max=np.inf)
-            (_, g), pot = _fly_splay_ideal(law, horizon, dt, seed=seed)
-            assert np.all(np.diff(pot) <= 1e-9 * pot[0])  # Ṡ_c ≤ 0 (4.28)
-            errors[k_hat], potentials[k_hat] = phase_spacing_error(g), phase.value(g)
-        # measured: 0.010 / 0.011 rad at K̂ = 1, 0.64 / 0.72 rad at K̂ = 86 (the error oscillates with a
-        # period of hours there, so another start can pass closer: 0.13 rad for seed 2)
-        assert errors[1.0] < 0.1
-        assert errors[86.0] > 0.3
-        assert potentials[86.0] > 1000 * potentials[1.0]
+    errors, potentials = {}, {}
+    for k_hat, dt in ((1.0, 5.0), (86.0, 1.5)):
+        law = SplaySteering(radius=SPLAY_RADIUS, gain=k_hat / (SPLAY_SPEED * SPLAY_RADIUS), phase=phase,
+                            informed=informed, nu_max=np.inf)
+        (_, g), pot = _fly_splay_ideal(law, horizon, dt, seed=seed)
+        assert np.all(np.diff(pot) <= 1e-9 * pot[0])  # Ṡ_c ≤ 0 (4.28)
+        errors[k_hat], potentials[k_hat] = phase_spacing_error(g), phase.value(g)
+    # measured: 0.010 / 0.011 rad at K̂ = 1, 0.64 / 0.72 rad at K̂ = 86 for seeds 0 / 1 (the error
+    # oscillates with a period of hours there, so another start can pass closer: 0.13 rad for seed 2)
+    assert errors[1.0] < 0.1
+    assert errors[86.0] > 0.3
+    assert potentials[86.0] > 1000 * potentials[1.0]
     assert dimensionless_gain(1e-4, SPLAY_SPEED, SPLAY_RADIUS) == pytest.approx(85.75, rel=1e-3)
 
 

@@ -222,23 +222,27 @@ class FormationSelection:
         bad = [p for p in self.observability.observed if p not in names]
         if bad:
             raise ProblemValueError("observability.observed", f"unknown parameter(s) {', '.join(bad)}; the {self.flow.model} flow has {', '.join(names)}")
-        n = round(self.observability.horizon / self.simulation.dt)
-        if abs(n * self.simulation.dt - self.observability.horizon) > 1e-9 * self.observability.horizon:
-            raise ProblemValueError("simulation.dt", f"must divide observability.horizon = {self.observability.horizon}")
+        horizon = self.observability.horizon
+        if not _divides(self.simulation.dt, horizon):
+            raise ProblemValueError("simulation.dt", f"must divide observability.horizon = {horizon}")
         step = self.simulation.split_step
         if step is not None and self.simulation.engine == "fused_split":
             if not self.split_applies("fused_split"):
                 raise ProblemValueError("simulation.split_step", "applies to the split kernel only: one vehicle on "
                                                                  "circles in a Rankine vortex")
-            n = round(self.observability.horizon / step)
-            if abs(n * step - self.observability.horizon) > 1e-9 * self.observability.horizon:
-                raise ProblemValueError("simulation.split_step", f"must divide observability.horizon = "
-                                                                 f"{self.observability.horizon}, got {step}")
+            if not _divides(step, horizon):
+                raise ProblemValueError("simulation.split_step", f"must divide observability.horizon = {horizon}, "
+                                                                 f"got {step}")
 
     def split_applies(self, engine: str) -> bool:
         """Whether ``engine`` scores this problem with the split kernel (one vehicle, Rankine, circles)."""
         return (engine == "fused_split" and self.flow.model == "rankine" and self.vehicles.n == 1
                 and self.formation.family == "circle")
+
+    def scoring_step(self, engine: str) -> float:
+        """The RK4 step candidates are scored with by ``engine``: ``split_step`` where the split kernel
+        scores them (:meth:`split_applies`), ``dt`` otherwise."""
+        return self.simulation.step_of(engine) if self.split_applies(engine) else self.simulation.dt
 
     # --- the problem protocol used by solvers ------------------------------------------
     @property
@@ -284,7 +288,7 @@ class FormationSelection:
         eps = self.observability.perturbation * np.abs(theta)
         eps = np.where(eps > 0, eps, self.observability.perturbation)
         engine = engine or self.simulation.engine
-        step = self.simulation.step_of(engine) if self.split_applies(engine) else self.simulation.dt
+        step = self.scoring_step(engine)
         kw = dict(direction=sign, gain=self.steering.gain, u_max=self.vehicles.u_max, nu_max=self.steering.nu_max,
                   horizon=self.observability.horizon, dt=step)
         law = "distance" if self.steering.law == "distance" else "center"
@@ -315,9 +319,15 @@ class FormationSelection:
         """Fields that a report states next to the results."""
         return {"flow": self.flow.__dict__, "perturbation": self.observability.perturbation,
                 "horizon": self.observability.horizon, "dt": self.simulation.dt,
-                "scoring_step": self.simulation.step_of(self.simulation.engine) if self.split_applies(self.simulation.engine)
-                else self.simulation.dt, "engine": self.simulation.engine, "n": self.vehicles.n,
+                "scoring_step": self.scoring_step(self.simulation.engine), "engine": self.simulation.engine,
+                "n": self.vehicles.n,
                 "steering": self.steering.__dict__}
+
+
+def _divides(step: float, horizon: float) -> bool:
+    """Whether ``step`` divides ``horizon`` into whole steps (to 1e-9 relative)."""
+    n = round(horizon / step)
+    return n >= 1 and abs(n * step - horizon) <= 1e-9 * horizon
 
 
 def pattern_subset(center_distance: np.ndarray, radius: np.ndarray, r_max: float) -> np.ndarray:
