@@ -17,17 +17,9 @@ reports the 1-minute load average before and after it: the machine may be shared
 from __future__ import annotations
 
 import dataclasses
-import os
 import time
 
-from trajopt.bench import benchmark
-
-
-def _load() -> float:
-    try:
-        return round(os.getloadavg()[0], 2)
-    except OSError:  # pragma: no cover - not available on this platform
-        return float("nan")
+from trajopt.bench.core import benchmark, load_average
 
 
 def _timed_mission(mission, seed: int, **path) -> tuple[float, float, object]:
@@ -58,7 +50,7 @@ def adaptive_mission() -> dict:
     mission = problem.mission()
     direct = dataclasses.replace(mission, estimator=dataclasses.replace(mission.estimator, update="direct"))
     warm = load_problem("adaptive_moderate", ["algorithm.duration=150.0"]).mission()
-    load_before = _load()
+    load_before = load_average()
     for m in (warm, dataclasses.replace(warm, estimator=dataclasses.replace(warm.estimator, update="direct"))):
         _timed_mission(m, seed)
         _timed_mission(m, seed, **_REFERENCE)
@@ -76,7 +68,7 @@ def adaptive_mission() -> dict:
             "same_estimates": same_ref["same_estimates"] and same_direct["same_estimates"],
             "evaluations": fast.evaluations, "optimisations": int(len(fast.chi)), "vehicles": mission.fleet.n,
             "search": f"{mission.candidates.search} (stride {mission.candidates.stride})",
-            "load_average_1min": [load_before, _load()], "problem": "problems/adaptive_moderate.toml"}
+            "load_average_1min": [load_before, load_average()], "problem": "problems/adaptive_moderate.toml"}
 
 
 @benchmark("adaptive_mission_cpu")
@@ -92,7 +84,7 @@ def adaptive_mission_cpu(missions: int = 8) -> dict:
     warm = load_problem("adaptive_montecarlo", ["algorithm.duration=150.0"]).mission()
     run_mission(warm, seeds[0])
     run_mission(warm, seeds[0], **_REFERENCE)
-    load_before = _load()
+    load_before = load_average()
     out = {}
     for name, path in (("fast", {}), ("reference", _REFERENCE)):
         SHARED_SCORES.clear()
@@ -107,7 +99,7 @@ def adaptive_mission_cpu(missions: int = 8) -> dict:
             "baseline": "run_mission(reference=True, shared_scores=False), same missions, same process",
             "wall_seconds_per_mission": out["fast_wall"], "baseline_wall_seconds_per_mission": out["reference_wall"],
             "missions": len(seeds), "same_formations_and_estimates": bool(same),
-            "load_average_1min": [load_before, _load()], "problem": "problems/adaptive_montecarlo.toml"}
+            "load_average_1min": [load_before, load_average()], "problem": "problems/adaptive_montecarlo.toml"}
 
 
 def _montecarlo(missions: int, warm_up: int = 0) -> dict:
@@ -118,14 +110,14 @@ def _montecarlo(missions: int, warm_up: int = 0) -> dict:
     if warm_up:  # the same two workers (joblib reuses them) start, load the kernels and score the truth once
         solve(load_problem("adaptive_montecarlo", [f"montecarlo.missions={warm_up}", f"algorithm.seed={10_000}"]),
               n_jobs=2, cache_dir="")
-    load_before = _load()
+    load_before = load_average()
     t0 = time.perf_counter()
     result = solve(problem, n_jobs=2, cache_dir="")
     seconds = time.perf_counter() - t0
     return {"measured_seconds": seconds, "measured_missions": missions,
             "mission_seconds_mean": sum(r.seconds for r in result.details) / len(result.details),
             "mission_cpu_seconds_mean": sum(r.cpu_seconds for r in result.details) / len(result.details),
-            "load_average_1min": [load_before, _load()], "problem": "problems/adaptive_montecarlo.toml"}
+            "load_average_1min": [load_before, load_average()], "problem": "problems/adaptive_montecarlo.toml"}
 
 
 @benchmark("montecarlo_400")

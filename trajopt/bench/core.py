@@ -9,7 +9,7 @@ import sys
 import time
 from collections.abc import Callable
 
-__all__ = ["benchmark", "best_time", "REGISTRY", "machine", "run_entry"]
+__all__ = ["benchmark", "best_time", "REGISTRY", "machine", "run_entry", "load_average"]
 
 #: entry name -> function returning a JSON-serialisable dict
 REGISTRY: dict[str, Callable[[], dict]] = {}
@@ -76,7 +76,7 @@ def machine() -> dict:
     }
 
 
-def _load() -> float | None:
+def load_average() -> float | None:
     """The one-minute load average (``None`` where the platform has none)."""
     try:
         return round(os.getloadavg()[0], 2)
@@ -108,11 +108,11 @@ def run_entry(name: str) -> dict:
     larger one's peak too; run one entry per process (``trajopt bench NAME``) for its own peak.
     Entries that fan out to worker processes add their workers' peaks themselves where they know them.
     """
-    before = _load()
+    before = load_average()
     cpu0 = time.process_time()
     report = dict(REGISTRY[name]())
     report["entry_cpu_seconds"] = time.process_time() - cpu0
-    report["entry_load_average_1min"] = [before, _load()]
+    report["entry_load_average_1min"] = [before, load_average()]
     report["peak_rss_mb"] = _peak_rss_mb()
     children = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
     if children:

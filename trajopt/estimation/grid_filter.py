@@ -25,6 +25,12 @@ from trajopt.estimation.motion import BOUNDARIES, propagate_log_density
 __all__ = ["GridFilter", "GridHistory"]
 
 
+def _marginal_bounds(shape: Sequence[int]) -> list[tuple[int, int]]:
+    """Where each axis's 1-D marginal lies in the row of all marginals, one axis after another."""
+    ends = np.cumsum(np.asarray(shape, dtype=np.int64))
+    return [(int(e - n), int(e)) for e, n in zip(ends, shape)]
+
+
 class GridFilter:
     """Grid-based recursive Bayesian filter over a parameter grid.
 
@@ -76,7 +82,7 @@ class GridFilter:
         self._shape = np.array(grid.shape, dtype=np.int64)
         self._marg = np.empty(int(self._shape.sum()))
         self._marg_scratch = np.empty_like(self._marg)
-        self._marg_bounds = [(int(a), int(b)) for a, b in zip(np.cumsum(self._shape) - self._shape, np.cumsum(self._shape))]
+        self._marg_bounds = _marginal_bounds(grid.shape)
         self.n_updates = 0
         self.set_prior(prior=prior, log_prior=log_prior)
 
@@ -454,8 +460,7 @@ class GridHistory:
         self.times: list[float] = []
         self._rows: list[np.ndarray] = []  # blocks (K, sum of axis lengths) of marginal rows
         self._modes: list[np.ndarray] = []  # blocks (K,) of flat mode indices
-        self._bounds = [(int(a), int(b)) for a, b in zip(np.cumsum(grid.shape) - np.array(grid.shape),
-                                                          np.cumsum(grid.shape))]
+        self._bounds = _marginal_bounds(grid.shape)
 
     def record(self, filt: GridFilter, t: float | None = None) -> None:
         """Append the filter's 1-D marginals, MAP and mean (``t`` defaults to the step count)."""
