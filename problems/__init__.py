@@ -12,16 +12,16 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from problems.adaptive import STUDY as ADAPTIVE
-from problems.formation import STUDY as FORMATION
-from problems.lateral_line_loop import STUDY as LATERAL_LINE_LOOP
-from problems.levelset_guidance import STUDY as LEVELSET_GUIDANCE
-from problems.registry import Study
-from problems.sensor import STUDY as SENSOR
-from problems.shear import STUDY as SHEAR
-from problems.wake_guidance import STUDY as WAKE_GUIDANCE
-from problems.wake_observability import STUDY as WAKE_OBSERVABILITY
-from problems.spec import apply_overrides, build, read_toml
+from trajopt.problems.adaptive import STUDY as ADAPTIVE
+from trajopt.problems.formation import STUDY as FORMATION
+from trajopt.problems.lateral_line_loop import STUDY as LATERAL_LINE_LOOP
+from trajopt.problems.levelset_guidance import STUDY as LEVELSET_GUIDANCE
+from trajopt.problems.registry import Study
+from trajopt.problems.sensor import STUDY as SENSOR
+from trajopt.problems.shear import STUDY as SHEAR
+from trajopt.problems.wake_guidance import STUDY as WAKE_GUIDANCE
+from trajopt.problems.wake_observability import STUDY as WAKE_OBSERVABILITY
+from trajopt.problems.spec import apply_overrides, build, read_toml
 from trajopt.errors import ProblemTypeError, ProblemValueError
 
 __all__ = ["STUDIES", "Study", "study_of", "load_problem", "problem_from_table", "problem_files", "resolve_problem_file", "PROBLEM_DIR"]

@@ -1,6 +1,6 @@
 """The study registry entry: what a study declares about itself, once.
 
-Each study package under ``problems/`` defines ``STUDY = Study(...)``; ``problems.STUDIES``
+Each study package under ``problems/`` defines ``STUDY = Study(...)``; ``trajopt.problems.STUDIES``
 collects them, and ``load_problem``, ``trajopt run``, ``trajopt list``, the report writer and
 the benchmarks read it.
 """
@@ -31,13 +31,13 @@ class Study:
     name : str
         The ``study`` key of its problem files.
     problem : type
-        Its frozen problem dataclass (built from a problem file by :func:`problems.spec.build`).
+        Its frozen problem dataclass (built from a problem file by :func:`trajopt.problems.spec.build`).
     validate : callable
         ``validate(result) -> trajopt.verdict.Validation``.
     figures : callable
         ``figures(result, out_dir) -> list[(caption, path)]``.
     methods : tuple of str
-        The solver methods that apply (names in :data:`solvers.METHODS`); the first is the default.
+        The solver methods that apply (names in :data:`trajopt.solvers.METHODS`); the first is the default.
     summary : str
         One line for ``trajopt list``.
     """

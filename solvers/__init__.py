@@ -1,12 +1,12 @@
 """Solver back-ends behind one entry point, ``solve(problem, method=..., **options) -> Result``.
 
-Solvers work on the problem protocols of :mod:`solvers.protocols` and never import a concrete
+Solvers work on the problem protocols of :mod:`trajopt.solvers.protocols` and never import a concrete
 study. :data:`METHODS` is the one table: for each method name, the back-end to call for each
 protocol it serves. Back-ends import their heavy optional libraries (CasADi, cvxpy, Pyomo)
-inside the call, so importing :mod:`solvers` stays cheap.
+inside the call, so importing :mod:`trajopt.solvers` stays cheap.
 
 Every back-end takes keyword-only options, parsed into its frozen options dataclass
-(:mod:`solvers.options`): an unknown option is a :class:`trajopt.errors.UnknownOptionError`, a
+(:mod:`trajopt.solvers.options`): an unknown option is a :class:`trajopt.errors.UnknownOptionError`, a
 bad value a :class:`trajopt.errors.ProblemValueError` naming it. A back-end failure is a status
 with a message (:class:`trajopt.errors.BackendError` becomes ``solver_error``); programming
 errors surface as the exceptions they are.
@@ -16,20 +16,20 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from solvers.convex import solve_convex
-from solvers.greedy import solve_greedy
-from solvers.grid import solve_grid
-from solvers.guidance import solve_guidance
-from solvers.ipopt import solve_ipopt
-from solvers.levelset import solve_levelset
-from solvers.milp import solve_milp
-from solvers.mission import solve_mission
-from solvers.parallel import solve_parallel
-from solvers.protocols import (GridProblem, GuidanceProblem, LevelSetProblem, MissionProblem, ScenarioProblem,
+from trajopt.solvers.convex import solve_convex
+from trajopt.solvers.greedy import solve_greedy
+from trajopt.solvers.grid import solve_grid
+from trajopt.solvers.guidance import solve_guidance
+from trajopt.solvers.ipopt import solve_ipopt
+from trajopt.solvers.levelset import solve_levelset
+from trajopt.solvers.milp import solve_milp
+from trajopt.solvers.mission import solve_mission
+from trajopt.solvers.parallel import solve_parallel
+from trajopt.solvers.protocols import (GridProblem, GuidanceProblem, LevelSetProblem, MissionProblem, ScenarioProblem,
                                SubsetProblem)
-from solvers.result import Result, Status
-from solvers.scenario import solve_scenario
-from solvers.subset import solve_subset_enumeration
+from trajopt.solvers.result import Result, Status
+from trajopt.solvers.scenario import solve_scenario
+from trajopt.solvers.subset import solve_subset_enumeration
 from trajopt.errors import BackendError, ProblemValueError, SolverFailure
 
 __all__ = ["solve", "Result", "Status", "METHODS", "backend_for", "GridProblem", "SubsetProblem", "MissionProblem", "ScenarioProblem",
@@ -68,8 +68,8 @@ def solve(problem, method: str | None = None, *, raise_on_failure: bool = False,
 
     Parameters
     ----------
-    problem : a study from :mod:`problems`
-        Anything satisfying the protocol the method needs (:mod:`solvers.protocols`).
+    problem : a study from :mod:`trajopt.problems`
+        Anything satisfying the protocol the method needs (:mod:`trajopt.solvers.protocols`).
     method : str, optional
         A name in :data:`METHODS` that applies to the problem.
     raise_on_failure : bool

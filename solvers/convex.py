@@ -1,12 +1,12 @@
 """Convex relaxation of sensor selection (cvxpy), rounding, refinement and a certified gap.
 
-1. Relax the 0/1 selection to the polytope of ``solvers.subset.Polytope`` (``0 ≤ z ≤ 1``,
+1. Relax the 0/1 selection to the polytope of ``trajopt.solvers.subset.Polytope`` (``0 ≤ z ≤ 1``,
    ``Σ z = N`` per group, pair variables for pressure differences) and maximise the concave
    utility of the Gramian ``W(z)`` (7.18): ``log det W`` (D-optimal), ``λ_min(W)``
    (E-optimal; also for ξ = 1/λ_min), ``−tr W⁻¹`` (A-optimal), the trace or one diagonal
    element — at one operating point, in the worst case, or summed over an envelope.
 2. Round: the N largest ``z`` of each group; refine by greedy exchanges
-   (``solvers.greedy.swap_refine``); keep the better of that and greedy + swaps from scratch.
+   (``trajopt.solvers.greedy.swap_refine``); keep the better of that and greedy + swaps from scratch.
 3. Certify: the tangent planes of the utility at the relaxed point (and at the design) are
    maximised over the polytope by an LP — the Frank–Wolfe bound for log det (zero gap at
    the relaxation's optimum), ``vᵀW(z)v`` with the bottom eigenvector for λ_min — giving a
@@ -21,11 +21,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from solvers.greedy import certify, greedy_indices, swap_refine
-from solvers.options import Options, flag, non_negative_int, positive_float
-from solvers.protocols import SubsetProblem
-from solvers.result import Result, Status
-from solvers.subset import Polytope, prepare_relaxation
+from trajopt.solvers.greedy import certify, greedy_indices, swap_refine
+from trajopt.solvers.options import Options, flag, non_negative_int, positive_float
+from trajopt.solvers.protocols import SubsetProblem
+from trajopt.solvers.result import Result, Status
+from trajopt.solvers.subset import Polytope, prepare_relaxation
 from trajopt.errors import ProblemTypeError, ProblemValueError
 from trajopt.lateral_line import DesignGramians
 
@@ -62,7 +62,7 @@ class ConvexOptions(Options):
         Exchanges of the swap refinement (>= 0).
     regularisation : float
         Ridge (> 0) that ranks greedy moves while the Gramian is singular
-        (:func:`solvers.greedy.greedy_indices`).
+        (:func:`trajopt.solvers.greedy.greedy_indices`).
     verbose : bool
         Print the conic solver's log.
     """
@@ -98,7 +98,7 @@ def _expressions(design: DesignGramians, poly: Polytope, x) -> list:
     """The per-point concave utility expressions of W(x) (cvxpy).
 
     The metric is the design's, or its surrogate with the same maximiser
-    (:meth:`trajopt.metrics.Metric.relaxed`: ξ → λ_min in the worst case). Each point's matrix
+    (:meth:`trajopt.observability.metrics.Metric.relaxed`: ξ → λ_min in the worst case). Each point's matrix
     is conditioned by its own typical size ``c_k`` (``W_k = c_k Ŵ_k``) and the utility written
     in ``Ŵ_k`` through the metric's scaling, ``u(c Ŵ) = a(c) u(Ŵ) + b(c)``: ``log det W =
     log det Ŵ + G log c``, ``λ_min(W) = c λ_min(Ŵ)``, ``tr W⁻¹ = tr Ŵ⁻¹ / c`` — the same

@@ -6,8 +6,8 @@ Swap refinement then exchanges one chosen sensor for one unchosen sensor of the 
 the best exchange first, until no exchange improves (a 1-swap local optimum). Every move is
 scored on the additive Gramians (7.18) in one vectorised batch.
 
-The returned design carries the certificate of ``solvers.subset.linearisation_bound`` taken
-at the design itself (a weaker bound than at the relaxed optimum of ``solvers.convex``).
+The returned design carries the certificate of ``trajopt.solvers.subset.linearisation_bound`` taken
+at the design itself (a weaker bound than at the relaxed optimum of ``trajopt.solvers.convex``).
 """
 
 from __future__ import annotations
@@ -17,10 +17,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from solvers.options import Options, flag, non_negative_int, positive_float
-from solvers.protocols import SubsetProblem
-from solvers.result import Result, Status
-from solvers.subset import Polytope, certificate_stats, design_of, linearisation_bound
+from trajopt.solvers.options import Options, flag, non_negative_int, positive_float
+from trajopt.solvers.protocols import SubsetProblem
+from trajopt.solvers.result import Result, Status
+from trajopt.solvers.subset import Polytope, certificate_stats, design_of, linearisation_bound
 from trajopt.lateral_line import DesignGramians
 
 __all__ = ["solve_greedy", "GreedyOptions", "greedy_indices", "swap_refine", "certify", "STATUS_MAP"]
@@ -232,7 +232,7 @@ def certify(design: DesignGramians, points: list[np.ndarray], objective: float, 
     """Certificate of ``objective`` from tangent planes at ``points`` (lifted 0/1 or fractional).
 
     The design is scaled to a unit typical Gramian for the LP; the returned ``stats`` are in
-    the metric's own units (see :func:`solvers.subset.certificate_stats`).
+    the metric's own units (see :func:`trajopt.solvers.subset.certificate_stats`).
     """
     scale = design.reference_scale()
     sd = design.scaled(1.0 / scale)

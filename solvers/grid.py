@@ -7,8 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from solvers.options import Options
-from solvers.result import Result, Status
+from trajopt.solvers.options import Options
+from trajopt.solvers.result import Result, Status
 from trajopt.errors import CANDIDATE_BUDGET, check_budget
 
 __all__ = ["solve_grid", "GridOptions", "mesh", "assemble", "check_candidates", "evaluate_in_chunks"]
@@ -48,7 +48,7 @@ def evaluate_in_chunks(problem, pts: dict[str, np.ndarray]) -> tuple[dict[str, n
     :data:`CHUNK_SECONDS` each let an interrupt stop the search within about that time. Each
     candidate is evaluated independently, so the values equal one call on all of them.
     """
-    from trajopt.sweep import progress_bar
+    from trajopt.parallel import progress_bar
 
     m = len(next(iter(pts.values()))) if pts else 0
     parts: list[tuple[dict[str, np.ndarray], np.ndarray]] = []
@@ -107,7 +107,7 @@ def solve_grid(problem, **options) -> Result:
 
     Parameters
     ----------
-    problem : solvers.protocols.GridProblem
+    problem : trajopt.solvers.protocols.GridProblem
     **options
         None are accepted (:class:`GridOptions`).
     """

@@ -1,6 +1,6 @@
 """Guidance by IPOPT through CasADi: open-loop horizon plans, or the receding-horizon law in closed loop.
 
-The back-end of ``method="ipopt"`` for a :class:`solvers.protocols.GuidanceProblem`. It builds
+The back-end of ``method="ipopt"`` for a :class:`trajopt.solvers.protocols.GuidanceProblem`. It builds
 the horizon NLP (2.6)/(6.14) once on the problem's cost map
 (:class:`trajopt.guidance.HorizonPlanner`) and then
 
@@ -13,7 +13,7 @@ the horizon NLP (2.6)/(6.14) once on the problem's cost map
   the planning solves and their failures.
 
 IPOPT's ``return_status`` strings map to :class:`Status` through :data:`GUIDANCE_STATUS`
-(:data:`solvers.ipopt.IPOPT_STATUS` plus the planner's own strings); the strings themselves stay
+(:data:`trajopt.solvers.ipopt.IPOPT_STATUS` plus the planner's own strings); the strings themselves stay
 in ``stats``.
 """
 
@@ -26,10 +26,10 @@ from typing import Any
 
 import numpy as np
 
-from solvers.ipopt import IPOPT_STATUS
-from solvers.options import Options, flag, positive_int
-from solvers.protocols import GuidanceProblem
-from solvers.result import Result, Status
+from trajopt.solvers.ipopt import IPOPT_STATUS
+from trajopt.solvers.options import Options, flag, positive_int
+from trajopt.solvers.protocols import GuidanceProblem
+from trajopt.solvers.result import Result, Status
 from trajopt import progress
 
 __all__ = ["solve_guidance", "GuidanceOptions", "GUIDANCE_STATUS", "guidance_status", "spline_values", "PlanRun",
@@ -228,7 +228,7 @@ def solve_guidance(problem: GuidanceProblem, **options) -> Result:
 
     Parameters
     ----------
-    problem : solvers.protocols.GuidanceProblem
+    problem : trajopt.solvers.protocols.GuidanceProblem
     **options
         :class:`GuidanceOptions` (defaults: the problem's horizon ``max_iter`` and its
         ``solver.warm_start``).

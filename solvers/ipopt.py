@@ -15,9 +15,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from solvers.grid import mesh
-from solvers.options import Options, positive_float
-from solvers.result import Result, Status
+from trajopt.solvers.grid import mesh
+from trajopt.solvers.options import Options, positive_float
+from trajopt.solvers.result import Result, Status
 from trajopt import progress
 from trajopt.errors import ProblemTypeError, ProblemValueError
 
@@ -145,7 +145,7 @@ def solve_ipopt(problem, **options) -> Result:
 
     Parameters
     ----------
-    problem : solvers.protocols.GridProblem
+    problem : trajopt.solvers.protocols.GridProblem
     **options
         :class:`IpoptOptions`.
     """

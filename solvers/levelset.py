@@ -1,6 +1,6 @@
 """Level-set guidance: a cost-to-go fast-marched once, then the feedback law (2.8)/(6.15) flown.
 
-The back-end of ``method="levelset"`` for a :class:`solvers.protocols.LevelSetProblem`:
+The back-end of ``method="levelset"`` for a :class:`trajopt.solvers.protocols.LevelSetProblem`:
 
 * ``run_kind == "cost_to_go"`` — follows the field from the start to the target
   (:func:`trajopt.levelset.follow_path`); status ``optimal`` when it reaches the target,
@@ -12,9 +12,9 @@ The back-end of ``method="levelset"`` for a :class:`solvers.protocols.LevelSetPr
   ``final_estimate``, ``filter_convergence_time``, ``control_effort``, ``slot_miss``) and the
   law's compute time per command;
 * ``run_kind == "comparison"`` — flies the seeds of the problem (``seeded(seed)``) by both laws
-  (the receding-horizon one by :func:`solvers.guidance.solve_guidance` on its
+  (the receding-horizon one by :func:`trajopt.solvers.guidance.solve_guidance` on its
   ``receding_problem()``), the
-  seeds in parallel through :func:`trajopt.sweep.parallel_map`, and reduces every run to
+  seeds in parallel through :func:`trajopt.parallel.parallel_map`, and reduces every run to
   :func:`loop_metrics`. Each run depends only on its seed, so the results do not depend on
   ``n_jobs`` (compute times aside).
 """
@@ -29,9 +29,9 @@ from typing import Any
 import numpy as np
 from scipy.interpolate import RegularGridInterpolator
 
-from solvers.options import Options, flag, n_jobs_field
-from solvers.protocols import LevelSetProblem
-from solvers.result import Result, Status
+from trajopt.solvers.options import Options, flag, n_jobs_field
+from trajopt.solvers.protocols import LevelSetProblem
+from trajopt.solvers.result import Result, Status
 from trajopt import progress
 
 __all__ = ["solve_levelset", "LevelSetOptions", "TimedFeedback", "loop_metrics", "fly_seed", "LAWS",
@@ -94,7 +94,7 @@ def loop_metrics(history: Any, target: np.ndarray, log_xi: tuple[np.ndarray, np.
 
     Parameters
     ----------
-    history : trajopt.wake_tracking.WakeTrackingHistory
+    history : trajopt.wake.tracking.WakeTrackingHistory
     target : ndarray, shape (2,)
     log_xi : (y, z, table)
         The cost grid and log ξ (ny, nz).
@@ -155,7 +155,7 @@ def fly_seed(item: tuple[Any, int, str, bool]) -> dict:
         receding-horizon law), ``cycle`` (the cycle's length, s) and the traces ``times``,
         ``truth``, ``estimate`` (K+1, 2) for the figures.
     """
-    from solvers.guidance import solve_guidance
+    from trajopt.solvers.guidance import solve_guidance
 
     base, seed, law, warm_start = item
     problem = base.seeded(seed)
@@ -262,7 +262,7 @@ def comparison_table(runs: list[dict]) -> dict:
 
 
 def _comparison(problem: LevelSetProblem, opts: LevelSetOptions, stats: dict, t0: float) -> Result:
-    from trajopt.sweep import parallel_map
+    from trajopt.parallel import parallel_map
 
     backend = problem.comparison.backend or None
     items = [(problem, seed, law, opts.warm_start) for seed in problem.seeds() for law in LAWS]
@@ -292,7 +292,7 @@ def solve_levelset(problem: LevelSetProblem, **options) -> Result:
 
     Parameters
     ----------
-    problem : solvers.protocols.LevelSetProblem
+    problem : trajopt.solvers.protocols.LevelSetProblem
     **options
         :class:`LevelSetOptions` (defaults: the problem's ``comparison.n_jobs`` and
         ``solver.warm_start``).

@@ -19,8 +19,8 @@ MILP's bound — an upper bound on every configuration, since every cut majorise
 meets the best true utility found. Cuts at an integer point make that point exact, so the
 loop ends after finitely many rounds with a certified optimum.
 
-The parts: :mod:`solvers.milp_model` (the Pyomo model and its HiGHS solver),
-:mod:`solvers.milp_cuts` (the cuts of each metric's concave form), and here the loop with its
+The parts: :mod:`trajopt.solvers.milp_model` (the Pyomo model and its HiGHS solver),
+:mod:`trajopt.solvers.milp_cuts` (the cuts of each metric's concave form), and here the loop with its
 state (:class:`LoopState`), the status table and the result.
 """
 
@@ -30,16 +30,16 @@ import time
 from dataclasses import dataclass
 
 
-from solvers.greedy import greedy_indices, swap_refine
-from solvers.milp_cuts import CutGenerator
-from solvers.milp_model import CutModel, MilpRound
-from solvers.options import Options, flag, positive_float, positive_int
-from solvers.protocols import SubsetProblem
-from solvers.result import Result, Status
-from solvers.subset import Polytope, certificate_stats, prepare_relaxation
+from trajopt.solvers.greedy import greedy_indices, swap_refine
+from trajopt.solvers.milp_cuts import CutGenerator
+from trajopt.solvers.milp_model import CutModel, MilpRound
+from trajopt.solvers.options import Options, flag, positive_float, positive_int
+from trajopt.solvers.protocols import SubsetProblem
+from trajopt.solvers.result import Result, Status
+from trajopt.solvers.subset import Polytope, certificate_stats, prepare_relaxation
 from trajopt import progress
 from trajopt.lateral_line import DesignGramians
-from trajopt.metrics import Metric
+from trajopt.observability.metrics import Metric
 
 __all__ = ["solve_milp", "MilpOptions", "LoopState", "STATUS_MAP", "termination_status"]
 

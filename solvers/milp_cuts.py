@@ -3,7 +3,7 @@
 A concave per-point utility ``u_k(W_k(z))`` is majorised by every tangent plane
 ``u_k(W_k(ẑ)) + ⟨∂u_k, W_k(z) − W_k(ẑ)⟩``; ``W`` is linear in the lifted point (7.18), so each
 plane is a linear cut ``t_k ≤ a + c·x``. How the cuts are generated follows the metric's
-concave form (:attr:`trajopt.metrics.Metric.form`):
+concave form (:attr:`trajopt.observability.metrics.Metric.form`):
 
 * ``"eigen"`` (λ_min): ``vᵀ W_k(z) v ≥ t_k`` over unit directions ``v`` — a fixed fan at every
   operating point to start with, then the bottom eigenvector of ``W_k`` at each incumbent, at
@@ -17,8 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from solvers.milp_model import CutModel
-from solvers.subset import Polytope, supergradients
+from trajopt.solvers.milp_model import CutModel
+from trajopt.solvers.subset import Polytope, supergradients
 from trajopt.lateral_line import DesignGramians
 
 __all__ = ["direction_fan", "CutGenerator"]
@@ -43,13 +43,13 @@ def _bottom_eigen(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 class CutGenerator:
-    """Adds the cuts of ``design``'s utility to a :class:`~solvers.milp_model.CutModel`.
+    """Adds the cuts of ``design``'s utility to a :class:`~trajopt.solvers.milp_model.CutModel`.
 
     Parameters
     ----------
     design : DesignGramians
         The (scaled) design whose metric the cuts majorise — the relaxed metric
-        (:meth:`trajopt.metrics.Metric.relaxed`), e.g. λ_min for ξ in the worst case.
+        (:meth:`trajopt.observability.metrics.Metric.relaxed`), e.g. λ_min for ξ in the worst case.
     poly : Polytope
     model : CutModel
     """

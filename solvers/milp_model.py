@@ -1,7 +1,7 @@
 """The mixed-integer model of the cutting-plane loop (Pyomo, solved by HiGHS through ``appsi``).
 
 Variables: the binaries ``z`` of every group, the continuous pair products ``y`` (exact under
-the McCormick inequalities of :class:`solvers.subset.Polytope` for binary ``z``) and one
+the McCormick inequalities of :class:`trajopt.solvers.subset.Polytope` for binary ``z``) and one
 epigraph variable ``t_k`` per operating point. The objective is ``Σ_k t_k`` (or ``min_k t_k``
 for the worst case); cuts ``t_k ≤ a + c·x`` are added between rounds and the persistent
 interface re-solves warm.
@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from solvers.subset import Polytope
+from trajopt.solvers.subset import Polytope
 
 __all__ = ["CutModel", "MilpRound"]
 

@@ -1,9 +1,9 @@
 """Run adaptive missions (Table 1): one, or a seeded Monte Carlo over joblib/dask workers.
 
-The back-end of ``method="mission"`` for any :class:`solvers.protocols.MissionProblem`: it flies
-``problem.mission()`` once per seed of ``problem.seeds()`` with :func:`trajopt.adaptive.run_mission`
-and returns the missions as a :class:`~solvers.result.Result`. A Monte Carlo runs through
-:func:`trajopt.sweep.parallel_map` (its resume cache is ``cache_dir``); the result does not depend
+The back-end of ``method="mission"`` for any :class:`trajopt.solvers.protocols.MissionProblem`: it flies
+``problem.mission()`` once per seed of ``problem.seeds()`` with :func:`trajopt.adaptive.mission.run_mission`
+and returns the missions as a :class:`~trajopt.solvers.result.Result`. A Monte Carlo runs through
+:func:`trajopt.parallel.parallel_map` (its resume cache is ``cache_dir``); the result does not depend
 on the number of workers or the backend. Tables and statistics of the missions are the study's
 to draw (its validation and figures).
 """
@@ -17,13 +17,13 @@ from dataclasses import dataclass
 import numpy as np
 import xarray as xr
 
-from solvers.options import Options, n_jobs_field, one_of
-from solvers.protocols import MissionProblem
-from solvers.result import Result, Status
+from trajopt.solvers.options import Options, n_jobs_field, one_of
+from trajopt.solvers.protocols import MissionProblem
+from trajopt.solvers.result import Result, Status
 from trajopt import progress
-from trajopt.adaptive import Mission, MissionResult, MissionSummary, run_mission
+from trajopt.adaptive.mission import Mission, MissionResult, MissionSummary, run_mission
 from trajopt.errors import ProblemTypeError
-from trajopt.sweep import parallel_map
+from trajopt.parallel import parallel_map
 
 __all__ = ["solve_mission", "MissionOptions", "mission_summary", "BACKENDS"]
 
@@ -108,7 +108,7 @@ def solve_mission(problem: MissionProblem, **options) -> Result:
 
     Parameters
     ----------
-    problem : solvers.protocols.MissionProblem
+    problem : trajopt.solvers.protocols.MissionProblem
     **options
         :class:`MissionOptions` (defaults: the problem's ``solver.n_jobs``, ``.backend``,
         ``.cache_dir``).
@@ -117,9 +117,9 @@ def solve_mission(problem: MissionProblem, **options) -> Result:
     -------
     Result
         One mission: ``x`` the last formation, ``objective`` its metric, ``map`` the metric over
-        the candidates per optimisation, ``details`` the :class:`~trajopt.adaptive.MissionResult`.
+        the candidates per optimisation, ``details`` the :class:`~trajopt.adaptive.mission.MissionResult`.
         A Monte Carlo: ``x`` the median last formation, ``details`` the list of
-        :class:`~trajopt.adaptive.MissionSummary` in seed order.
+        :class:`~trajopt.adaptive.mission.MissionSummary` in seed order.
     """
     spec = getattr(problem, "solver", None)
     opts = MissionOptions.parse("solve(method='mission')", options, n_jobs=getattr(spec, "n_jobs", None),

@@ -8,11 +8,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from solvers.grid import assemble, check_candidates, mesh
-from solvers.options import Options, n_jobs_field, one_of, positive_int
-from solvers.result import Result
+from trajopt.solvers.grid import assemble, check_candidates, mesh
+from trajopt.solvers.options import Options, n_jobs_field, one_of, positive_int
+from trajopt.solvers.result import Result
 from trajopt.errors import ProblemValueError
-from trajopt.sweep import parallel_map
+from trajopt.parallel import parallel_map
 
 __all__ = ["solve_parallel", "ParallelOptions", "BACKENDS"]
 
@@ -58,7 +58,7 @@ def solve_parallel(problem, **options) -> Result:
 
     Parameters
     ----------
-    problem : solvers.protocols.GridProblem
+    problem : trajopt.solvers.protocols.GridProblem
     **options
         :class:`ParallelOptions` (``n_jobs`` defaults to the problem's ``solver.n_jobs``).
     """

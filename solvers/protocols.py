@@ -1,7 +1,7 @@
 """What each family of back-ends needs from a problem, declared as protocols.
 
 Solvers work on these and never import a concrete study. ``solve`` picks the back-end whose
-protocol the problem satisfies (:data:`solvers.METHODS`).
+protocol the problem satisfies (:data:`trajopt.solvers.METHODS`).
 
 * :class:`GridProblem` — a decision grid and a vectorised evaluation (``grid``, ``parallel``,
   ``ipopt``);
@@ -65,7 +65,7 @@ class SubsetProblem(Protocol):
 class MissionProblem(Protocol):
     """An adaptive-sampling mission (Table 1), or a seeded Monte Carlo of missions.
 
-    ``mission()`` returns the built mission (:class:`trajopt.adaptive.Mission`), ``seeds()`` the
+    ``mission()`` returns the built mission (:class:`trajopt.adaptive.mission.Mission`), ``seeds()`` the
     seeds of the missions to fly (one for a single mission).
     """
 
@@ -123,7 +123,7 @@ class ScenarioProblem(Protocol):
     """A closed-loop scenario flown as specified, with no design variable to choose (``simulate``).
 
     ``simulate()`` runs the scenario (truth, sensors, estimator, feedback law) for every seed of
-    the problem and returns a :class:`solvers.scenario.ScenarioOutcome`; the study's validation
+    the problem and returns a :class:`trajopt.solvers.scenario.ScenarioOutcome`; the study's validation
     then holds the run to its verdict (convergence, bounds, estimate error).
     """
 

@@ -64,7 +64,7 @@ def _jsonable(v: Any) -> Any:
 
 @dataclass(frozen=True)
 class Result:
-    """Outcome of ``solvers.solve``.
+    """Outcome of ``trajopt.solvers.solve``.
 
     Attributes
     ----------

@@ -2,9 +2,9 @@
 
 Some studies ask whether a feedback law with an estimator in the loop does what the theory
 says (rheotaxis, station-holding, speed regulation in shear flow) rather than which design is
-best. Their problems satisfy :class:`solvers.protocols.ScenarioProblem`: ``simulate()`` flies
+best. Their problems satisfy :class:`trajopt.solvers.protocols.ScenarioProblem`: ``simulate()`` flies
 the scenario and returns a :class:`ScenarioOutcome`, which this back-end turns into the one
-:class:`~solvers.result.Result` type (status ``feasible``: the run completed; the study's
+:class:`~trajopt.solvers.result.Result` type (status ``feasible``: the run completed; the study's
 validation verdict decides whether it did what it should).
 """
 
@@ -14,9 +14,9 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
-from solvers.options import Options
-from solvers.protocols import ScenarioProblem
-from solvers.result import Result, Status
+from trajopt.solvers.options import Options
+from trajopt.solvers.protocols import ScenarioProblem
+from trajopt.solvers.result import Result, Status
 from trajopt import progress
 
 __all__ = ["ScenarioOutcome", "ScenarioOptions", "solve_scenario"]

@@ -1,9 +1,9 @@
 """Sensor subset selection: the shared core and exhaustive enumeration.
 
-The subset back-ends (this module's :func:`solve_subset_enumeration`, ``solvers.greedy``,
-``solvers.convex``, ``solvers.milp``) work on a :class:`solvers.protocols.SubsetProblem` (or a
+The subset back-ends (this module's :func:`solve_subset_enumeration`, ``trajopt.solvers.greedy``,
+``trajopt.solvers.convex``, ``trajopt.solvers.milp``) work on a :class:`trajopt.solvers.protocols.SubsetProblem` (or a
 :class:`trajopt.lateral_line.DesignGramians` directly): groups of candidate sensors, the
-information each candidate (or candidate pair) adds, a :class:`trajopt.metrics.Metric` and an
+information each candidate (or candidate pair) adds, a :class:`trajopt.observability.metrics.Metric` and an
 aggregation over operating points. What a metric means — its sense, utility, supergradient,
 convex form, scaling and units — is read from the Metric, never from its name. This module
 holds what the back-ends share:
@@ -29,12 +29,12 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from solvers.options import Options, positive_int
-from solvers.protocols import SubsetProblem
-from solvers.result import Result, Status
+from trajopt.solvers.options import Options, positive_int
+from trajopt.solvers.protocols import SubsetProblem
+from trajopt.solvers.result import Result, Status
 from trajopt.errors import ProblemTypeError, ProblemValueError
 from trajopt.lateral_line import DesignGramians
-from trajopt.metrics import METRICS, Metric
+from trajopt.observability.metrics import METRICS, Metric
 
 if TYPE_CHECKING:
     from scipy import sparse
@@ -112,7 +112,7 @@ def prepare_relaxation(problem, where: str) -> tuple[DesignGramians, float, Desi
 
 def supergradients(design: DesignGramians, w: np.ndarray) -> np.ndarray | None:
     """``∂u_k/∂W`` of the per-point utilities at Gramians ``w`` (K, G, G) (see
-    :meth:`trajopt.metrics.Metric.supergradient`), or None where one has none there."""
+    :meth:`trajopt.observability.metrics.Metric.supergradient`), or None where one has none there."""
     g = design.metric.supergradient(w, design.rtol)
     return None if np.isnan(g).any() else g
 
@@ -342,7 +342,7 @@ def certificate_stats(design: DesignGramians, objective: float, bound_utility: f
         The design's objective, in the metric's units.
     bound_utility : float
         An upper bound on the aggregated utility of the design scaled by ``1/scale`` — of the
-        design's metric, or of ``on`` (its surrogate, :meth:`trajopt.metrics.Metric.relaxed`).
+        design's metric, or of ``on`` (its surrogate, :meth:`trajopt.observability.metrics.Metric.relaxed`).
     scale, gap_tol : float
 
     Returns

@@ -1,7 +1,20 @@
-"""Test-suite settings: hypothesis draws the same examples on every run (a failure in CI can
-be rerun as it was); ``--hypothesis-profile=explore`` draws new ones."""
+"""Test-suite settings.
 
-from hypothesis import settings
+* The tests import trajopt as installed (``pip install .``, or ``pip install -e .`` to work on
+  it): the checkout's own folder is taken off ``sys.path``, where ``python -m pytest`` puts it,
+  so that ``trajopt.problems`` and ``trajopt.solvers`` resolve as a user's install does.
+* hypothesis draws the same examples on every run (a failure in CI can be rerun as it was);
+  ``--hypothesis-profile=explore`` draws new ones.
+"""
+
+import os
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path[:] = [p for p in sys.path if Path(p or os.curdir).resolve() != ROOT]
+
+from hypothesis import settings  # noqa: E402
 
 settings.register_profile("repeatable", derandomize=True)
 settings.register_profile("explore", derandomize=False)

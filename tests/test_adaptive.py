@@ -6,12 +6,12 @@ import joblib
 import numpy as np
 import pytest
 
-from problems import load_problem
-from problems.adaptive import validate
-from problems.adaptive.summary import montecarlo_statistics, settling_iteration
-from solvers import solve
-from solvers.mission import mission_summary
-from trajopt.adaptive import run_mission, search_formation
+from trajopt.problems import load_problem
+from trajopt.problems.adaptive import validate
+from trajopt.problems.adaptive.summary import montecarlo_statistics, settling_iteration
+from trajopt.solvers import solve
+from trajopt.solvers.mission import mission_summary
+from trajopt.adaptive.mission import run_mission, search_formation
 from trajopt.errors import ProblemValueError
 from trajopt.flows import RankineVortex
 

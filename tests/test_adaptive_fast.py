@@ -12,7 +12,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from trajopt.adaptive import Candidates, GridEstimator, Mission, Scoring, _vortex_prediction, run_mission
+from trajopt.adaptive.mission import Candidates, GridEstimator, Mission, Scoring, _vortex_prediction, run_mission
 from trajopt.errors import ProblemValueError
 from trajopt.estimation import (
     GaussianLikelihood,

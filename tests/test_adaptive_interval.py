@@ -1,4 +1,4 @@
-"""The compiled measurement interval of an adaptive mission (:mod:`trajopt.adaptive_interval`).
+"""The compiled measurement interval of an adaptive mission (:mod:`trajopt.adaptive.interval`).
 
 Whole missions by the compiled loop equal missions flown one step at a time through the general
 interfaces bit for bit (``tests/test_adaptive_speed.py``). Here: the loop's pieces against the
@@ -9,9 +9,9 @@ keeps the updates before it, and the mission raises what the step-by-step path r
 import numpy as np
 import pytest
 
-from problems import load_problem
-from trajopt import adaptive
-from trajopt.adaptive_interval import NONFINITE_MEASUREMENT, NONFINITE_STATE, OK, run_interval
+from trajopt.problems import load_problem
+from trajopt.adaptive import mission as adaptive
+from trajopt.adaptive.interval import NONFINITE_MEASUREMENT, NONFINITE_STATE, OK, run_interval
 from trajopt.errors import ProblemValueError
 from trajopt.estimation import Grid, GridFilter, GridHistory, RankineLikelihood
 from trajopt.estimation._linear_kernels import subtract_quadratic, subtract_quadratic_max

@@ -6,9 +6,9 @@ import math
 import numpy as np
 import pytest
 
-from problems import load_problem
-from solvers import solve
-from trajopt import adaptive
+from trajopt.problems import load_problem
+from trajopt.solvers import solve
+from trajopt.adaptive import mission as adaptive
 from trajopt.control import CircleFormation
 from trajopt.errors import ProblemTypeError, ProblemValueError, UnknownOptionError
 from trajopt.flows import RankineVortex

@@ -1,10 +1,10 @@
 """The adaptive mission's fast paths against the paths they replace (same missions, bit for bit).
 
-* Steady scores shared across missions (:data:`trajopt.adaptive.SHARED_SCORES`): a cached score
+* Steady scores shared across missions (:data:`trajopt.adaptive.mission.SHARED_SCORES`): a cached score
   is the score a fresh computation gives, whichever candidates it was computed with, so missions
   flown with the shared cache equal missions flown without it, in any order; a mission that
   differs in any field a score reads does not see another's scores.
-* The per-step path of a mission (:meth:`trajopt.adaptive._ClosedLoop.interval`, noise drawn
+* The per-step path of a mission (:meth:`trajopt.adaptive.mission._ClosedLoop.interval`, noise drawn
   once per interval, the flow's parameters split once) against one measurement at a time through
   the general interfaces (``run_mission(reference=True)``): the same missions, histories included.
 * The filter's sparse normalisation (:func:`trajopt.estimation._posterior_kernels.log_normalise_mode`)
@@ -18,9 +18,9 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from problems import load_problem
-from trajopt import adaptive
-from trajopt.adaptive import SHARED_SCORES, SteadyScoreCache, run_mission, score_candidates, search_formation
+from trajopt.problems import load_problem
+from trajopt.adaptive import mission as adaptive
+from trajopt.adaptive.mission import SHARED_SCORES, SteadyScoreCache, run_mission, score_candidates, search_formation
 from trajopt.estimation import Grid, GridFilter, RankineLikelihood, _posterior_kernels
 from trajopt.flows import RankineVortex
 

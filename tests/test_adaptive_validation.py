@@ -5,10 +5,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from problems import load_problem
-from problems.adaptive import validate
-from problems.adaptive.validate import ESTIMATE_CELLS, settle_by
-from solvers import Status, solve
+from trajopt.problems import load_problem
+from trajopt.problems.adaptive import validate
+from trajopt.problems.adaptive.validate import ESTIMATE_CELLS, settle_by
+from trajopt.solvers import Status, solve
 
 
 @pytest.fixture(scope="module")

@@ -14,9 +14,9 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from problems import load_problem
-from problems.adaptive import variants
-from trajopt import adaptive
+from trajopt.problems import load_problem
+from trajopt.problems.adaptive import variants
+from trajopt.adaptive import mission as adaptive
 from trajopt.errors import ProblemTypeError, ProblemValueError
 from trajopt.estimation import Grid, GridFilter
 from trajopt.flows import RankineVortex
@@ -220,8 +220,8 @@ def test_table_reports_mean_std_and_settling():
 
 def test_montecarlo_file_states_its_reading():
     """adaptive_montecarlo.toml spells out the reading it ships (the steady score, splay, pooled)."""
-    from problems import resolve_problem_file
-    from problems.spec import read_toml
+    from trajopt.problems import resolve_problem_file
+    from trajopt.problems.spec import read_toml
 
     table = read_toml(resolve_problem_file("adaptive_montecarlo"))
     assert {k: table["algorithm"][k] for k in ("scoring", "placement", "pooling", "estimate")} == \

@@ -15,10 +15,10 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from problems import load_problem
-from problems.spec import GridSpec
-from solvers.grid import check_candidates
-from trajopt.cli import EXIT_INPUT, main
+from trajopt.problems import load_problem
+from trajopt.problems.spec import GridSpec
+from trajopt.solvers.grid import check_candidates
+from trajopt.app.cli import EXIT_INPUT, main
 from trajopt.errors import CANDIDATE_BUDGET, MEMORY_BUDGET, ProblemTypeError, ProblemValueError, TrajoptError
 
 BAD = Path(__file__).parent / "bad_inputs"
@@ -34,14 +34,14 @@ def _expected_field(path: Path) -> str:
 @pytest.fixture(autouse=True)
 def _no_evaluation(monkeypatch):
     """A refused input never reaches the evaluation of a candidate (and so never hangs on one)."""
-    import solvers.grid
-    import solvers.parallel
+    import trajopt.solvers.grid
+    import trajopt.solvers.parallel
 
     def reached(*args, **kwargs):
         raise AssertionError("bad input reached the evaluation")
 
-    monkeypatch.setattr(solvers.grid, "evaluate_in_chunks", reached)
-    monkeypatch.setattr(solvers.parallel, "parallel_map", reached)
+    monkeypatch.setattr(trajopt.solvers.grid, "evaluate_in_chunks", reached)
+    monkeypatch.setattr(trajopt.solvers.parallel, "parallel_map", reached)
 
 
 def _refused(capsys, args: list[str], field: str, tmp_path: Path) -> str:
@@ -186,7 +186,7 @@ def test_candidate_count_is_checked_before_meshing():
 @pytest.mark.parametrize("cells, error", [(("fifty", 25, 25), ProblemTypeError), ((5000, 5000, 5000), ProblemValueError),
                                           ((50, 25), ProblemValueError)])
 def test_adaptive_estimator_built_directly(cells, error):
-    from problems.adaptive.problem import Estimator
+    from trajopt.problems.adaptive.problem import Estimator
 
     with pytest.raises(error) as info:
         Estimator(cells=cells)
@@ -194,7 +194,7 @@ def test_adaptive_estimator_built_directly(cells, error):
 
 
 def test_adaptive_cells_memory_budget_is_the_stated_one():
-    from problems.adaptive.problem import _FILTER_ARRAYS, Estimator
+    from trajopt.problems.adaptive.problem import _FILTER_ARRAYS, Estimator
 
     side = int(round((MEMORY_BUDGET // (8 * _FILTER_ARRAYS)) ** (1 / 3)))
     with pytest.raises(ProblemValueError, match="memory budget") as info:
@@ -204,7 +204,7 @@ def test_adaptive_cells_memory_budget_is_the_stated_one():
 
 @pytest.mark.parametrize("n_random, error", [(10**9, ProblemValueError), (-1, ProblemValueError), (2.5, ProblemTypeError)])
 def test_sensor_validation_built_directly(n_random, error):
-    from problems.sensor.problem import ValidationSpec
+    from trajopt.problems.sensor.problem import ValidationSpec
 
     with pytest.raises(error) as info:
         ValidationSpec(n_random=n_random)

@@ -17,7 +17,7 @@ import pytest
 
 from trajopt.control import CircleFormation, FoliumFormation, ParallelFormation, PolarRose
 from trajopt.errors import ProblemValueError
-from trajopt.feasibility import circle_curve, curve_feasible, spirograph_feasible
+from trajopt.control.feasibility import circle_curve, curve_feasible, spirograph_feasible
 from trajopt.flows import RandomField, RankineVortex, UniformFlow
 from trajopt.simulate import integrate
 from trajopt.vehicles import PlanarParticles, RotatingParticles, course_speed

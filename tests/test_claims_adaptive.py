@@ -14,11 +14,11 @@ import joblib
 import numpy as np
 import pytest
 
-from problems import load_problem
-from trajopt.adaptive import run_mission
-from trajopt.feasibility import circle_feasibility_map
+from trajopt.problems import load_problem
+from trajopt.adaptive.mission import run_mission
+from trajopt.control.feasibility import circle_feasibility_map
 from trajopt.flows import RankineVortex
-from trajopt.formations import start_on_circle
+from trajopt.observability.formations import start_on_circle
 from trajopt.kernels.planar_circle import fly_circle
 
 R_MAX = 30.0
@@ -150,8 +150,8 @@ def test_fig_5_9_spread_of_the_centre_shrinks_with_iteration():
 def _xi_under_round_off(name: str, distance: float, radius: float, perturbed: int = 6) -> np.ndarray:
     """The steady score (5.5) of one candidate under the true estimate, its start headings moved by
     at most 2 ulp (``perturbed`` patterns, seeded) — the size of a change of libm or of operation order."""
-    from trajopt.formations import formation_gramians
-    from trajopt.gramian import metric
+    from trajopt.observability.formations import formation_gramians
+    from trajopt.observability.gramian import metric
 
     m = load_problem(f"problems/{name}.toml").mission()
     est = np.array(m.truth.params, dtype=float)

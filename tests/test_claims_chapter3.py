@@ -5,7 +5,7 @@ boundary, written here from (3.34), (3.40) and (3.42)."""
 import numpy as np
 import pytest
 
-from trajopt.feasibility import spirograph_feasibility_map
+from trajopt.control.feasibility import spirograph_feasibility_map
 from trajopt.flows import RandomField, RankineVortex, UniformFlow
 
 # targets.md, Chapter 3, Fig 3.4

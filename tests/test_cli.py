@@ -7,7 +7,7 @@ import sys
 import pytest
 import xarray as xr
 
-from trajopt.cli import main
+from trajopt.app.cli import main
 
 
 def test_run_writes_the_report(tmp_path):
@@ -48,7 +48,7 @@ def test_set_overrides_change_the_problem(tmp_path):
     (["run", "rankine_circle_center", "--method", "milp"], "solver.method"),
 ])
 def test_bad_input_exits_nonzero_with_one_line(args, needle):
-    proc = subprocess.run([sys.executable, "-m", "trajopt.cli", *args], capture_output=True, text=True)
+    proc = subprocess.run([sys.executable, "-m", "trajopt.app.cli", *args], capture_output=True, text=True)
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and needle in lines[0] and "Traceback" not in proc.stderr
@@ -57,7 +57,7 @@ def test_bad_input_exits_nonzero_with_one_line(args, needle):
 def test_bad_toml_is_one_line(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text("study = \n")
-    proc = subprocess.run([sys.executable, "-m", "trajopt.cli", "run", str(bad)], capture_output=True, text=True)
+    proc = subprocess.run([sys.executable, "-m", "trajopt.app.cli", "run", str(bad)], capture_output=True, text=True)
     assert proc.returncode == 2 and "not valid TOML" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
 
 
@@ -67,7 +67,7 @@ def test_list_shows_shipped_files(capsys):
 
 
 def test_benchmark_entries_are_registered():
-    from trajopt import bench
+    from trajopt.app import bench
 
     names = set(bench.available())
     assert {"rankine_map", "grid_filter_3d", "grid_filter_4d", "particle_filter", "adaptive_mission",
@@ -78,7 +78,7 @@ def test_bench_table_is_generated_from_a_saved_run(tmp_path, capsys, monkeypatch
     """``trajopt bench --json`` then ``--table``: every entry a row with its numbers and the load around it."""
     import json
 
-    from trajopt.bench import core
+    from trajopt.app.bench import core
 
     monkeypatch.setitem(core.REGISTRY, "toy", lambda: {"seconds": 0.5, "cpu_seconds": 0.75, "baseline": "a | loop",
                                                         "baseline_seconds": 2.0, "ratio": 4.0})
@@ -111,15 +111,15 @@ def test_failed_validation_is_a_failed_run(tmp_path, monkeypatch, capsys):
     validation_failed, the failed check on stderr and exit code 3."""
     import dataclasses
 
-    import solvers
-    from solvers.grid import solve_grid
-    from trajopt.cli import EXIT_VALIDATION
+    import trajopt.solvers
+    from trajopt.solvers.grid import solve_grid
+    from trajopt.app.cli import EXIT_VALIDATION
 
     def tampered(problem, **options):
         r = solve_grid(problem, **options)
         return dataclasses.replace(r, objective=r.objective * 0.5)
 
-    monkeypatch.setitem(solvers.METHODS, "grid", ((solvers.GridProblem, tampered),))
+    monkeypatch.setitem(trajopt.solvers.METHODS, "grid", ((trajopt.solvers.GridProblem, tampered),))
     out = tmp_path / "tampered"
     code = main(["run", "rankine_circle_center", "--out", str(out),
                  "--set", "decision.center_distance={start=25.0, stop=30.0, num=2}"])
@@ -132,7 +132,7 @@ def test_failed_validation_is_a_failed_run(tmp_path, monkeypatch, capsys):
 
 
 def test_list_names_the_studies_and_what_each_file_answers(capsys):
-    from problems import STUDIES, problem_files
+    from trajopt.problems import STUDIES, problem_files
 
     assert main(["list"]) == 0
     out = capsys.readouterr().out
@@ -157,7 +157,7 @@ def test_rerun_replaces_the_report_as_a_whole(tmp_path):
 
 
 def test_a_report_that_fails_while_writing_leaves_the_previous_one(tmp_path, monkeypatch):
-    from trajopt.report import writer
+    from trajopt.app.report import writer
 
     out = tmp_path / "kept"
     out.mkdir()
@@ -182,7 +182,7 @@ def test_a_report_that_fails_while_writing_leaves_the_previous_one(tmp_path, mon
 
 def test_a_name_resolves_from_the_current_directory_first(tmp_path, monkeypatch, capsys):
     """An edited copy in ./problems/ wins over the installed file, and the run says which it used."""
-    from problems import PROBLEM_DIR
+    from trajopt.problems import PROBLEM_DIR
 
     local = tmp_path / "problems"
     local.mkdir()
@@ -224,7 +224,7 @@ class _Terminal:
 
 
 def test_parallel_map_keeps_input_order_and_draws_a_bar_on_a_terminal(monkeypatch):
-    from trajopt.sweep import parallel_map
+    from trajopt.parallel import parallel_map
 
     term = _Terminal()
     monkeypatch.setattr(sys, "stderr", term)
@@ -233,7 +233,7 @@ def test_parallel_map_keeps_input_order_and_draws_a_bar_on_a_terminal(monkeypatc
 
 
 def test_no_bar_off_a_terminal_or_when_quiet(monkeypatch, capsys):
-    from trajopt.sweep import parallel_map, set_progress
+    from trajopt.parallel import parallel_map, set_progress
 
     assert parallel_map(_slow_square, range(4), n_jobs=2, backend="loky", desc="missions") == [0, 1, 4, 9]
     assert capsys.readouterr().err == ""  # pytest's stderr is not a terminal
@@ -253,7 +253,7 @@ def test_quiet_run_writes_nothing_on_stderr(tmp_path, capsys):
     captured = capsys.readouterr()
     assert code == 0 and captured.err == ""
     assert "trajopt: solving formation_selection" in captured.out
-    from trajopt.sweep import _PROGRESS
+    from trajopt.parallel import _PROGRESS
 
     assert _PROGRESS["enabled"] is True  # --quiet holds for its own run only
 

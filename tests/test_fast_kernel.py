@@ -19,8 +19,8 @@ import numpy as np
 import pytest
 
 from trajopt.flows import RankineVortex, UniformFlow
-from trajopt.formations import formation_gramians, start_on_circle
-from trajopt.gramian import unobservability_index
+from trajopt.observability.formations import formation_gramians, start_on_circle
+from trajopt.observability.gramian import unobservability_index
 from trajopt.kernels.fastmath import ATANH_SERIES, EXP_TAYLOR, exp2_lanes, log2_lanes, pow_lanes
 from trajopt.kernels.planar_circle import circle_gramians
 from trajopt.kernels.planar_circle_soa import circle_gramians_soa

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from trajopt.errors import ProblemTypeError, ProblemValueError
-from trajopt.feasibility import (
+from trajopt.control.feasibility import (
     circle_curve,
     circle_feasibility_map,
     curve_feasible,

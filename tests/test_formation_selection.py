@@ -5,11 +5,11 @@ import dataclasses
 import numpy as np
 import pytest
 
-from problems import load_problem
-from problems.formation.problem import pattern_subset
-from solvers import solve
-from trajopt.gramian import sensitivity_gramian, unobservability_index
-from trajopt.sensitivity import circle_rankine_output, circle_rankine_rhs, forward_sensitivities
+from trajopt.problems import load_problem
+from trajopt.problems.formation.problem import pattern_subset
+from trajopt.solvers import solve
+from trajopt.observability.gramian import sensitivity_gramian, unobservability_index
+from trajopt.observability.sensitivity import circle_rankine_output, circle_rankine_rhs, forward_sensitivities
 from trajopt.vehicles import heading_for_course
 
 # targets.md, Chapter 5, Fig 5.4: one vehicle, radius 10, Rankine (30, 0.6, 0.8), ±20 %.
@@ -89,7 +89,7 @@ def test_empirical_gramian_tends_to_ad_sensitivity_gramian_on_the_closed_loop(di
     of its breakpoints.
     """
     from trajopt.flows import RankineVortex
-    from trajopt.formations import formation_gramians
+    from trajopt.observability.formations import formation_gramians
 
     flow = RankineVortex(30, 0.6, 0.8)
     a, horizon, dt = 10.0, 30.0, 0.1
@@ -142,7 +142,7 @@ def test_fig_5_6_full_map():
 
 
 def test_validation_resimulates_the_solution(fig54):
-    from problems.formation.validate import validate
+    from trajopt.problems.formation.validate import validate
 
     problem, result = fig54
     v = validate(result)
@@ -157,7 +157,7 @@ def test_validation_resimulates_the_solution(fig54):
 def test_validation_fails_on_a_tampered_objective(fig54):
     import dataclasses
 
-    from problems.formation.validate import validate
+    from trajopt.problems.formation.validate import validate
 
     _, result = fig54
     v = validate(dataclasses.replace(result, objective=result.objective * 1.5))
@@ -172,7 +172,7 @@ def test_validation_fails_on_a_tampered_decision(fig54):
     """The reported objective belongs to (28, 10); claim it for a circle inside r_max instead."""
     import dataclasses
 
-    from problems.formation.validate import validate
+    from trajopt.problems.formation.validate import validate
 
     _, result = fig54
     v = validate(dataclasses.replace(result, x={"center_distance": 5.0, "radius": 10.0}))
@@ -228,7 +228,7 @@ def test_spirograph_scan_has_rotation_rate_coordinate():
 def test_validation_engines_agree_on_the_closed_loop(fig54):
     """The CasADi closed loop and the numpy model fly the same trajectory and give the same
     Gramian (same RK4, same equations, independent implementations)."""
-    from problems.formation.validate import _closed_loop_casadi, _closed_loop_numpy
+    from trajopt.problems.formation.validate import _closed_loop_casadi, _closed_loop_numpy
 
     problem, result = fig54
     d, a = result.x["center_distance"], result.x["radius"]
@@ -242,7 +242,7 @@ def test_validation_engines_agree_on_the_closed_loop(fig54):
 
 def test_validation_by_the_numpy_engine_for_the_centre_law():
     """The prescribed-centre law (3.71) has no CasADi form here: the numpy model validates it."""
-    from problems.formation.validate import validate
+    from trajopt.problems.formation.validate import validate
 
     p = load_problem("problems/rankine_circle_center.toml",
                      ["steering.law=\"center\"", "decision.center_distance={start=26.0, stop=30.0, num=3}",
@@ -256,7 +256,7 @@ def test_validation_by_the_numpy_engine_for_the_centre_law():
 def _perturbed_positions(problem, distance: float, radius: float, dt: float) -> np.ndarray:
     """Positions every 1 time unit of the 2G perturbed closed loops of one candidate (numpy model)."""
     from trajopt.control import CircleFormation
-    from trajopt.formations import perturbation_batch, start_on_circle
+    from trajopt.observability.formations import perturbation_batch, start_on_circle
     from trajopt.simulate import integrate
     from trajopt.vehicles import PlanarParticles
 
@@ -282,7 +282,7 @@ def test_sensitive_perturbed_loop_is_why_strong_vortex_designs_fail_validation(v
     the solver's index disagrees with the CasADi re-simulation, so the verdict fails; at the
     shipped v_max = 0.6 every perturbed loop agrees under halving and the verdict passes.
     """
-    from problems.formation.validate import validate
+    from trajopt.problems.formation.validate import validate
 
     # the circle the full grid chooses at this v_max (README), scored alone
     p = load_problem("rankine_circle_center", overrides=[

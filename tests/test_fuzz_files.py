@@ -20,11 +20,11 @@ from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 from hypothesis.errors import InvalidArgument
 
-import trajopt.cli
-from problems import problem_files
-from problems.spec import read_toml
-from trajopt.cli import EXIT_INPUT, main
-from trajopt.report.toml_text import dumps
+import trajopt.app.cli
+from trajopt.problems import problem_files
+from trajopt.problems.spec import read_toml
+from trajopt.app.cli import EXIT_INPUT, main
+from trajopt.app.report.toml_text import dumps
 
 FILES = problem_files()
 #: one shipped file per study, cheap to build (the wake and level-set studies take ~0.5 s per build)
@@ -131,7 +131,7 @@ def _check(text: str, tmp_path: Path, capsys, monkeypatch, solve: bool = False) 
         def accepted(problem, *args, **kwargs):
             raise Accepted
 
-        monkeypatch.setattr(trajopt.cli, "run_study", accepted)
+        monkeypatch.setattr(trajopt.app.cli, "run_study", accepted)
     try:
         code = main(["run", str(f), "--out", str(out), "--quiet"])
     except Accepted:

@@ -7,7 +7,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from trajopt.errors import ProblemValueError
-from trajopt.gramian import (
+from trajopt.observability.gramian import (
     GramianAccumulator,
     condition_number,
     empirical_observability_gramian,

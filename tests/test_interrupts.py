@@ -17,11 +17,11 @@ from pathlib import Path
 
 import pytest
 
-from trajopt.cli import EXIT_INTERRUPTED, main
+from trajopt.app.cli import EXIT_INTERRUPTED, main
 
 
 def _interrupt(args: list[str], *, after: float, timeout: float = 90.0) -> subprocess.CompletedProcess:
-    proc = subprocess.Popen([sys.executable, "-m", "trajopt.cli", *args], stdout=subprocess.PIPE,
+    proc = subprocess.Popen([sys.executable, "-m", "trajopt.app.cli", *args], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, start_new_session=True)
     lines = []
     try:
@@ -80,7 +80,7 @@ def test_ctrl_c_during_a_monte_carlo_keeps_no_stale_report(tmp_path):
 
 
 def test_interrupt_in_process_returns_130_with_one_line(monkeypatch, capsys, tmp_path):
-    import trajopt.cli as cli
+    import trajopt.app.cli as cli
 
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
@@ -94,7 +94,7 @@ def test_interrupt_in_process_returns_130_with_one_line(monkeypatch, capsys, tmp
 
 def test_interrupt_seen_through_a_compiled_call_is_an_interrupt(monkeypatch, capsys, tmp_path):
     """An interrupt that lands in compiled code surfaces as SystemError caused by it."""
-    import trajopt.cli as cli
+    import trajopt.app.cli as cli
 
     def interrupted(*args, **kwargs):
         try:
@@ -108,7 +108,7 @@ def test_interrupt_seen_through_a_compiled_call_is_an_interrupt(monkeypatch, cap
 
 
 def test_other_errors_are_not_taken_for_interrupts(monkeypatch, tmp_path):
-    import trajopt.cli as cli
+    import trajopt.app.cli as cli
 
     def broken(*args, **kwargs):
         raise SystemError("a real bug")

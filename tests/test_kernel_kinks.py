@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from trajopt.flows import RankineVortex
-from trajopt.formations import start_on_circle
-from trajopt.gramian import unobservability_index
+from trajopt.observability.formations import start_on_circle
+from trajopt.observability.gramian import unobservability_index
 from trajopt.kernels.planar_circle import fly_circle
 from trajopt.kernels.planar_circle_soa import circle_gramians_soa
 from trajopt.kernels.planar_circle_split import circle_gramians_split
@@ -117,7 +117,7 @@ def test_formation_gramians_engine_fused_split_is_the_split_kernel():
     """``engine="fused_split"`` routes one vehicle in a Rankine vortex to the split kernel and
     falls back to the unsplit lanes for several vehicles; an unknown engine is named."""
     from trajopt.errors import ProblemValueError
-    from trajopt.formations import formation_gramians
+    from trajopt.observability.formations import formation_gramians
 
     d, a = GRAZING[:2, 0], GRAZING[:2, 1]
     th, eps, r0, h0 = _batch(d, a)

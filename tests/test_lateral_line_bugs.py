@@ -13,9 +13,9 @@ Each test names the change it is built to catch:
 import numpy as np
 import pytest
 
-from problems import load_problem
-from problems.sensor.analysis import modality_likelihoods, validation_grid
-from problems.sensor.problem import PROTOTYPE_FLOW_DEG, PROTOTYPE_PRESSURE_DEG
+from trajopt.problems import load_problem
+from trajopt.problems.sensor.analysis import modality_likelihoods, validation_grid
+from trajopt.problems.sensor.problem import PROTOTYPE_FLOW_DEG, PROTOTYPE_PRESSURE_DEG
 from trajopt.estimation import GridFilter, kl_divergence
 from trajopt.flows.foil import FoilObstacleFlow, FoilUniformFlow, FoilVortexFlow, JoukowskiFoil
 from trajopt.lateral_line import LateralLine, half_chi2_table, one_shot_kl, uniform_flow_table

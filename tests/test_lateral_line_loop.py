@@ -13,10 +13,10 @@ import sys
 import numpy as np
 import pytest
 
-from problems import STUDIES, load_problem
-from problems.lateral_line_loop.validate import validate
-from solvers import solve
-from trajopt.control.station_holding import discrete_bound, station_holding_velocity, ultimate_bound
+from trajopt.problems import STUDIES, load_problem
+from trajopt.problems.lateral_line_loop.validate import validate
+from trajopt.solvers import solve
+from trajopt.lateral_line.station_holding import discrete_bound, station_holding_velocity, ultimate_bound
 from trajopt.errors import ProblemValueError
 from trajopt.flows.foil import FoilObstacleFlow, FoilUniformFlow
 from trajopt.lateral_line import LateralLine
@@ -134,7 +134,7 @@ def test_verdict_fails_on_broken_runs(rheotaxis_short):
 
 
 def test_law_with_the_wrong_sign_fails(monkeypatch):
-    import problems.lateral_line_loop.scenarios as sc
+    import trajopt.problems.lateral_line_loop.scenarios as sc
 
     monkeypatch.setattr(sc, "rheotaxis_rate", lambda a_hat, a_des, k: -k * (a_des - a_hat))
     p = load_problem("problems/rheotaxis.toml", overrides=["loop.duration=15.0", "validation.transient=5.0", "seeds.n=2"])
@@ -147,7 +147,7 @@ def test_law_with_the_wrong_sign_fails(monkeypatch):
 @pytest.mark.parametrize("name", ["rheotaxis", "station_holding_high_re"])
 def test_problem_files_end_to_end(tmp_path, name):
     out = tmp_path / name
-    proc = subprocess.run([sys.executable, "-m", "trajopt.cli", "run", f"problems/{name}.toml", "--out", str(out)],
+    proc = subprocess.run([sys.executable, "-m", "trajopt.app.cli", "run", f"problems/{name}.toml", "--out", str(out)],
                           capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
     doc = json.loads((out / "result.json").read_text())
@@ -184,8 +184,8 @@ def test_matrix_filter_matches_grid_filter(boundary):
 
 def test_fast_rheotaxis_loop_agrees_with_the_grid_filter_loop():
     """run_matrix_loop (the benchmark's path) and the study's GridFilter loop: same statistics."""
-    from problems.lateral_line_loop.scenarios import fly_one, setup
-    from trajopt.control.estimation_loop import run_matrix_loop
+    from trajopt.problems.lateral_line_loop.scenarios import fly_one, setup
+    from trajopt.lateral_line.estimation_loop import run_matrix_loop
     from trajopt.estimation.matrix_filter import MatrixGridFilter
 
     p = load_problem("problems/rheotaxis.toml", overrides=["loop.duration=30.0"])

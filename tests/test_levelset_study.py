@@ -11,11 +11,12 @@ import json
 import numpy as np
 import pytest
 
-from problems import load_problem
-from problems.levelset_guidance.problem import LevelSetSpec, wake_cost_to_go
-from problems.levelset_guidance.validate import validate
-from solvers import METHODS, Status
-from trajopt.cli import main, run_study
+from trajopt.problems import load_problem
+from trajopt.problems.levelset_guidance.problem import LevelSetSpec, wake_cost_to_go
+from trajopt.problems.levelset_guidance.validate import validate
+from trajopt.solvers import METHODS, Status
+from trajopt.app.cli import main
+from trajopt.app.run import run_study
 from trajopt.errors import ProblemValueError
 
 #: targets.md (Chapter 6) and the issue, with the tolerance each test states
@@ -64,7 +65,7 @@ def comparison():
 
 # ----------------------------------------------------------------------------- registry
 def test_registry_lists_the_levelset_method():
-    from problems import STUDIES
+    from trajopt.problems import STUDIES
 
     assert STUDIES["levelset_guidance"].methods == ("levelset",)
     assert "levelset" in METHODS
@@ -151,7 +152,7 @@ def test_comparison_reports_the_table_and_the_claim(comparison, tmp_path):
     assert table["levelset"]["median_cycle_seconds"] < table["receding_horizon"]["median_cycle_seconds"]
     s = comparison.validation.summary
     assert "twice as fast" in s["claim"] and isinstance(s["claim_holds"], bool)
-    from problems.levelset_guidance.figures import figures
+    from trajopt.problems.levelset_guidance.figures import figures
 
     drawn = figures(comparison, tmp_path)
     assert len(drawn) == 2 and all(p.exists() for _, p in drawn)

@@ -7,9 +7,9 @@ tested in test_low_re_renewal.py)."""
 import numpy as np
 import pytest
 
-from problems import load_problem
-from problems.lateral_line_loop.validate import validate
-from solvers import solve
+from trajopt.problems import load_problem
+from trajopt.problems.lateral_line_loop.validate import validate
+from trajopt.solvers import solve
 from trajopt.errors import ProblemValueError
 from trajopt.estimation.particle import ParticleFilter
 from trajopt.flows.foil import FoilVortexFlow, JoukowskiFoil, KarmanStreet, routh_velocity

@@ -6,8 +6,8 @@ deflected street width the diameter check reads."""
 import numpy as np
 import pytest
 
-from problems import load_problem
-from problems.lateral_line_loop.low_re import RENEWAL_RATE, deflected_width, fly_one_low_re
+from trajopt.problems import load_problem
+from trajopt.problems.lateral_line_loop.low_re import RENEWAL_RATE, deflected_width, fly_one_low_re
 from trajopt.errors import ProblemValueError
 from trajopt.lateral_line import LateralLine
 from trajopt.lateral_line.single_vortex import LineGeometry, ObstaclePrior, RenewingModel, SingleVortexModel

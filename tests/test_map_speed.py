@@ -18,8 +18,8 @@ import numpy as np
 import pytest
 
 from trajopt.flows import RankineVortex
-from trajopt.formations import start_on_circle
-from trajopt.gramian import unobservability_index
+from trajopt.observability.formations import start_on_circle
+from trajopt.observability.gramian import unobservability_index
 from trajopt.kernels.planar_circle_split import TURN_STEP, candidate_steps, circle_gramians_split, schedule
 
 FLOW = RankineVortex(30.0, 0.6, 0.8)

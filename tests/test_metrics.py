@@ -1,11 +1,11 @@
-"""The one Metric type (trajopt.metrics): parsing, sense, utilities, supergradients and convex forms."""
+"""The one Metric type (trajopt.observability.metrics): parsing, sense, utilities, supergradients and convex forms."""
 
 import numpy as np
 import pytest
 
 from trajopt.errors import ProblemTypeError, ProblemValueError
-from trajopt.gramian import METRICS, metric, metric_sense
-from trajopt.metrics import Metric, parse_metric
+from trajopt.observability.gramian import METRICS, metric, metric_sense
+from trajopt.observability.metrics import Metric, parse_metric
 
 #: sense of every fixed-name metric (§2.3.2): what "better" means
 SENSES = {"unobservability_index": "min", "condition_number": "min", "trace": "max", "log_det": "max",

@@ -13,13 +13,13 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from trajopt.adaptive import _vortex_prediction
+from trajopt.adaptive.mission import _vortex_prediction
 from trajopt.control import CircleFormation
 from trajopt.estimation import Grid
 from trajopt.flows import RankineVortex
 from trajopt.flows.rankine import rankine_components
 from trajopt.kernels.planar_circle import FLOW_RANKINE, _flow, _prepare, fly_circle
-from trajopt.sensitivity import _rankine
+from trajopt.observability.sensitivity import _rankine
 from trajopt.simulate import integrate
 from trajopt.vehicles import PlanarParticles
 

@@ -12,13 +12,13 @@ from pathlib import Path
 
 import pytest
 
-from trajopt.cli import EXIT_INPUT, EXIT_OK, main
-from trajopt.report.index import combine, rebuild
-from trajopt.report.page import read_run
-from trajopt.report.provenance import PACKAGES, find_seeds
-from trajopt.report.reproductions import reproduction_files, run_reproductions, up_to_date
-from trajopt.report.targets import BUILTIN, expand_figures, figures_of, parse_targets, targets_for
-from trajopt.report.toml_text import dumps
+from trajopt.app.cli import EXIT_INPUT, EXIT_OK, main
+from trajopt.app.report.index import combine, rebuild
+from trajopt.app.report.page import read_run
+from trajopt.app.report.provenance import PACKAGES, find_seeds
+from trajopt.app.report.reproductions import reproduction_files, run_reproductions, up_to_date
+from trajopt.app.report.targets import BUILTIN, expand_figures, figures_of, parse_targets, targets_for
+from trajopt.app.report.toml_text import dumps
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = "decision.center_distance={start=25.0, stop=30.0, num=2}"
@@ -115,9 +115,9 @@ def test_a_folder_that_is_not_a_run_is_refused(tmp_path, capsys):
 
 
 def test_problem_toml_round_trips():
-    from problems import load_problem
-    from problems.spec import read_toml
-    from trajopt.report.toml_text import plain
+    from trajopt.problems import load_problem
+    from trajopt.problems.spec import read_toml
+    from trajopt.app.report.toml_text import plain
 
     for name in ("rankine_circle_center", "prototype_slots", "wake_observability", "adaptive_moderate"):
         table = read_toml(ROOT / "problems" / f"{name}.toml")
@@ -159,7 +159,7 @@ def test_builtin_targets_match_the_reference_when_it_is_beside_the_checkout():
     if not ref.is_file():
         pytest.skip(f"no reference targets at {ref}")
     assert parse_targets(ref.read_text()) == list(BUILTIN), (
-        "the reference's targets changed: update trajopt.report.targets.BUILTIN from parse_targets(targets.md)")
+        "the reference's targets changed: update trajopt.app.report.targets.BUILTIN from parse_targets(targets.md)")
 
 
 @pytest.fixture

@@ -11,8 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from trajopt.cli import EXIT_OK, main
-from trajopt.report.browser import Browser, check_site, find_chromium
+from trajopt.app.cli import EXIT_OK, main
+from trajopt.app.report.browser import Browser, check_site, find_chromium
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -6,8 +6,8 @@ import dataclasses
 import typing
 from pathlib import Path
 
-from problems import STUDIES
-from trajopt.report.reference import field_rows, problem_file_reference
+from trajopt.problems import STUDIES
+from trajopt.app.report.reference import field_rows, problem_file_reference
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "problem-files.md"
 
@@ -44,7 +44,7 @@ def test_every_field_of_every_study_has_a_row_with_type_and_default():
 
 
 def test_ranges_are_read_from_the_validation():
-    from problems.formation.problem import FlowSpec, Vehicles
+    from trajopt.problems.formation.problem import FlowSpec, Vehicles
 
     rows = {r.path: r for r in field_rows(Vehicles, "vehicles")}
     assert rows["vehicles.n"].accepted.startswith("must be >= 1")
@@ -54,7 +54,7 @@ def test_ranges_are_read_from_the_validation():
 
 def test_a_cross_field_rule_names_the_field_whose_check_refused():
     """A probe refused by another field's rule (transient < duration) is shown as that field's, not as this range."""
-    from problems.sensor.problem import ValidationSpec
+    from trajopt.problems.sensor.problem import ValidationSpec
 
     rows = {r.path: r for r in field_rows(ValidationSpec, "validation")}
     duration = rows["validation.closed_loop_duration"].accepted

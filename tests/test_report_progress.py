@@ -8,7 +8,7 @@ import sys
 import time
 
 from trajopt import progress
-from trajopt.cli import EXIT_OK, main
+from trajopt.app.cli import EXIT_OK, main
 
 
 class Terminal:
@@ -76,8 +76,8 @@ def test_heartbeat_shows_elapsed_time(monkeypatch):
 
 def test_milp_rounds_are_counted_on_a_terminal(monkeypatch):
     terminal = _on_terminal(monkeypatch)
-    from problems import load_problem
-    from solvers import solve
+    from trajopt.problems import load_problem
+    from trajopt.solvers import solve
 
     result = solve(load_problem("prototype_slots"), "milp")
     assert result.success
@@ -86,8 +86,8 @@ def test_milp_rounds_are_counted_on_a_terminal(monkeypatch):
 
 def test_ipopt_solves_are_counted_on_a_terminal(monkeypatch):
     terminal = _on_terminal(monkeypatch)
-    from problems import load_problem
-    from solvers import solve
+    from trajopt.problems import load_problem
+    from trajopt.solvers import solve
 
     problem = load_problem("rankine_circle_center", ["decision.center_distance={start=20.0, stop=40.0, num=5}",
                                                      "observability.horizon=40.0"])
@@ -107,15 +107,15 @@ def test_run_off_a_terminal_writes_only_stage_lines(tmp_path, capsys):
 
 
 def test_quiet_holds_for_its_own_command_only(tmp_path, capsys):
-    from trajopt.sweep import _PROGRESS
+    from trajopt.parallel import _PROGRESS
 
     assert main(["report", "--quiet", "no/such/dir"]) != EXIT_OK
     assert progress.enabled() and _PROGRESS["enabled"]
 
 
 def test_receding_horizon_cycles_are_counted_on_a_terminal(monkeypatch):
-    from problems import load_problem
-    from solvers import solve
+    from trajopt.problems import load_problem
+    from trajopt.solvers import solve
 
     terminal = _on_terminal(monkeypatch)
     result = solve(load_problem("formation_flight_rhc", ["guidance.t_final=3.0"]), "ipopt")
@@ -124,8 +124,8 @@ def test_receding_horizon_cycles_are_counted_on_a_terminal(monkeypatch):
 
 
 def test_level_set_closed_loop_counts_simulated_time(monkeypatch):
-    from problems import load_problem
-    from solvers import solve
+    from trajopt.problems import load_problem
+    from trajopt.solvers import solve
 
     terminal = _on_terminal(monkeypatch)
     result = solve(load_problem("refuelling_levelset", ["guidance.t_final=3.0"]), "levelset")
@@ -134,7 +134,7 @@ def test_level_set_closed_loop_counts_simulated_time(monkeypatch):
 
 
 def test_a_scenario_shows_its_elapsed_time(monkeypatch):
-    from solvers.scenario import ScenarioOutcome, solve_scenario
+    from trajopt.solvers.scenario import ScenarioOutcome, solve_scenario
 
     class Slow:
         def simulate(self):
@@ -149,8 +149,8 @@ def test_a_scenario_shows_its_elapsed_time(monkeypatch):
 def test_a_single_mission_counts_its_optimisations_on_a_terminal(monkeypatch):
     """A mission draws a bar of Table 1's cycles (total 3 for a 450-unit mission)."""
     terminal = _on_terminal(monkeypatch)
-    from problems import load_problem
-    from solvers import solve
+    from trajopt.problems import load_problem
+    from trajopt.solvers import solve
 
     result = solve(load_problem("adaptive_moderate", ["algorithm.duration=450.0"]))
     assert result.stats["iterations"] == 3
@@ -160,8 +160,8 @@ def test_a_single_mission_counts_its_optimisations_on_a_terminal(monkeypatch):
 
 
 def test_the_iteration_hook_sees_every_cycle_and_changes_nothing():
-    from problems import load_problem
-    from trajopt.adaptive import run_mission
+    from trajopt.problems import load_problem
+    from trajopt.adaptive.mission import run_mission
 
     mission = load_problem("adaptive_moderate", ["algorithm.duration=450.0"]).mission()
     seen: list[int] = []

@@ -6,8 +6,8 @@ import json
 import numpy as np
 import pytest
 
-from problems import STUDIES, load_problem, problem_from_table
-from problems.sensor.problem import (
+from trajopt.problems import STUDIES, load_problem, problem_from_table
+from trajopt.problems.sensor.problem import (
     PROTOTYPE_FLOW_SLOTS_DEG,
     PROTOTYPE_PRESSURE_SLOTS_DEG,
     Candidates,
@@ -16,10 +16,10 @@ from problems.sensor.problem import (
     PressureSensors,
     SensorPlacement,
 )
-from problems.spec import GridSpec
-from solvers import Status, solve
-from solvers.protocols import SubsetProblem
-from solvers.subset import Polytope, design_of, linearisation_bound
+from trajopt.problems.spec import GridSpec
+from trajopt.solvers import Status, solve
+from trajopt.solvers.protocols import SubsetProblem
+from trajopt.solvers.subset import Polytope, design_of, linearisation_bound
 from trajopt.errors import ProblemTypeError, ProblemValueError, UnknownOptionError
 from trajopt.lateral_line import flow_sensor_information, pressure_pair_information
 
@@ -254,7 +254,7 @@ def test_angles_format_like_numbers():
 
 
 def test_cli_runs_a_small_placement(tmp_path):
-    from trajopt.cli import main
+    from trajopt.app.cli import main
 
     out = tmp_path / "mc"
     code = main(["run", "problems/sensor_config_montecarlo.toml", "--out", str(out),

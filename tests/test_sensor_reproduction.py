@@ -10,10 +10,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from problems import load_problem
-from problems.sensor.problem import PROTOTYPE_FLOW_DEG, PROTOTYPE_PRESSURE_DEG, FoilSpec
-from problems.sensor.analysis import crossover_speed, envelope_optima, modality_map, montecarlo, one_shot_posteriors
-from solvers import solve
+from trajopt.problems import load_problem
+from trajopt.problems.sensor.problem import PROTOTYPE_FLOW_DEG, PROTOTYPE_PRESSURE_DEG, FoilSpec
+from trajopt.problems.sensor.analysis import crossover_speed, envelope_optima, modality_map, montecarlo, one_shot_posteriors
+from trajopt.solvers import solve
 
 # targets.md, Chapter 7
 FIG_7_3_7_4 = {
@@ -140,7 +140,7 @@ def test_fig_7_8_modalities_redundant_at_low_speed_complementary_above():
 def test_problem_files_end_to_end(tmp_path, name):
     import json
 
-    from trajopt.cli import main
+    from trajopt.app.cli import main
 
     out = tmp_path / name
     code = main(["run", f"problems/{name}.toml", "--out", str(out)])

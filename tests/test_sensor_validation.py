@@ -7,11 +7,11 @@ import dataclasses
 import numpy as np
 import pytest
 
-from problems import load_problem
-from problems.sensor.figures import figures
-from problems.sensor.problem import FlowSensors, FoilSpec, Objective, OperatingPoint, PressureSensors, ValidationSpec
-from problems.sensor.validate import ultimate_bound, validate
-from solvers import Status, solve
+from trajopt.problems import load_problem
+from trajopt.problems.sensor.figures import figures
+from trajopt.problems.sensor.problem import FlowSensors, FoilSpec, Objective, OperatingPoint, PressureSensors, ValidationSpec
+from trajopt.problems.sensor.validate import ultimate_bound, validate
+from trajopt.solvers import Status, solve
 from trajopt.errors import ProblemTypeError, ProblemValueError
 
 
@@ -110,7 +110,7 @@ def test_rheotaxis_trace_obeys_the_law_step_by_step(validations):
 
 
 def test_rheotaxis_library_errors_name_its_own_parameters():
-    from trajopt.control.rheotaxis import simulate_rheotaxis
+    from trajopt.lateral_line.rheotaxis import simulate_rheotaxis
     from trajopt.estimation import Grid, GridFilter
 
     p = load_problem("prototype_slots")
@@ -124,7 +124,7 @@ def test_rheotaxis_library_errors_name_its_own_parameters():
 
 # ---------------------------------------------------------------------- figures use the traces
 def test_figures_draw_from_the_validation_without_simulating(solved, validations, tmp_path, monkeypatch):
-    import trajopt.control.rheotaxis as rheotaxis
+    import trajopt.lateral_line.rheotaxis as rheotaxis
 
     def refuse(*args, **kwargs):
         raise AssertionError("the figures simulated again")
@@ -179,9 +179,9 @@ def closed_loop_validation(solved):
 
 
 def test_the_ensemble_reproduces_the_single_loop():
-    from problems.lateral_line_loop.scenarios import setup
-    from problems.sensor.closed_loop import loop_problem
-    from trajopt.control.estimation_loop import run_matrix_loop
+    from trajopt.problems.lateral_line_loop.scenarios import setup
+    from trajopt.problems.sensor.closed_loop import loop_problem
+    from trajopt.lateral_line.estimation_loop import run_matrix_loop
     from trajopt.estimation.matrix_filter import MatrixGridFilter
     from trajopt.lateral_line.ensemble import run_loop_ensemble
 
@@ -244,7 +244,7 @@ def test_closed_loop_figures_follow_from_the_traces(closed_loop_validation):
 
 
 def test_the_prototype_against_itself_passes_and_a_poor_array_fails(solved):
-    from problems.sensor.closed_loop import prototype_arrays
+    from trajopt.problems.sensor.closed_loop import prototype_arrays
 
     r = solved["prototype_slots"]
     same = _with_closed_loop(dataclasses.replace(r, x=dict(prototype_arrays())), closed_loop_margin=0.0)

@@ -10,12 +10,12 @@ from trajopt.control.parallel import ParallelFormation
 from trajopt.control.speed_regulation import ClimbRateControl, SpeedConsensus, SpeedControl
 from trajopt.control.splay import PhasePotential, SplaySteering, dimensionless_gain, phase_spacing_error
 from trajopt.errors import ProblemValueError
-from trajopt.feasibility_shear import (altitude_for_flow_speed, circle_feasibility, required_flow_speeds,
+from trajopt.shear.feasibility import (altitude_for_flow_speed, circle_feasibility, required_flow_speeds,
                                        straight_feasibility)
 from trajopt.flows import UniformFlow
 from trajopt.flows.shear import LogShearFlow, log_profile
-from trajopt.shear_estimation import ShearFlowEstimator, sheared_rankine_flow, sheared_rankine_prediction
-from trajopt.shear_loop import ShearController, ShearStart, fly_shear
+from trajopt.shear.estimation import ShearFlowEstimator, sheared_rankine_flow, sheared_rankine_prediction
+from trajopt.shear.loop import ShearController, ShearStart, fly_shear
 from trajopt.simulate import rk4_step
 from trajopt.vehicles.aerosonde import Aerosonde
 from trajopt.vehicles.shear3d import (ShearParticles, climb_saturation, course_rate, desired_climb_rate, sample_flow,
@@ -349,7 +349,7 @@ def test_splay_gain_sweep_fig45_horizon(seed):
 
 
 def _fig46_loop(t_final: float, *, estimate: bool, aerosonde: bool):
-    from problems import load_problem
+    from trajopt.problems import load_problem
 
     p = load_problem("splay_estimated_flow", [f"simulation.t_final={t_final}"])
     veh, ctl, start = p.build_loop()

@@ -10,8 +10,9 @@ import json
 import numpy as np
 import pytest
 
-from problems import load_problem
-from trajopt.cli import main, run_study
+from trajopt.problems import load_problem
+from trajopt.app.cli import main
+from trajopt.app.run import run_study
 from trajopt.errors import ProblemValueError
 
 EXPECTED = {

@@ -5,10 +5,10 @@ import json
 import numpy as np
 import pytest
 
-from problems import load_problem, problem_files, problem_from_table
-from problems.formation.problem import Decision, FormationSelection, Observability
-from problems.spec import GridSpec, apply_overrides, parse_override
-from solvers import Result, Status, solve
+from trajopt.problems import load_problem, problem_files, problem_from_table
+from trajopt.problems.formation.problem import Decision, FormationSelection, Observability
+from trajopt.problems.spec import GridSpec, apply_overrides, parse_override
+from trajopt.solvers import Result, Status, solve
 from trajopt.errors import ProblemTypeError, ProblemValueError, SolverFailure, UnknownOptionError
 
 
@@ -103,7 +103,7 @@ def test_result_extra_may_not_overwrite_the_core_keys():
 
 def test_backend_failure_is_a_status_and_a_bug_is_an_error(monkeypatch):
     """solve() turns a back-end's own failure into solver_error and lets programming errors out."""
-    import solvers
+    import trajopt.solvers
     from trajopt.errors import BackendError
 
     p = FormationSelection(decision=Decision(center_distance=28.0, radius=10.0),
@@ -115,18 +115,18 @@ def test_backend_failure_is_a_status_and_a_bug_is_an_error(monkeypatch):
     def buggy(problem, **options):
         return problem.no_such_attribute
 
-    monkeypatch.setitem(solvers.METHODS, "grid", ((solvers.GridProblem, fails),))
+    monkeypatch.setitem(trajopt.solvers.METHODS, "grid", ((trajopt.solvers.GridProblem, fails),))
     r = solve(p, "grid")
     assert r.status is Status.SOLVER_ERROR and "numerical failure" in r.message
-    monkeypatch.setitem(solvers.METHODS, "grid", ((solvers.GridProblem, buggy),))
+    monkeypatch.setitem(trajopt.solvers.METHODS, "grid", ((trajopt.solvers.GridProblem, buggy),))
     with pytest.raises(AttributeError):
         solve(p, "grid")
 
 
 def test_every_study_declares_methods_its_problem_can_use():
     """The registry's method lists agree with the solver protocols, for every shipped file."""
-    from problems import STUDIES
-    from solvers import backend_for
+    from trajopt.problems import STUDIES
+    from trajopt.solvers import backend_for
 
     for name, path in problem_files().items():
         p = load_problem(path)
@@ -141,7 +141,7 @@ def test_importing_the_spine_does_not_import_the_heavy_back_ends():
     import subprocess
     import sys
 
-    code = ("import sys, problems, solvers, trajopt.cli; "
+    code = ("import sys, problems, solvers, trajopt.app.cli; "
             "print(','.join(m for m in ('cvxpy', 'pyomo', 'casadi', 'matplotlib') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
     assert out == "", f"imported at start-up: {out}"

@@ -12,8 +12,8 @@ import pytest
 import xarray as xr
 
 import trajopt
-from problems import load_problem
-from trajopt.cli import main
+from trajopt.problems import load_problem
+from trajopt.app.cli import main
 
 #: a five-candidate Fig 5.4 map: a variant solves and validates in well under a second
 FAST = ["decision.center_distance={start=20.0, stop=40.0, num=5}"]
@@ -45,7 +45,7 @@ def _one_line_error(capsys):
 
 
 def test_the_dataset_has_a_coordinate_per_swept_field_and_the_results_as_variables(loky_sweep, fast_problem):
-    from trajopt.cli import run_study
+    from trajopt.app.run import run_study
 
     ds = loky_sweep
     assert ds["objective"].dims == ("flow.v_max",)
@@ -61,7 +61,7 @@ def test_the_dataset_has_a_coordinate_per_swept_field_and_the_results_as_variabl
 def test_seeds_are_a_dimension_and_each_task_gives_the_study_its_seed(seeded_problem):
     """The seed coordinate holds the seeds as given (not their positions), and the cell of seed
     s is the run with the study's seed field set to s."""
-    from trajopt.cli import run_study
+    from trajopt.app.run import run_study
 
     ds = trajopt.sweep(seeded_problem, grid={"loop.gain": [1.0]}, seeds={"seeds.seed": [3, 1]})
     assert ds["objective"].dims == ("loop.gain", "seed") and ds.attrs["seed_field"] == "seeds.seed"
@@ -73,7 +73,7 @@ def test_seeds_are_a_dimension_and_each_task_gives_the_study_its_seed(seeded_pro
 
 
 def test_the_seed_fields_are_the_ones_a_problem_file_sets():
-    from trajopt.sweep_plan import seed_fields
+    from trajopt.app.sweep.plan import seed_fields
 
     assert seed_fields(load_problem("adaptive_montecarlo")) == ["algorithm.seed"]
     assert seed_fields(load_problem("refuelling_levelset")) == ["truth.seed"]  # not its derived receding-horizon copy
@@ -109,15 +109,15 @@ def test_bad_options_exit_2_with_one_line_naming_the_option(args, option, capsys
 
 
 def test_an_unreachable_scheduler_is_one_line(capsys, tmp_path, monkeypatch):
-    monkeypatch.setattr(sys.modules["trajopt.sweep"], "SCHEDULER_TIMEOUT", "2s")  # the shipped 10 s, shortened for the test
+    monkeypatch.setattr(sys.modules["trajopt.parallel"], "SCHEDULER_TIMEOUT", "2s")  # the shipped 10 s, shortened for the test
     assert main(["sweep", "rankine_circle_center", "--grid", "flow.v_max=0.5", "--backend", "dask",
                  "--scheduler", "tcp://127.0.0.1:9", "--out", str(tmp_path / "s.nc")]) == 2
     assert "--scheduler" in _one_line_error(capsys)
 
 
 def test_n_jobs_is_capped_at_the_tasks_and_the_cores(fast_problem):
-    from trajopt.sweep import available_cores, cap_workers
-    from trajopt.sweep_run import run_sweep
+    from trajopt.parallel import available_cores, cap_workers
+    from trajopt.app.sweep.run import run_sweep
 
     assert cap_workers(64, 3, cores=2) == 2 and cap_workers(64, 1, cores=8) == 1 and cap_workers(-1, 10, cores=4) == 4
     outcome = run_sweep(fast_problem, {"flow.v_max": [0.6]}, n_jobs=64)
@@ -141,7 +141,7 @@ def test_the_command_line_sweeps_on_loky_and_on_its_own_localcluster_alike(tmp_p
     grid = ["--grid", "flow.v_max=0.5,0.7"]
     loky, dask = tmp_path / "loky.nc", tmp_path / "dask.nc"
     problem = tmp_path / "fast.toml"
-    from problems import resolve_problem_file
+    from trajopt.problems import resolve_problem_file
 
     text = resolve_problem_file("rankine_circle_center").read_text()
     problem.write_text(text.replace("center_distance = { start = 0.0, stop = 80.0, num = 81 }",
@@ -156,17 +156,17 @@ def test_the_command_line_sweeps_on_loky_and_on_its_own_localcluster_alike(tmp_p
 
 
 def test_a_failing_task_is_recorded_and_the_others_finish(fast_problem, monkeypatch, capsys, tmp_path):
-    import trajopt.cli as cli
+    import trajopt.app.run as run_module
 
-    real = cli.run_study
+    real = run_module.run_study
 
     def flaky(problem, *args, **kwargs):
         if problem.flow.v_max == 0.7:
             raise RuntimeError("the back-end fell over\nsecond line")
         return real(problem, *args, **kwargs)
 
-    monkeypatch.setattr(cli, "run_study", flaky)
-    from trajopt.sweep_run import run_sweep
+    monkeypatch.setattr(run_module, "run_study", flaky)
+    from trajopt.app.sweep.run import run_sweep
 
     outcome = run_sweep(fast_problem, {"flow.v_max": [0.5, 0.7]}, out=tmp_path / "s.nc")
     ds = outcome.dataset
@@ -177,7 +177,7 @@ def test_a_failing_task_is_recorded_and_the_others_finish(fast_problem, monkeypa
 
 
 def test_the_report_draws_the_swept_quantities_and_counts_statuses(fast_problem, tmp_path):
-    from trajopt.sweep_run import run_sweep
+    from trajopt.app.sweep.run import run_sweep
 
     outcome = run_sweep(fast_problem, {"flow.v_max": [0.5, 0.7], "decision.radius": [8, 10]}, out=tmp_path / "s.nc")
     page = outcome.written["report"]
@@ -238,10 +238,10 @@ def test_the_command_line_writes_one_stdout_line_per_stage_and_nothing_on_stderr
 
 
 def test_identical_for_any_n_jobs_and_checkpointed_by_task_key(tmp_path):
-    from problems import resolve_problem_file
+    from trajopt.problems import resolve_problem_file
     import hashlib
 
-    from trajopt.sweep_plan import task_key
+    from trajopt.app.sweep.plan import task_key
 
     grid = ["--grid", "flow.v_max=0.5:0.7:2", "--grid", "decision.radius=8,10"]
     cache = tmp_path / "cache"
@@ -260,7 +260,7 @@ def test_identical_for_any_n_jobs_and_checkpointed_by_task_key(tmp_path):
 
 
 def test_the_task_key_changes_with_the_problem_the_overrides_and_the_seed():
-    from trajopt.sweep_plan import task_key
+    from trajopt.app.sweep.plan import task_key
 
     base = task_key("p", ("a=1",), 0)
     assert len({base, task_key("q", ("a=1",), 0), task_key("p", ("a=2",), 0), task_key("p", ("a=1",), 1)}) == 4
@@ -272,7 +272,7 @@ def test_a_sweep_killed_with_sigkill_resumes_to_the_uninterrupted_result(tmp_pat
     its dataset equals an uninterrupted run's."""
     args = ["sweep", "rankine_circle_center", "--grid", "flow.v_max=0.4:0.9:6", "--n-jobs", "1", "--quiet", "--no-report"]
     cache = tmp_path / "cache"
-    proc = subprocess.Popen([sys.executable, "-m", "trajopt.cli", *args, "--cache-dir", str(cache),
+    proc = subprocess.Popen([sys.executable, "-m", "trajopt.app.cli", *args, "--cache-dir", str(cache),
                              "--out", str(tmp_path / "killed.nc")], stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL, start_new_session=True)
     try:
@@ -301,7 +301,7 @@ def test_a_task_holds_every_kind_of_bar_off_and_the_last_one_out_restores_them(m
     import threading
 
     from trajopt import progress
-    from trajopt.sweep import progress_bar, suspended_progress
+    from trajopt.parallel import progress_bar, suspended_progress
 
     monkeypatch.setattr(sys, "stderr", _Terminal())
     assert progress.shown() and not progress_bar(3, "x").disable

@@ -18,7 +18,7 @@ from trajopt.flows.lifting_line import (
     pressure_coefficients_xp,
 )
 from trajopt.flows.wake import LeaderWake, vortex_profile, vortex_profile_derivative
-from trajopt.gramian import fisher_information, metric
+from trajopt.observability.gramian import fisher_information, metric
 from trajopt.vehicles.follower import (
     command_to_cruise_units,
     filter_shift,
@@ -26,7 +26,7 @@ from trajopt.vehicles.follower import (
     relative_step,
     relative_trajectory,
 )
-from trajopt.wake_estimation import (
+from trajopt.wake.estimation import (
     WakePressureLikelihood,
     altitude_sign_likelihood,
     pressure_log_likelihood,
@@ -36,7 +36,7 @@ from trajopt.wake_estimation import (
     wake_filter_step,
     wake_grid,
 )
-from trajopt.wake_observability import (
+from trajopt.wake.observability import (
     casadi_observability_function,
     default_axis,
     gramian_metrics,

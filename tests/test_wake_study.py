@@ -12,12 +12,13 @@ import math
 import numpy as np
 import pytest
 
-from problems import load_problem
-from problems.wake_guidance.validate import validate as validate_guidance
-from problems.wake_observability.validate import validate as validate_observability
-from solvers import Status, solve
-from solvers.guidance import GUIDANCE_STATUS, guidance_status
-from trajopt.cli import main, run_study
+from trajopt.problems import load_problem
+from trajopt.problems.wake_guidance.validate import validate as validate_guidance
+from trajopt.problems.wake_observability.validate import validate as validate_observability
+from trajopt.solvers import Status, solve
+from trajopt.solvers.guidance import GUIDANCE_STATUS, guidance_status
+from trajopt.app.cli import main
+from trajopt.app.run import run_study
 from trajopt.flows.lifting_line import STATE_NAMES
 from trajopt.guidance import EXCEPTION_STATUS, HOLD_STATUS, PRECHECK_STATUS, straight_path
 from trajopt.guidance.closed_loop import CommandLaw, RecedingHorizonLaw, convergence_time, run_closed_loop
@@ -191,7 +192,7 @@ def test_closed_loop_verdict_fails_on_a_tampered_final_position(loops):
 
 
 def test_closed_loop_figures_draw_from_the_traces(loops, tmp_path):
-    from problems.wake_guidance.figures import figures
+    from trajopt.problems.wake_guidance.figures import figures
 
     drawn = figures(loops["refuelling_rhc"], tmp_path)
     assert [p.name for _, p in drawn] == ["closed_loop.png"] and drawn[0][1].exists()

@@ -77,7 +77,7 @@ class SolverFailure(TrajoptError, RuntimeError):
 class BackendError(TrajoptError, RuntimeError):
     """A solver back-end (IPOPT, HiGHS, a cvxpy solver, ...) failed on its own terms.
 
-    Back-ends raise it with the back-end's words; ``solvers.solve`` turns it into a Result with
+    Back-ends raise it with the back-end's words; ``trajopt.solvers.solve`` turns it into a Result with
     status ``solver_error`` and the message. Programming errors are never wrapped in it.
     """
 

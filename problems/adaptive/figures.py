@@ -13,8 +13,8 @@ from typing import Any
 
 import numpy as np
 
-from problems.adaptive.summary import montecarlo_statistics
-from trajopt.adaptive import PARAMS, MissionResult
+from trajopt.problems.adaptive.summary import montecarlo_statistics
+from trajopt.adaptive.mission import PARAMS, MissionResult
 
 __all__ = ["figures"]
 

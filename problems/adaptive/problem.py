@@ -7,7 +7,7 @@ the unobservability index under the current estimate is chosen (Figs 5.8–5.13)
 initial estimates) and reports the statistics of Figs 5.9, 5.11 and 5.13.
 
 The tables of a problem file are turned into the library's objects
-(:class:`trajopt.adaptive.Mission` and its parts) on construction, so that every bad value is
+(:class:`trajopt.adaptive.mission.Mission` and its parts) on construction, so that every bad value is
 reported under the field of the file that holds it.
 
 Problem files: ``adaptive_moderate.toml`` (Fig 5.8), ``adaptive_strong.toml`` (Fig 5.12),
@@ -22,8 +22,8 @@ from typing import Any, Literal
 
 import numpy as np
 
-from problems.spec import GridSpec, decision_values, file_fields
-from trajopt import adaptive
+from trajopt.problems.spec import GridSpec, decision_values, file_fields
+from trajopt.adaptive import mission as adaptive
 from trajopt.errors import ProblemTypeError, ProblemValueError, check_budget
 from trajopt.estimation import Grid
 from trajopt.flows import RankineVortex
@@ -99,7 +99,7 @@ class Estimator:
         return self._built
 
 
-#: library names of :class:`trajopt.adaptive.Candidates` -> fields of the ``decision`` table
+#: library names of :class:`trajopt.adaptive.mission.Candidates` -> fields of the ``decision`` table
 _DECISION = {"center_distances": "center_distance", "radii": "radius"}
 #: ... and of the ``algorithm`` table
 _SEARCH = {"search": "search", "stride": "stride", "feasible_only": "feasibility"}
@@ -148,7 +148,7 @@ class Steering:
         return self._built
 
 
-#: library names of :class:`trajopt.adaptive.Scoring` -> fields of the ``algorithm`` table
+#: library names of :class:`trajopt.adaptive.mission.Scoring` -> fields of the ``algorithm`` table
 _SCORING = {"mode": "scoring", "hysteresis": "hysteresis", "placement": "placement", "vehicles": "pooling",
             "estimate": "estimate"}
 #: ... and of the ``observability`` table
@@ -252,7 +252,7 @@ class SolverSpec:
             raise ProblemValueError("n_jobs", f"must be in [1, 64] or -1 (all cores), got {self.n_jobs}")
 
 
-#: library names of :class:`trajopt.adaptive.Mission`'s own checks -> paths in the file
+#: library names of :class:`trajopt.adaptive.mission.Mission`'s own checks -> paths in the file
 _MISSION = {"duration": "algorithm.duration", "dt": "simulation.dt", "estimator.measure_every": "estimator.measure_every",
             "scoring.window": "observability.window"}
 
@@ -263,7 +263,7 @@ class AdaptiveSampling:
 
     Examples
     --------
-    >>> from problems import load_problem
+    >>> from trajopt.problems import load_problem
     >>> p = load_problem("adaptive_moderate", ["algorithm.duration=300.0"])
     >>> p.mission().iterations, p.seeds()
     (2, [1])
@@ -297,7 +297,7 @@ class AdaptiveSampling:
                                      self.vehicles.build(), self.algorithm.duration, self.simulation.dt)
         object.__setattr__(self, "_mission", built)
 
-    # --- the MissionProblem protocol (solvers.protocols) -----------------------------------
+    # --- the MissionProblem protocol (trajopt.solvers.protocols) -----------------------------------
     def mission(self) -> adaptive.Mission:
         """The library's mission built from the file."""
         return self._mission

@@ -1,8 +1,8 @@
 """Tables and statistics of adaptive missions (Figs 5.8–5.13), from the missions' records.
 
-Nothing here simulates: every function reads a :class:`~trajopt.adaptive.MissionResult` or
-the :class:`~trajopt.adaptive.MissionSummary` list of a Monte Carlo, and the built
-:class:`~trajopt.adaptive.Mission` for the truth, the grid and the horizon.
+Nothing here simulates: every function reads a :class:`~trajopt.adaptive.mission.MissionResult` or
+the :class:`~trajopt.adaptive.mission.MissionSummary` list of a Monte Carlo, and the built
+:class:`~trajopt.adaptive.mission.Mission` for the truth, the grid and the horizon.
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from trajopt.adaptive import PARAMS, Mission, MissionSummary
+from trajopt.adaptive.mission import PARAMS, Mission, MissionSummary
 
 __all__ = ["settling_iteration", "cell_sizes", "estimate_error_cells", "iteration_table", "montecarlo_statistics",
            "normalised_formations"]

@@ -50,9 +50,9 @@ import math
 
 import numpy as np
 
-from problems.adaptive.summary import (estimate_error_cells, iteration_table, montecarlo_statistics,
+from trajopt.problems.adaptive.summary import (estimate_error_cells, iteration_table, montecarlo_statistics,
                                        normalised_formations, settling_iteration)
-from trajopt.adaptive import PARAMS, Mission, MissionResult, score_candidates
+from trajopt.adaptive.mission import PARAMS, Mission, MissionResult, score_candidates
 from trajopt.verdict import Check, Validation, Verdict, at_least, at_most, relative_difference
 
 __all__ = ["validate", "ESTIMATE_CELLS", "OBJECTIVE_TOLERANCE", "SAME_ENGINE_TOLERANCE", "INFEASIBLE_FRACTION", "SETTLE_BAND",

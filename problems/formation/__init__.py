@@ -1,9 +1,9 @@
 """Study: formation-parameter selection by observability (Chapter 5, §5.2; Figs 5.4, 5.6)."""
 
-from problems.formation.figures import figures
-from problems.formation.problem import FormationSelection, pattern_subset
-from problems.formation.validate import validate
-from problems.registry import Study
+from trajopt.problems.formation.figures import figures
+from trajopt.problems.formation.problem import FormationSelection, pattern_subset
+from trajopt.problems.formation.validate import validate
+from trajopt.problems.registry import Study
 
 __all__ = ["FormationSelection", "pattern_subset", "STUDY"]
 

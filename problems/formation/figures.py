@@ -17,7 +17,7 @@ def figures(result, out: Path) -> list[tuple[str, Path]]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from trajopt.report.figures import plot_map
+    from trajopt.plotting.figures import plot_map
 
     out = Path(out)
     figs: list[tuple[str, Path]] = []

@@ -18,13 +18,13 @@ from typing import Literal
 
 import numpy as np
 
-from problems.spec import GridSpec, check_field_types, decision_values
+from trajopt.problems.spec import GridSpec, check_field_types, decision_values
 from trajopt.errors import ProblemValueError
 from trajopt.flows import RankineVortex, UniformFlow
 from trajopt.flows.base import Flow
-from trajopt.formations import formation_gramians, spirograph_gramians, start_on_circle
-from trajopt.gramian import METRICS, metric, metric_sense
-from trajopt.metrics import parse_metric
+from trajopt.observability.formations import formation_gramians, spirograph_gramians, start_on_circle
+from trajopt.observability.gramian import METRICS, metric, metric_sense
+from trajopt.observability.metrics import parse_metric
 
 __all__ = ["FlowSpec", "Decision", "Formation", "Vehicles", "Steering", "Observability", "Simulation",
            "SolverSpec", "FormationSelection", "pattern_subset"]
@@ -199,8 +199,8 @@ class FormationSelection:
 
     Examples
     --------
-    >>> from problems.formation.problem import FormationSelection, Decision
-    >>> from problems.spec import GridSpec
+    >>> from trajopt.problems.formation.problem import FormationSelection, Decision
+    >>> from trajopt.problems.spec import GridSpec
     >>> p = FormationSelection(decision=Decision(center_distance=GridSpec(0, 80, 81), radius=10.0))
     """
 

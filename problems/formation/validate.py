@@ -2,7 +2,7 @@
 
 The chosen formation is flown under the steering law (3.77) or (3.71) by an engine other than the
 compiled kernel that scored it — CasADi's RK4 of the closed loop written in symbols
-(:func:`trajopt.sensitivity.circle_rankine_rhs`, one vehicle in a Rankine vortex under the
+(:func:`trajopt.observability.sensitivity.circle_rankine_rhs`, one vehicle in a Rankine vortex under the
 distance law: the shipped Fig 5.4/5.6 files), else the batched numpy model of (3.12) — its
 Gramian (2.15) recomputed from those trajectories, and the trajectory summarised. Each engine is
 pinned against the reference model in ``tests/test_model_copies.py``. The verdict holds the run to:
@@ -61,7 +61,7 @@ def fly_formation(problem, center_distance: float, radius: float, *, store_every
         ``store_every`` steps), the steering law and the closed-loop model.
     """
     from trajopt.control import CircleFormation
-    from trajopt.formations import start_on_circle
+    from trajopt.observability.formations import start_on_circle
     from trajopt.simulate import integrate
     from trajopt.vehicles import PlanarParticles
 
@@ -78,16 +78,16 @@ def fly_formation(problem, center_distance: float, radius: float, *, store_every
 
 
 def _casadi_applies(p) -> bool:
-    """Whether the CasADi closed loop of :func:`trajopt.sensitivity.circle_rankine_rhs` models ``p``."""
+    """Whether the CasADi closed loop of :func:`trajopt.observability.sensitivity.circle_rankine_rhs` models ``p``."""
     return (p.flow.model == "rankine" and p.vehicles.n == 1 and p.steering.law == "distance"
             and p.formation.family == "circle")
 
 
 def _closed_loop_casadi(p, d: float, a: float):
     """Nominal trajectory and Gramian by the CasADi engine (one vehicle, Rankine, distance law)."""
-    from trajopt.formations import start_on_circle
-    from trajopt.gramian import empirical_observability_gramian
-    from trajopt.sensitivity import circle_rankine_output, circle_rankine_rhs, rk4_ensemble
+    from trajopt.observability.formations import start_on_circle
+    from trajopt.observability.gramian import empirical_observability_gramian
+    from trajopt.observability.sensitivity import circle_rankine_output, circle_rankine_rhs, rk4_ensemble
 
     flow = p.flow.build()
     c0 = d * np.exp(1j * np.deg2rad(p.formation.center_azimuth))
@@ -130,7 +130,7 @@ def _closed_loop_numpy(p, d: float, a: float):
 def validate(result) -> Validation:
     """Fly the solved formation, recompute its objective and return the verdict (module notes)."""
     from trajopt.control import CircleFormation
-    from trajopt.gramian import metric
+    from trajopt.observability.gramian import metric
     from trajopt.vehicles import course_speed
 
     p = result.problem
@@ -176,7 +176,7 @@ def validate(result) -> Validation:
 def _validate_spirograph(result) -> Validation:
     """Spirograph formations: recompute the objective by a second, un-batched evaluation."""
     p = result.problem
-    from trajopt.gramian import metric
+    from trajopt.observability.gramian import metric
 
     x = result.x
     w, status = p.gramians(np.array([x["center_distance"]]), np.array([x["radius"]]),
@@ -191,7 +191,7 @@ def _validate_spirograph(result) -> Validation:
 
 def _pattern_subset_summary(result) -> dict | None:
     """Candidates, unobservable count and median log10 objective per pattern subset (Fig 5.5)."""
-    from problems.formation.problem import pattern_subset
+    from trajopt.problems.formation.problem import pattern_subset
 
     p, ds = result.problem, result.map
     if ds is None or p.flow.model != "rankine" or not all(ds.sizes.get(k, 1) > 1 for k in ("center_distance", "radius")):

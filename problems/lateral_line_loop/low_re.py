@@ -4,10 +4,10 @@ The truth is the Karman street (7.17) stepped in the moving foil's frame
 (:class:`~trajopt.flows.moving_street.MovingStreet`) on the *true* foil, measured by the *true*
 lateral line; the particle filter runs the reduced single-vortex model (7.33)
 (:class:`~trajopt.lateral_line.single_vortex.SingleVortexModel`) on the *model* foil and line at
-the *model* speed. The law (7.30) closes the loop (:func:`trajopt.control.station_holding_low_re.run_low_re_loop`).
+the *model* speed. The law (7.30) closes the loop (:func:`trajopt.lateral_line.station_holding_low_re.run_low_re_loop`).
 
 Checks (over the nominal run and every seeded one), as for the high-Re loop
-(:mod:`problems.lateral_line_loop.validate`): ``within_ultimate_bound`` and
+(:mod:`trajopt.problems.lateral_line_loop.validate`): ``within_ultimate_bound`` and
 ``final_within_bound`` from each run's own filter error ζ, ``steady_state_error`` (the worst
 run's mean ``|y_obs|`` after the transient at most ``validation.steady_tol``), ``filter_error``
 (the worst run's 90th percentile of ``|ŷ_obs − y_obs|`` after the transient at most ``zeta_max``: the
@@ -35,10 +35,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from problems.lateral_line_loop.problem import ParticleSpec
-from problems.lateral_line_loop.validate import bound_ratio
-from solvers.scenario import ScenarioOutcome
-from trajopt.control.station_holding_low_re import LowReTrace, run_low_re_loop
+from trajopt.problems.lateral_line_loop.problem import ParticleSpec
+from trajopt.problems.lateral_line_loop.validate import bound_ratio
+from trajopt.solvers.scenario import ScenarioOutcome
+from trajopt.lateral_line.station_holding_low_re import LowReTrace, run_low_re_loop
 from trajopt.estimation.particle import ParticleFilter
 from trajopt.flows.foil import KarmanStreet
 from trajopt.flows.moving_street import MovingStreet

@@ -36,8 +36,8 @@ from typing import Literal
 
 import numpy as np
 
-from problems.spec import GridSpec
-from problems.sensor.problem import PROTOTYPE_FLOW_DEG, PROTOTYPE_PRESSURE_DEG
+from trajopt.problems.spec import GridSpec
+from trajopt.problems.sensor.problem import PROTOTYPE_FLOW_DEG, PROTOTYPE_PRESSURE_DEG
 from trajopt.errors import ProblemTypeError, ProblemValueError
 from trajopt.flows.foil import FoilObstacleFlow, FoilUniformFlow, JoukowskiFoil
 from trajopt.lateral_line import LateralLine
@@ -536,17 +536,17 @@ class LateralLineLoop:
         return np.r_[self.loop.q0, rng.uniform(lo, hi, self.seeds.n)]
 
     def simulate(self):
-        """Fly every run (:func:`problems.lateral_line_loop.scenarios.fly`)."""
-        from problems.lateral_line_loop.scenarios import fly
+        """Fly every run (:func:`trajopt.problems.lateral_line_loop.scenarios.fly`)."""
+        from trajopt.problems.lateral_line_loop.scenarios import fly
 
         if self.scenario == "vortex_observability":
             raise ProblemValueError("solver.method", "the vortex map is a grid problem: use method 'grid'")
         if self.scenario == "calibration_bootstrap":
-            from problems.lateral_line_loop.calibration import fly_calibration
+            from trajopt.problems.lateral_line_loop.calibration import fly_calibration
 
             return fly_calibration(self)
         if self.scenario == "station_holding_low_re":
-            from problems.lateral_line_loop.low_re import fly_low_re
+            from trajopt.problems.lateral_line_loop.low_re import fly_low_re
 
             return fly_low_re(self)
         return fly(self)

@@ -11,10 +11,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from solvers.scenario import ScenarioOutcome
-from trajopt.control.estimation_loop import LoopTrace, run_estimation_loop
-from trajopt.control.rheotaxis import rheotaxis_rate
-from trajopt.control.station_holding import station_holding_velocity, ultimate_bound
+from trajopt.solvers.scenario import ScenarioOutcome
+from trajopt.lateral_line.estimation_loop import LoopTrace, run_estimation_loop
+from trajopt.lateral_line.rheotaxis import rheotaxis_rate
+from trajopt.lateral_line.station_holding import station_holding_velocity, ultimate_bound
 from trajopt.estimation import Grid, GridFilter, PrecomputedGaussian
 from trajopt.lateral_line.probe import SensorProbe
 
@@ -90,7 +90,7 @@ def run_summary(trace: LoopTrace, target: float, gain: float, transient: float, 
     """Summary of one run: the steady-state filter error ζ, the bound, settling time and errors.
 
     ``zeta = max |q̂ − q|`` over ``t >= transient``; ``bound = ζ·max(1, 1/K)``
-    (:func:`~trajopt.control.station_holding.ultimate_bound`); the settling time is the first
+    (:func:`~trajopt.lateral_line.station_holding.ultimate_bound`); the settling time is the first
     time after which ``|q − target|`` stays within the bound; the steady-state error is the mean
     ``|q − target|`` over ``t >= transient``.
     """

@@ -24,9 +24,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from problems.lateral_line_loop.scenarios import setup
-from problems.lateral_line_loop.validate_map import validate_map
-from trajopt.control.station_holding import discrete_bound, ultimate_bound
+from trajopt.problems.lateral_line_loop.scenarios import setup
+from trajopt.problems.lateral_line_loop.validate_map import validate_map
+from trajopt.lateral_line.station_holding import discrete_bound, ultimate_bound
 from trajopt.verdict import Validation, Verdict, at_least, at_most
 
 __all__ = ["validate", "bound_ratio", "model_error_diameter"]
@@ -67,11 +67,11 @@ def validate(result) -> Validation:
     if p.scenario == "vortex_observability":
         return validate_map(result)
     if p.scenario == "calibration_bootstrap":
-        from problems.lateral_line_loop.calibration import validate_calibration
+        from trajopt.problems.lateral_line_loop.calibration import validate_calibration
 
         return validate_calibration(result)
     if p.scenario == "station_holding_low_re":
-        from problems.lateral_line_loop.low_re import validate_low_re
+        from trajopt.problems.lateral_line_loop.low_re import validate_low_re
 
         return validate_low_re(result)
     traces = result.details["traces"]

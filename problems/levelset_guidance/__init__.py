@@ -3,14 +3,14 @@
 
 ``problem.py`` turns a problem file into the library's objects (the wake study's log xi cost
 grid fast-marched into a cost-to-go, the feedback law, the sensing loop), ``validate.py`` holds
-the verdicts, ``figures.py`` the report figures. The solver is :mod:`solvers.levelset`
+the verdicts, ``figures.py`` the report figures. The solver is :mod:`trajopt.solvers.levelset`
 (``method="levelset"``); a comparison also flies the ``ipopt`` receding-horizon law.
 """
 
-from problems.levelset_guidance.figures import figures
-from problems.levelset_guidance.problem import LevelSetGuidance
-from problems.levelset_guidance.validate import validate
-from problems.registry import Study
+from trajopt.problems.levelset_guidance.figures import figures
+from trajopt.problems.levelset_guidance.problem import LevelSetGuidance
+from trajopt.problems.levelset_guidance.validate import validate
+from trajopt.problems.registry import Study
 
 __all__ = ["LevelSetGuidance", "STUDY"]
 

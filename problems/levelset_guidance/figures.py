@@ -19,7 +19,7 @@ __all__ = ["figures"]
 
 
 def _map(ax, trace, fig, contours: bool = True):
-    from trajopt.report.follower import draw_cost_map
+    from trajopt.plotting.follower import draw_cost_map
 
     draw_cost_map(ax, fig, trace)
     if contours:
@@ -44,8 +44,8 @@ def _cost_to_go(plt, trace, out: Path) -> list[tuple[str, Path]]:
 
 
 def _closed_loop(plt, trace, out: Path) -> list[tuple[str, Path]]:
-    from trajopt.report.figures import plot_marginals_over_time
-    from trajopt.report.follower import draw_leader_paths
+    from trajopt.plotting.figures import plot_marginals_over_time
+    from trajopt.plotting.follower import draw_leader_paths
 
     h = trace.run.history
     fig, axes = plt.subplots(2, 2, figsize=(11, 8.4), dpi=110)

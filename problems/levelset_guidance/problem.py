@@ -10,7 +10,7 @@ wake study's cost grid, and the follower steers by ``u = −K_W ∇J_W(r̂)``, `
 * ``run = "closed_loop"`` (Figs 6.4(d–f), 6.5(d–f)): the law flown on the wake study's sensing
   loop (true leader, noisy ``ΔC_p`` and sign readings, 5 Hz grid filter) for ``guidance.t_final``;
 * ``run = "comparison"``: ``comparison.runs`` seeded closed loops of the level-set law and as
-  many of the receding-horizon law of :mod:`problems.wake_guidance` on the same settings
+  many of the receding-horizon law of :mod:`trajopt.problems.wake_guidance` on the same settings
   (seed ``comparison.first_seed + k``: it sets the measurement noise and a Gaussian offset of
   ``comparison.start_jitter`` wingspans of the true start, so that the initial estimate varies
   too: with ``ΔC_p`` noise of 1e-5 the first readings alone put the MAP of the uniform prior on
@@ -20,8 +20,8 @@ Why a method of its own. The level-set law has nothing to solve per cycle: its "
 fast march and a closed loop of look-ups, with its own statuses (a start the march cannot
 reach is ``infeasible``), options and compute profile. A ``guidance.law`` switch inside
 ``wake_guidance`` would make the IPOPT back-end fly a law that never calls IPOPT, so the law
-is ``method = "levelset"`` (back-end :mod:`solvers.levelset`, protocol
-:class:`solvers.protocols.LevelSetProblem`); the comparison calls the ``ipopt`` back-end of the
+is ``method = "levelset"`` (back-end :mod:`trajopt.solvers.levelset`, protocol
+:class:`trajopt.solvers.protocols.LevelSetProblem`); the comparison calls the ``ipopt`` back-end of the
 receding-horizon problem built from the same file (:meth:`LevelSetGuidance.receding_problem`).
 
 Cost choice. ``levelset.cost_kind = "log"`` (the shipped files) marches
@@ -45,8 +45,8 @@ from typing import Any, Literal
 
 import numpy as np
 
-from problems.spec import file_fields
-from problems.wake_guidance.problem import (
+from trajopt.problems.spec import file_fields
+from trajopt.problems.wake_guidance.problem import (
     CostMapSpec,
     EstimatorSpec,
     GuidanceSpec,
@@ -54,11 +54,11 @@ from problems.wake_guidance.problem import (
     TruthSpec,
     WakeGuidance,
 )
-from problems.wake_guidance.problem import SolverSpec as RecedingSolverSpec
-from problems.wake_observability.problem import WakeModel
+from trajopt.problems.wake_guidance.problem import SolverSpec as RecedingSolverSpec
+from trajopt.problems.wake_observability.problem import WakeModel
 from trajopt.errors import ProblemTypeError, ProblemValueError
 from trajopt.levelset import COST_KINDS, CostToGo, LevelSetFeedback, cost_to_go
-from trajopt.wake_tracking import WakeSensingLoop
+from trajopt.wake.tracking import WakeSensingLoop
 
 __all__ = ["LevelSetSpec", "ComparisonSpec", "LevelSetValidation", "LevelSetSolverSpec", "LevelSetGuidance",
            "LIBRARY_FIELDS", "wake_cost_to_go"]
@@ -111,7 +111,7 @@ class LevelSetSpec:
 @dataclass(frozen=True)
 class ComparisonSpec:
     """The seeded comparison: ``runs`` seeds from ``first_seed``, flown ``n_jobs`` at a time by
-    :func:`trajopt.sweep.parallel_map` (``backend`` a joblib backend, "" for the default);
+    :func:`trajopt.parallel.parallel_map` (``backend`` a joblib backend, "" for the default);
     ``start_jitter`` the standard deviation (wingspans) of the seeded offset of the true start;
     "ξ high" is ξ above its ``high_xi_quantile`` over the cost map."""
 
@@ -207,9 +207,9 @@ def wake_cost_to_go(axis: np.ndarray, xi: np.ndarray, target: np.ndarray, spec: 
 class LevelSetGuidance:
     """Level-set follower guidance on the wake's unobservability index, frozen and self-validating.
 
-    The :class:`solvers.protocols.LevelSetProblem` of ``method="levelset"``. The tables
+    The :class:`trajopt.solvers.protocols.LevelSetProblem` of ``method="levelset"``. The tables
     ``model`` … ``estimator`` are those of the receding-horizon files (same names, same
-    checks: a :class:`~problems.wake_guidance.problem.WakeGuidance` is built from them on
+    checks: a :class:`~trajopt.problems.wake_guidance.problem.WakeGuidance` is built from them on
     construction); ``levelset``, ``comparison`` and ``validation`` are this study's.
     """
 

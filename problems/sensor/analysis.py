@@ -176,7 +176,7 @@ def envelope_optima(problem, U_values=(0.01, 0.15, 0.3, 0.6), alpha_deg_values=N
         maximum-flowspeed angle on the same candidates; the largest deviations (degrees) from
         the maximum-speed point (W(1,1)) and from the nose (the others).
     """
-    from trajopt.gramian import metric, metric_sense
+    from trajopt.observability.gramian import metric, metric_sense
     from trajopt.lateral_line import flow_sensor_information, sensor_tips
 
     alphas = np.arange(-15.0, 15.0 + 1e-9, 1.0) if alpha_deg_values is None else np.asarray(alpha_deg_values, dtype=float)

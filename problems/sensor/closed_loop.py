@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from problems.sensor.problem import PROTOTYPE_FLOW_DEG, PROTOTYPE_PRESSURE_DEG
+from trajopt.problems.sensor.problem import PROTOTYPE_FLOW_DEG, PROTOTYPE_PRESSURE_DEG
 from trajopt.verdict import Check, at_most
 
 __all__ = ["CLOSED_LOOP_SCENARIOS", "ArmResult", "loop_problem", "fly_arm", "run_metrics", "compare", "prototype_arrays", "validate_by_loop"]
@@ -69,7 +69,7 @@ class ArmResult:
 
 def loop_problem(scenario: str, flow_deg, pressure_deg, *, duration: float, transient: float, seeds: int):
     """The scenario's problem file with the given sensor angles, duration, transient and seeded runs."""
-    from problems import load_problem
+    from trajopt.problems import load_problem
 
     p = load_problem(scenario)
     return dataclasses.replace(
@@ -99,7 +99,7 @@ def run_metrics(trace, target: float, band: float, transient: float, aux_axis: s
 
 def fly_arm(problem, arm: str) -> ArmResult:
     """Every run of a lateral-line ``problem`` (nominal and seeded), stepped together."""
-    from problems.lateral_line_loop.scenarios import setup
+    from trajopt.problems.lateral_line_loop.scenarios import setup
     from trajopt.estimation.matrix_filter import MatrixGridFilter
     from trajopt.lateral_line.ensemble import run_loop_ensemble
 

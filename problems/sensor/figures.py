@@ -127,7 +127,7 @@ def optimal_angle_figure(result, out: Path) -> Captioned:
 
 def heuristic_figure(result, out: Path) -> Captioned:
     """The heuristic configuration on three foil shapes (Fig 7.5)."""
-    from problems.sensor.problem import FoilSpec
+    from trajopt.problems.sensor.problem import FoilSpec
 
     shapes = getattr(_traces(result), "heuristics", None)
     if not shapes:
@@ -166,7 +166,7 @@ def _likelihood_titles(x: dict) -> dict[str, str]:
 
 def likelihood_figures(result, out: Path) -> Captioned:
     """Flow, pressure and fused one-shot posteriors of each array (Fig 7.7)."""
-    from problems.sensor.problem import PROTOTYPE_FLOW_DEG, PROTOTYPE_PRESSURE_DEG
+    from trajopt.problems.sensor.problem import PROTOTYPE_FLOW_DEG, PROTOTYPE_PRESSURE_DEG
 
     logs = getattr(_traces(result), "likelihoods", None) or {}
     if "modalities" not in _summary(result):

@@ -8,7 +8,7 @@ Gramian ``D_ij`` (exact (2.17), noise-weighted (2.19)), computed once; a configu
 Gramian is their sum (7.18), scored by a metric of §2.3.2 at one operating point or robustly
 over an envelope of them (worst case or sum).
 
-The decision is a subset: the problem satisfies :class:`solvers.protocols.SubsetProblem`, so
+The decision is a subset: the problem satisfies :class:`trajopt.solvers.protocols.SubsetProblem`, so
 ``grid`` (exhaustive enumeration), ``convex`` (relaxation + rounding + certificate),
 ``greedy`` (greedy + swaps) and ``milp`` (exact, cutting planes) apply.
 
@@ -29,10 +29,10 @@ from typing import Literal
 
 import numpy as np
 
-from problems.spec import GridSpec, decision_values
+from trajopt.problems.spec import GridSpec, decision_values
 from trajopt.errors import CANDIDATE_BUDGET, ProblemTypeError, ProblemValueError, check_budget
 from trajopt.flows.foil import FoilUniformFlow, JoukowskiFoil
-from trajopt.gramian import METRICS, metric, metric_sense
+from trajopt.observability.gramian import METRICS, metric, metric_sense
 from trajopt.lateral_line import (
     AGGREGATES,
     MEASUREMENTS,
@@ -461,9 +461,9 @@ class SensorPlacement:
 
     Examples
     --------
-    >>> from problems.sensor.problem import SensorPlacement, FlowSensors
+    >>> from trajopt.problems.sensor.problem import SensorPlacement, FlowSensors
     >>> p = SensorPlacement(flow_sensors=FlowSensors(n=3))
-    >>> from solvers import solve
+    >>> from trajopt.solvers import solve
     >>> r = solve(p, "greedy")
     >>> r.x["flow_sensors_deg"]
     """
@@ -612,32 +612,32 @@ class SensorPlacement:
     # --- the analyses of problems/sensor/analysis.py, for this problem ------------------------
     def max_speed_angle(self, alpha_deg: float, *, upper: bool = True, U: float | None = None) -> float:
         """Polar angle (deg) of the fastest flow at the sensor tips on one side (§7.3.2)."""
-        from problems.sensor.analysis import max_speed_angle
+        from trajopt.problems.sensor.analysis import max_speed_angle
 
         return max_speed_angle(self, alpha_deg, upper=upper, U=U)
 
     def heuristic_configuration(self, n: int | None = None, alpha_step_deg: float | None = None) -> tuple[float, ...]:
-        """The §7.3.2 placement (Fig 7.5); see :func:`problems.sensor.analysis.heuristic_configuration`."""
-        from problems.sensor.analysis import heuristic_configuration
+        """The §7.3.2 placement (Fig 7.5); see :func:`trajopt.problems.sensor.analysis.heuristic_configuration`."""
+        from trajopt.problems.sensor.analysis import heuristic_configuration
 
         return heuristic_configuration(self, n, alpha_step_deg)
 
     def one_shot_kl(self, configurations: list | np.ndarray, angles: np.ndarray | None = None) -> np.ndarray:
         """KL(δ_truth ‖ posterior) of flow-sensor configurations (Fig 7.6), nats; see
-        :func:`problems.sensor.analysis.one_shot_kl`."""
-        from problems.sensor.analysis import one_shot_kl
+        :func:`trajopt.problems.sensor.analysis.one_shot_kl`."""
+        from trajopt.problems.sensor.analysis import one_shot_kl
 
         return one_shot_kl(self, configurations, angles)
 
     def random_lattice(self) -> np.ndarray:
         """The lattice random configurations are drawn from, degrees."""
-        from problems.sensor.analysis import random_lattice
+        from trajopt.problems.sensor.analysis import random_lattice
 
         return random_lattice(self)
 
     def random_configurations(self, n_configs: int | None = None, seed: int | None = None) -> np.ndarray:
         """Indices into :meth:`random_lattice` of seeded random configurations, shape (C, N_f)."""
-        from problems.sensor.analysis import random_configurations
+        from trajopt.problems.sensor.analysis import random_configurations
 
         return random_configurations(self, n_configs, seed)
 

@@ -28,7 +28,7 @@ The verdict holds a placement to these checks (each tolerance and why):
   data the truth has zero residual, so any other mode means the tabulated likelihood and the
   measurement model disagree.
 * with ``validation.rheotaxis``, the closed loop (7.28)–(7.29) with the grid filter
-  (:func:`trajopt.control.rheotaxis.simulate_rheotaxis`):
+  (:func:`trajopt.lateral_line.rheotaxis.simulate_rheotaxis`):
 
   - ``rheotaxis_estimate_error`` — over the second half of the run the filter's error
     ``ζ = max |α̂ − α|`` is at most ``RHEOTAXIS_SIGMAS = 4`` one-shot Cramér–Rao deviations
@@ -44,7 +44,7 @@ The verdict holds a placement to these checks (each tolerance and why):
     at the K_α = 1 of Fig 7.9.) The bound is a consequence of the law, not a tolerance.
 
 * with ``validation.closed_loop``, the design against the prototype in the loops of Figs 7.9 and
-  7.10 (:mod:`problems.sensor.closed_loop`): ``closed_loop_<scenario>_{settling_time,
+  7.10 (:mod:`trajopt.problems.sensor.closed_loop`): ``closed_loop_<scenario>_{settling_time,
   steady_state_error, estimate_error}`` — the design's figure at most ``(1 + margin)`` times the
   prototype's plus a floor (one time constant of the law; half a cell of the filter's grid), with
   the same starts and noise draws for both arrays.
@@ -60,8 +60,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from problems.sensor import analysis
-from problems.sensor.problem import PROTOTYPE_FLOW_DEG, PROTOTYPE_PRESSURE_DEG, FoilSpec
+from trajopt.problems.sensor import analysis
+from trajopt.problems.sensor.problem import PROTOTYPE_FLOW_DEG, PROTOTYPE_PRESSURE_DEG, FoilSpec
 from trajopt.verdict import Check, Validation, Verdict, at_least, at_most, holds, relative_difference
 
 __all__ = ["validate", "SensorTraces", "measurement_map_gramian", "ultimate_bound", "OBJECTIVE_RTOL", "MEASUREMENT_MAP_EPS",
@@ -87,7 +87,7 @@ class SensorTraces:
     Attributes
     ----------
     envelope_curve : dict or None
-        :func:`~problems.sensor.analysis.envelope_optima` at the operating speed in 0.5° steps
+        :func:`~trajopt.problems.sensor.analysis.envelope_optima` at the operating speed in 0.5° steps
         of α (Fig 7.4b), for single-sensor problems.
     heuristics : dict
         ``ξ0 (cm) → heuristic angles`` of Fig 7.5, when the Monte Carlo ran with an odd ``N_f``.
@@ -234,7 +234,7 @@ def _modalities(p, x: dict) -> tuple[dict, dict]:
 
 # ---------------------------------------------------------------------- rheotaxis (Fig 7.9)
 def _run_rheotaxis(p, x: dict):
-    from trajopt.control.rheotaxis import simulate_rheotaxis
+    from trajopt.lateral_line.rheotaxis import simulate_rheotaxis
     from trajopt.estimation import GridFilter
 
     v = p.validation
@@ -345,7 +345,7 @@ def validate(result) -> Validation:
         rh_checks, summary["rheotaxis"], traces["rheotaxis"] = _rheotaxis(p, x)
         checks += rh_checks
     if p.validation.closed_loop:
-        from problems.sensor.closed_loop import validate_by_loop
+        from trajopt.problems.sensor.closed_loop import validate_by_loop
 
         cl_checks, summary["closed_loop"], traces["closed_loop"] = validate_by_loop(p, x)
         checks += cl_checks

@@ -1,9 +1,9 @@
 """Study: altitude-induced speed regulation in shear flow (Chapter 4; Figs 4.3–4.6)."""
 
-from problems.registry import Study
-from problems.shear.figures import figures
-from problems.shear.problem import ShearStudy
-from problems.shear.validate import validate
+from trajopt.problems.registry import Study
+from trajopt.problems.shear.figures import figures
+from trajopt.problems.shear.problem import ShearStudy
+from trajopt.problems.shear.validate import validate
 
 __all__ = ["ShearStudy", "STUDY"]
 

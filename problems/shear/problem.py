@@ -23,17 +23,17 @@ from typing import Literal
 
 import numpy as np
 
-from problems.spec import GridSpec, decision_values
-from solvers.scenario import ScenarioOutcome
+from trajopt.problems.spec import GridSpec, decision_values
+from trajopt.solvers.scenario import ScenarioOutcome
 from trajopt.control.parallel import ParallelFormation
 from trajopt.control.speed_regulation import ClimbRateControl, SpeedConsensus
 from trajopt.control.splay import PhasePotential, SplaySteering, phase_spacing_error
 from trajopt.errors import ProblemValueError
-from trajopt.feasibility_shear import circle_feasibility, point_feasibility, straight_feasibility
+from trajopt.shear.feasibility import circle_feasibility, point_feasibility, straight_feasibility
 from trajopt.flows import RankineVortex, UniformFlow
 from trajopt.flows.shear import LogShearFlow
-from trajopt.shear_estimation import SHEAR_PARAMETERS, ShearFlowEstimator
-from trajopt.shear_loop import ShearController, ShearStart, ShearTrace, fly_shear
+from trajopt.shear.estimation import SHEAR_PARAMETERS, ShearFlowEstimator
+from trajopt.shear.loop import ShearController, ShearStart, ShearTrace, fly_shear
 from trajopt.vehicles.aerosonde import Aerosonde
 from trajopt.vehicles.shear3d import ShearParticles
 
@@ -223,7 +223,7 @@ class MapSpec:
 
 @dataclass(frozen=True)
 class ValidationSpec:
-    """Tolerances of the verdict (see :mod:`problems.shear.validate`)."""
+    """Tolerances of the verdict (see :mod:`trajopt.problems.shear.validate`)."""
 
     speed_tol: float = 0.05
     course_tol: float = 0.01

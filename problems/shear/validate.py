@@ -49,8 +49,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from trajopt.control.splay import phase_spacing_error
-from trajopt.feasibility_shear import straight_feasibility
-from trajopt.shear_estimation import SHEAR_PARAMETERS
+from trajopt.shear.feasibility import straight_feasibility
+from trajopt.shear.estimation import SHEAR_PARAMETERS
 from trajopt.verdict import Validation, Verdict, at_least, at_most, holds
 
 __all__ = ["validate", "FeasibilityTrace"]

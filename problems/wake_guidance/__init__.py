@@ -3,13 +3,13 @@
 ``problem.py`` turns a problem file into the library's objects (the log xi cost map, the horizon
 options, the sensing loop of truth, sensors and grid filter), ``validate.py`` holds the verdict
 on a plan run or a closed loop, ``figures.py`` the report figures. The solver is
-:mod:`solvers.guidance` (``method="ipopt"``).
+:mod:`trajopt.solvers.guidance` (``method="ipopt"``).
 """
 
-from problems.registry import Study
-from problems.wake_guidance.figures import figures
-from problems.wake_guidance.problem import WakeGuidance
-from problems.wake_guidance.validate import validate
+from trajopt.problems.registry import Study
+from trajopt.problems.wake_guidance.figures import figures
+from trajopt.problems.wake_guidance.problem import WakeGuidance
+from trajopt.problems.wake_guidance.validate import validate
 
 __all__ = ["WakeGuidance", "STUDY"]
 

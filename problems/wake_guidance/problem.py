@@ -34,12 +34,12 @@ import numpy as np
 
 from trajopt.errors import ProblemValueError
 from trajopt.estimation import Grid
-from trajopt.wake_estimation import pressure_table, wake_grid
-from trajopt.wake_observability import perturbation_sizes
-from trajopt.wake_tracking import WakeSensingLoop
+from trajopt.wake.estimation import pressure_table, wake_grid
+from trajopt.wake.observability import perturbation_sizes
+from trajopt.wake.tracking import WakeSensingLoop
 
-from problems.spec import file_fields
-from problems.wake_observability.problem import WakeModel
+from trajopt.problems.spec import file_fields
+from trajopt.problems.wake_observability.problem import WakeModel
 
 if TYPE_CHECKING:  # the guidance library imports CasADi: built on construction, not on import
     from trajopt.guidance import CostMap, HorizonOptions
@@ -207,7 +207,7 @@ class EstimatorSpec:
         object.__setattr__(self, "_grid", wake_grid(y, z, g, tuple(int(c) for c in self.counts)))
 
     def grid(self) -> Grid:
-        """The filter's grid (:func:`trajopt.wake_estimation.wake_grid`)."""
+        """The filter's grid (:func:`trajopt.wake.estimation.wake_grid`)."""
         return self._grid
 
     @property
@@ -248,7 +248,7 @@ class SolverSpec:
 
 def _check_positions(line, gamma_l: float, eps: tuple[float, ...], points: dict[str, np.ndarray]) -> None:
     """Raise naming the field when a point puts a (perturbed) wake vortex on a collocation point."""
-    from trajopt.wake_observability import local_gramians
+    from trajopt.wake.observability import local_gramians
 
     for name, p in points.items():
         try:
@@ -263,7 +263,7 @@ def _check_positions(line, gamma_l: float, eps: tuple[float, ...], points: dict[
 class WakeGuidance:
     """Observability-weighted follower guidance (Figs 6.3–6.5), frozen and self-validating.
 
-    The :class:`solvers.protocols.GuidanceProblem` of ``method="ipopt"``. The library objects —
+    The :class:`trajopt.solvers.protocols.GuidanceProblem` of ``method="ipopt"``. The library objects —
     the cost map, the horizon options, the filter grid — are built on construction, so every bad
     value is reported under the field of the file that holds it.
     """
@@ -305,7 +305,7 @@ class WakeGuidance:
     def _build_cost_map(self) -> CostMap:
         """log ξ of the ΔC_p Gramian on the cost grid (module notes); a typed error if not finite."""
         from trajopt.guidance import CostMap
-        from trajopt.wake_observability import observability_map
+        from trajopt.wake.observability import observability_map
 
         c = self.cost
         axis = c.axis
@@ -380,7 +380,7 @@ class WakeGuidance:
 
     def exact_cost(self, points: np.ndarray) -> np.ndarray:
         """log ξ by the per-point Gramian of the same model and settings as the map, shape (M,)."""
-        from trajopt.wake_observability import MAP_RTOL, gramian_metrics, local_gramians
+        from trajopt.wake.observability import MAP_RTOL, gramian_metrics, local_gramians
 
         pts = np.asarray(points, dtype=float).reshape(-1, 2)
         c = self.cost

@@ -58,7 +58,7 @@ class GuidanceTrace:
         The cost map's axes and log ξ table (ny, nz).
     target : ndarray, shape (2,)
     run : object
-        :class:`solvers.guidance.PlanRun` (plans) or
+        :class:`trajopt.solvers.guidance.PlanRun` (plans) or
         :class:`trajopt.guidance.closed_loop.ClosedLoopResult` (closed loop).
     """
 

@@ -13,7 +13,7 @@ reference does not give Γ_L's nominal value or the perturbation sizes: the file
 and the least observable state depends on Γ_L's scale (targets.md, note under Fig 6.2).
 
 :class:`WakeModel` and :class:`Observability` are shared with the guidance study
-(:mod:`problems.wake_guidance`), whose cost map is this study's ξ.
+(:mod:`trajopt.problems.wake_guidance`), whose cost map is this study's ξ.
 
 Problem files: ``problems/wake_observability.toml`` (Γ_L = 1), ``wake_observability_physical.toml``
 (Γ_L = 0.05).
@@ -26,8 +26,8 @@ from typing import Literal
 
 import numpy as np
 
-from problems.spec import file_fields
-from problems.spec import GridSpec, decision_values
+from trajopt.problems.spec import file_fields
+from trajopt.problems.spec import GridSpec, decision_values
 from trajopt.errors import ProblemValueError
 from trajopt.flows.lifting_line import (
     C17_ASPECT_RATIO,
@@ -38,7 +38,7 @@ from trajopt.flows.lifting_line import (
     LiftingLine,
 )
 from trajopt.flows.wake import LeaderWake
-from trajopt.wake_observability import (
+from trajopt.wake.observability import (
     MAP_RTOL,
     gramian_metrics,
     local_gramians,
@@ -129,13 +129,13 @@ class Observability:
         return np.asarray(self.eps, dtype=float)
 
     def map(self, line: LiftingLine, y: np.ndarray, z: np.ndarray, *, sign_sensor: bool | None = None):
-        """The fast map (:func:`trajopt.wake_observability.observability_map`) on the product ``y × z``."""
+        """The fast map (:func:`trajopt.wake.observability.observability_map`) on the product ``y × z``."""
         return observability_map(line, y_l=y, z_l=z, gamma_l=self.gamma_l, eps=self.eps, noise_std=self.noise_std,
                                  sign_noise_std=self.sign_noise_std,
                                  sign_sensor=self.sign_sensor if sign_sensor is None else sign_sensor, rtol=self.rtol)
 
     def at_points(self, line: LiftingLine, y: np.ndarray, z: np.ndarray, *, sign_sensor: bool | None = None) -> dict:
-        """Metrics at arbitrary positions (:func:`~trajopt.wake_observability.local_gramians`), arrays of shape (M,)."""
+        """Metrics at arbitrary positions (:func:`~trajopt.wake.observability.local_gramians`), arrays of shape (M,)."""
         omega = np.stack([np.ravel(y), np.ravel(z), np.full(np.size(y), self.gamma_l)], axis=-1)
         w = local_gramians(line, omega, self.eps, noise_std=self.noise_std, sign_noise_std=self.sign_noise_std,
                            sign_sensor=self.sign_sensor if sign_sensor is None else sign_sensor)
@@ -219,14 +219,14 @@ def _check_clear(line: LiftingLine, obs: Observability, y: np.ndarray, z: np.nda
 class WakeObservability:
     """Observability of the leader's wake over candidate leader positions (Fig 6.2), frozen.
 
-    The :class:`solvers.protocols.GridProblem` of ``method="grid"``: the decision grid is
+    The :class:`trajopt.solvers.protocols.GridProblem` of ``method="grid"``: the decision grid is
     ``(y_L, z_L)``, :meth:`evaluate` returns ξ, the condition number and the least observable
     state (0 = y_L, 1 = z_L, 2 = Γ_L) per candidate, and the best candidate is the most
     observable position.
 
     Examples
     --------
-    >>> from problems import load_problem
+    >>> from trajopt.problems import load_problem
     >>> p = load_problem("wake_observability")
     >>> p.decision_grid()["y_L"].size
     201

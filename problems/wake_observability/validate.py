@@ -1,7 +1,7 @@
 """Verdict on a wake observability map (Fig 6.2), by recomputation along independent paths.
 
 The map comes from the compiled single-vortex response table with closed-form 3 × 3
-eigenproblems (:func:`trajopt.wake_observability.observability_map`). The verdict holds it to:
+eigenproblems (:func:`trajopt.wake.observability.observability_map`). The verdict holds it to:
 
 * ``loop_baseline`` — ξ and the condition number at a strided sample of the candidates
   (``validation.loop_samples`` per axis), recomputed by the loop baseline (a Python loop, six
@@ -31,7 +31,7 @@ import numpy as np
 
 from trajopt.flows.lifting_line import STATE_NAMES
 from trajopt.verdict import Validation, Verdict, at_least, at_most, holds
-from trajopt.wake_observability import observability_map_loop
+from trajopt.wake.observability import observability_map_loop
 
 __all__ = ["validate", "WakeMapTrace", "RING_POINTS", "sample_indices", "relative_differences"]
 

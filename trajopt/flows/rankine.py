@@ -4,13 +4,13 @@ The profile is written once, over an array namespace ``xp`` (numpy, or a namespa
 ``where`` is CasADi's ``if_else``): :func:`rankine_profile` gives the radial shape and the
 Jacobian coefficient, :func:`rankine_components` the flow and its Jacobian in real components.
 :class:`RankineVortex`, the grid filter's predictions (through :meth:`Flow.evaluate`) and the
-CasADi sensitivity model (:mod:`trajopt.sensitivity`) all use them; the compiled kernel
+CasADi sensitivity model (:mod:`trajopt.observability.sensitivity`) all use them; the compiled kernel
 :mod:`trajopt.kernels.planar_circle` keeps a numba copy that ``tests/test_model_copies.py`` pins
 against :func:`rankine_components`.
 
 The velocity itself, :meth:`RankineVortex.velocity`, is one compiled scalar function
 (:func:`rankine_velocity_at`) applied as a ufunc: compiled loops that measure the flow (the
-adaptive mission's steps, :mod:`trajopt.adaptive_interval`) call the same function, so they get
+adaptive mission's steps, :mod:`trajopt.adaptive.interval`) call the same function, so they get
 the numbers the array interface gives bit for bit, whatever SIMD paths numpy takes on the machine.
 """
 

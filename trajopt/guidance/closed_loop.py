@@ -1,7 +1,7 @@
 """Guidance on an estimate in closed loop: a guidance law flying a sensing loop (§6.4–6.5).
 
 A *sensing loop* is the plant and the estimator together (the true relative position, the
-sensors, the filter; e.g. :class:`trajopt.wake_tracking.WakeSensingLoop`): it offers the current
+sensors, the filter; e.g. :class:`trajopt.wake.tracking.WakeSensingLoop`): it offers the current
 estimate and flies piecewise-constant commands, updating the estimator on the way. A *guidance
 law* decides the commands from the estimate only. :func:`run_closed_loop` flies a law on a loop
 and returns both records; :meth:`ClosedLoopResult.summary` reduces them to the same keys for
@@ -207,7 +207,7 @@ class ClosedLoopResult:
     record : object
         The law's own record (a :class:`RecedingResult` for :class:`RecedingHorizonLaw`).
     history : object
-        The loop's record (e.g. :class:`trajopt.wake_tracking.WakeTrackingHistory`): sensor
+        The loop's record (e.g. :class:`trajopt.wake.tracking.WakeTrackingHistory`): sensor
         instants, truth, estimates, marginals, the commands flown.
     """
 

@@ -271,7 +271,7 @@ def fly_headings(flow_id, theta_true, theta_ctrl, x, y, heading, radius, directi
     """:func:`_fly` from headings θ, not unit vectors: ``h = (cos θ, sin θ)`` in, ``θ = atan2(h_y, h_x)`` out.
 
     Compiled, so :func:`fly_circle` and compiled loops that fly a fleet between measurements
-    (:mod:`trajopt.adaptive_interval`) convert the headings with the same functions.
+    (:mod:`trajopt.adaptive.interval`) convert the headings with the same functions.
     """
     n = heading.shape[0]
     hx = np.empty(n)

@@ -1,9 +1,9 @@
 """Per-sensor information in the form the subset solvers take, and the decision type of a placement.
 
 * :class:`SensorGroup` — candidate sensors of one kind and the information each (or each pair)
-  adds; :class:`DesignGramians` — the groups, the :class:`~trajopt.metrics.Metric` scored and the
-  aggregation over operating points (``solvers.subset``, ``solvers.greedy``, ``solvers.convex``,
-  ``solvers.milp``).
+  adds; :class:`DesignGramians` — the groups, the :class:`~trajopt.observability.metrics.Metric` scored and the
+  aggregation over operating points (``trajopt.solvers.subset``, ``trajopt.solvers.greedy``, ``trajopt.solvers.convex``,
+  ``trajopt.solvers.milp``).
 * :class:`Angles` — a tuple of polar angles in degrees (the decision of a placement).
 """
 
@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from trajopt.errors import ProblemValueError
-from trajopt.metrics import Metric, parse_metric
+from trajopt.observability.metrics import Metric, parse_metric
 
 __all__ = ["AGGREGATES", "Angles", "SensorGroup", "DesignGramians"]
 
@@ -127,9 +127,9 @@ class DesignGramians:
     groups : tuple of SensorGroup
         One group per sensor kind (flow, pressure), each with its own count.
     metric : str or Metric
-        A metric name of :func:`trajopt.metrics.parse_metric` (``log_det``, ``sigma_min``,
+        A metric name of :func:`trajopt.observability.metrics.parse_metric` (``log_det``, ``sigma_min``,
         ``unobservability_index``, ``trace``, ``trace_inverse``, ``diag_<i>``, ...); stored as
-        the parsed :class:`~trajopt.metrics.Metric`, checked against the number of parameters.
+        the parsed :class:`~trajopt.observability.metrics.Metric`, checked against the number of parameters.
     aggregate : {"nominal", "worst", "sum"}
         Over the K operating points: the single one, the worst case, or the sum.
     operating_points : ndarray, shape (K, G)

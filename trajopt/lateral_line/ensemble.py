@@ -1,6 +1,6 @@
 """Several closed-loop lateral-line runs stepped in lock-step, the truth measured for all at once.
 
-Each run is the loop of :func:`trajopt.control.estimation_loop.run_matrix_loop` — measure the
+Each run is the loop of :func:`trajopt.lateral_line.estimation_loop.run_matrix_loop` — measure the
 truth at ``q`` (7.14) plus white noise, fuse it in a :class:`~trajopt.estimation.matrix_filter.MatrixGridFilter`
 (7.26), steer on the mode with the law ((7.28) or (7.30)), move ``q`` by ``sign · u · dt``
 and shift the filter by the same amount (``Ψ = Δt diag(0, u)``) — but the ``R`` runs share one
@@ -16,7 +16,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from trajopt.control.estimation_loop import LoopTrace
+from trajopt.lateral_line.estimation_loop import LoopTrace
 from trajopt.errors import ProblemValueError
 from trajopt.estimation.matrix_filter import MatrixGridFilter
 
@@ -64,7 +64,7 @@ def run_loop_ensemble(
     Returns
     -------
     list of LoopTrace
-        One per run, as :func:`~trajopt.control.estimation_loop.run_matrix_loop` returns them.
+        One per run, as :func:`~trajopt.lateral_line.estimation_loop.run_matrix_loop` returns them.
     """
     q = np.array(q0, dtype=float).reshape(-1)
     nr = q.size

@@ -37,7 +37,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from trajopt.errors import ProblemValueError
 from trajopt.flows.foil import FoilFlow, JoukowskiFoil
-from trajopt.gramian import fisher_information, gramian_from_differences, perturbation_batch
+from trajopt.observability.gramian import fisher_information, gramian_from_differences, perturbation_batch
 
 __all__ = [
     "MEASUREMENTS",

@@ -17,7 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 from trajopt.errors import ProblemValueError
 from trajopt.flows.foil import FoilVortexFlow
 from trajopt.lateral_line.model import LateralLine
-from trajopt.metrics import condition_number, unobservability_index
+from trajopt.observability.metrics import condition_number, unobservability_index
 
 __all__ = ["vortex_gramians", "vortex_observability"]
 
