@@ -16,6 +16,7 @@ from trajopt.problems.adaptive import STUDY as ADAPTIVE
 from trajopt.problems.formation import STUDY as FORMATION
 from trajopt.problems.lateral_line_loop import STUDY as LATERAL_LINE_LOOP
 from trajopt.problems.levelset_guidance import STUDY as LEVELSET_GUIDANCE
+from trajopt.problems.files import PROBLEM_DIR, problem_files, resolve_problem_file
 from trajopt.problems.registry import Study
 from trajopt.problems.sensor import STUDY as SENSOR
 from trajopt.problems.shear import STUDY as SHEAR
@@ -26,7 +27,6 @@ from trajopt.errors import ProblemTypeError, ProblemValueError
 
 __all__ = ["STUDIES", "Study", "study_of", "load_problem", "problem_from_table", "problem_files", "resolve_problem_file", "PROBLEM_DIR"]
 
-PROBLEM_DIR = Path(__file__).resolve().parent
 
 #: study name -> its registry entry
 STUDIES: dict[str, Study] = {s.name: s for s in (FORMATION, ADAPTIVE, SENSOR, WAKE_OBSERVABILITY, WAKE_GUIDANCE, LATERAL_LINE_LOOP, SHEAR,
@@ -51,30 +51,6 @@ def problem_from_table(table: dict):
     if study not in STUDIES:
         raise ProblemValueError("study", f"unknown study {study!r}; accepted: {', '.join(STUDIES)}")
     return build(STUDIES[study].problem, table)
-
-
-def problem_files(cwd: str | Path | None = None) -> dict[str, Path]:
-    """The problem files a name can refer to, by name.
-
-    Files in ``./problems/`` of the current directory (``cwd``) come first: a user who edits a
-    checkout's problem file and runs it by name gets the edited file; the files installed with
-    trajopt fill in the other names.
-    """
-    files = {p.stem: p for p in sorted(PROBLEM_DIR.glob("*.toml"))}
-    local = Path.cwd() / "problems" if cwd is None else Path(cwd) / "problems"
-    if local.is_dir() and local.resolve() != PROBLEM_DIR:
-        files.update({p.stem: p for p in sorted(local.glob("*.toml"))})
-    return dict(sorted(files.items()))
-
-
-def resolve_problem_file(path: str | Path) -> Path:
-    """The file ``load_problem`` reads for ``path``: the path itself, else a problem file's name."""
-    p = Path(path)
-    if not p.exists() and p.suffix == "":
-        found = problem_files().get(str(path))
-        if found is not None:
-            return found
-    return p
 
 
 def load_problem(path: str | Path, overrides: list[str] | tuple[str, ...] = ()):

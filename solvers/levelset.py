@@ -27,7 +27,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.interpolate import RegularGridInterpolator
 
 from trajopt.solvers.options import Options, flag, n_jobs_field
 from trajopt.solvers.protocols import LevelSetProblem
@@ -112,6 +111,8 @@ def loop_metrics(history: Any, target: np.ndarray, log_xi: tuple[np.ndarray, np.
         the sensor instants), ``time_high_xi`` (s with the truth where log ξ > ``high``, by
         sensor interval), ``control_effort`` (∫‖u‖² dt).
     """
+    from scipy.interpolate import RegularGridInterpolator
+
     from trajopt.guidance.closed_loop import convergence_time
 
     y, z, table = log_xi

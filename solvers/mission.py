@@ -13,9 +13,9 @@ from __future__ import annotations
 import multiprocessing
 import time
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import xarray as xr
 
 from trajopt.solvers.options import Options, n_jobs_field, one_of
 from trajopt.solvers.protocols import MissionProblem
@@ -23,12 +23,13 @@ from trajopt.solvers.result import Result, Status
 from trajopt import progress
 from trajopt.adaptive.mission import Mission, MissionResult, MissionSummary, run_mission
 from trajopt.errors import ProblemTypeError
-from trajopt.parallel import parallel_map
+from trajopt.parallel import BACKENDS, parallel_map
 
-__all__ = ["solve_mission", "MissionOptions", "mission_summary", "BACKENDS"]
+if TYPE_CHECKING:  # xarray is imported by the map of a finished mission
+    import xarray as xr
 
-#: joblib backends a Monte Carlo runs on (``"sequential"``: in-process, one after the other)
-BACKENDS = ("loky", "dask", "threading", "sequential")
+__all__ = ["solve_mission", "MissionOptions", "mission_summary"]
+
 
 
 @dataclass(frozen=True)
@@ -40,7 +41,7 @@ class MissionOptions(Options):
     n_jobs : int
         Workers of a Monte Carlo, 1–64 or -1 (all cores).
     backend : str
-        A joblib backend in :data:`BACKENDS` (``"dask"`` needs a ``distributed`` client).
+        A joblib backend in :data:`trajopt.parallel.BACKENDS` (``"dask"`` needs a ``distributed`` client).
     cache_dir : str
         Resume cache of a Monte Carlo (empty: none).
     """
@@ -68,6 +69,8 @@ def mission_summary(args: tuple[Mission, int]) -> MissionSummary:
 
 def _map(mission: Mission, res: MissionResult) -> xr.Dataset:
     """The metric over the candidates at every optimisation."""
+    import xarray as xr
+
     c = mission.candidates
     name = mission.scoring.metric
     return xr.Dataset({name: (("iteration", "center_distance", "radius"), res.xi_maps)},

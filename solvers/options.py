@@ -20,10 +20,10 @@ Examples
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass
 from typing import Any, TypeVar
 
+from trajopt import checks
 from trajopt.errors import ProblemTypeError, ProblemValueError, UnknownOptionError
 
 __all__ = ["Options", "positive_int", "non_negative_int", "positive_float", "fraction", "flag", "n_jobs_field", "one_of"]
@@ -61,13 +61,6 @@ class Options:
         return cls(**values)
 
 
-def _number(obj: Options, name: str) -> float:
-    v = getattr(obj, name)
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise ProblemTypeError(name, f"expected a number, got {v!r}")
-    return float(v)
-
-
 def positive_int(obj: Options, name: str, *, maximum: int | None = None) -> None:
     """Require ``obj.name`` to be an integer in ``[1, maximum]``."""
     v = getattr(obj, name)
@@ -79,33 +72,23 @@ def positive_int(obj: Options, name: str, *, maximum: int | None = None) -> None
 
 
 def positive_float(obj: Options, name: str, *, allow_zero: bool = False) -> None:
-    """Require ``obj.name`` to be a finite number > 0 (or >= 0)."""
-    v = _number(obj, name)
-    if not math.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
-        raise ProblemValueError(name, f"must be a finite number {'>=' if allow_zero else '>'} 0, got {v}")
+    """Require ``obj.name`` to be a finite number > 0 (or >= 0): :func:`trajopt.checks.positive_float`."""
+    checks.positive_float(getattr(obj, name), name, allow_zero=allow_zero)
 
 
 def fraction(obj: Options, name: str) -> None:
-    """Require ``obj.name`` to be in (0, 1)."""
-    v = _number(obj, name)
-    if not 0 < v < 1:
-        raise ProblemValueError(name, f"must be in (0, 1), got {v}")
+    """Require ``obj.name`` to be in (0, 1): :func:`trajopt.checks.fraction`."""
+    checks.fraction(getattr(obj, name), name, low_open=True, high_open=True)
 
 
-def n_jobs_field(obj: Options, name: str = "n_jobs", *, maximum: int = 64) -> None:
-    """Require a joblib worker count: an integer in ``[1, maximum]`` or -1 (all cores)."""
-    v = getattr(obj, name)
-    if isinstance(v, bool) or not isinstance(v, int):
-        raise ProblemTypeError(name, f"expected an integer, got {v!r}")
-    if not (v == -1 or 1 <= v <= maximum):
-        raise ProblemValueError(name, f"must be in [1, {maximum}] or -1 (all cores), got {v}")
+def n_jobs_field(obj: Options, name: str = "n_jobs") -> None:
+    """Require a worker count, an integer >= 1 or -1 (every core): :func:`trajopt.checks.n_jobs`."""
+    checks.n_jobs(getattr(obj, name), name)
 
 
 def one_of(obj: Options, name: str, accepted: tuple[Any, ...]) -> None:
-    """Require ``obj.name`` to be one of ``accepted``."""
-    v = getattr(obj, name)
-    if v not in accepted:
-        raise ProblemValueError(name, f"must be one of {', '.join(map(repr, accepted))}, got {v!r}")
+    """Require ``obj.name`` to be one of ``accepted``: :func:`trajopt.checks.one_of`."""
+    checks.one_of(getattr(obj, name), name, accepted)
 
 
 def non_negative_int(obj: Options, name: str) -> None:

@@ -12,12 +12,10 @@ from trajopt.solvers.grid import assemble, check_candidates, mesh
 from trajopt.solvers.options import Options, n_jobs_field, one_of, positive_int
 from trajopt.solvers.result import Result
 from trajopt.errors import ProblemValueError
-from trajopt.parallel import parallel_map
+from trajopt.parallel import BACKENDS, parallel_map
 
-__all__ = ["solve_parallel", "ParallelOptions", "BACKENDS"]
+__all__ = ["solve_parallel", "ParallelOptions"]
 
-#: joblib backends the parallel search accepts
-BACKENDS = ("loky", "threading", "multiprocessing", "dask", "sequential")
 
 
 @dataclass(frozen=True)
@@ -31,7 +29,7 @@ class ParallelOptions(Options):
     chunks : int, optional
         Number of chunks (default ``4 · n_jobs``, at most one per candidate).
     backend : str
-        A joblib backend in :data:`BACKENDS` (``"dask"`` needs a ``distributed`` client).
+        A joblib backend in :data:`trajopt.parallel.BACKENDS` (``"dask"`` needs a ``distributed`` client).
     """
 
     n_jobs: int = 2

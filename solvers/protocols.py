@@ -16,11 +16,12 @@ protocol the problem satisfies (:data:`trajopt.solvers.METHODS`).
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["GridProblem", "SubsetProblem", "MissionProblem", "GuidanceProblem", "ScenarioProblem",
+__all__ = ["GridProblem", "SubsetProblem", "MissionProblem", "GuidanceProblem", "ScenarioProblem", "ScenarioOutcome",
            "LevelSetProblem"]
 
 
@@ -118,12 +119,38 @@ class GuidanceProblem(Protocol):
     def closed_loop(self) -> Any: ...
 
 
+@dataclass(frozen=True)
+class ScenarioOutcome:
+    """What a scenario run returns (``ScenarioProblem.simulate()``).
+
+    Attributes
+    ----------
+    x : dict
+        The controlled quantities at the end of the run, by name (e.g. ``final_state``).
+    objective : float
+        The run's figure of merit where it has one (e.g. the steady-state error), else NaN.
+    message : str
+        One line for the console.
+    extra : dict
+        JSON-ready summaries written to ``result.json`` (``final_estimate``, ``truth``,
+        ``settling_time``, ...).
+    details : object
+        Traces for the validation and the figures (not written to JSON).
+    """
+
+    x: dict
+    objective: float = float("nan")
+    message: str = "scenario flown"
+    extra: dict = field(default_factory=dict)
+    details: Any = None
+
+
 @runtime_checkable
 class ScenarioProblem(Protocol):
     """A closed-loop scenario flown as specified, with no design variable to choose (``simulate``).
 
     ``simulate()`` runs the scenario (truth, sensors, estimator, feedback law) for every seed of
-    the problem and returns a :class:`trajopt.solvers.scenario.ScenarioOutcome`; the study's validation
+    the problem and returns a :class:`ScenarioOutcome`; the study's validation
     then holds the run to its verdict (convergence, bounds, estimate error).
     """
 

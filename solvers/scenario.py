@@ -11,41 +11,14 @@ validation verdict decides whether it did what it should).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import dataclass
 
 from trajopt.solvers.options import Options
-from trajopt.solvers.protocols import ScenarioProblem
+from trajopt.solvers.protocols import ScenarioOutcome, ScenarioProblem
 from trajopt.solvers.result import Result, Status
 from trajopt import progress
 
-__all__ = ["ScenarioOutcome", "ScenarioOptions", "solve_scenario"]
-
-
-@dataclass(frozen=True)
-class ScenarioOutcome:
-    """What a scenario run returns.
-
-    Attributes
-    ----------
-    x : dict
-        The controlled quantities at the end of the run, by name (e.g. ``final_state``).
-    objective : float
-        The run's figure of merit where it has one (e.g. the steady-state error), else NaN.
-    message : str
-        One line for the console.
-    extra : dict
-        JSON-ready summaries written to ``result.json`` (``final_estimate``, ``truth``,
-        ``settling_time``, ...).
-    details : object
-        Traces for the validation and the figures (not written to JSON).
-    """
-
-    x: dict
-    objective: float = float("nan")
-    message: str = "scenario flown"
-    extra: dict = field(default_factory=dict)
-    details: Any = None
+__all__ = ["ScenarioOptions", "solve_scenario"]
 
 
 @dataclass(frozen=True)

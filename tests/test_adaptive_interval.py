@@ -14,8 +14,8 @@ from trajopt.adaptive import mission as adaptive
 from trajopt.adaptive.interval import NONFINITE_MEASUREMENT, NONFINITE_STATE, OK, run_interval
 from trajopt.errors import ProblemValueError
 from trajopt.estimation import Grid, GridFilter, GridHistory, RankineLikelihood
-from trajopt.estimation._linear_kernels import subtract_quadratic, subtract_quadratic_max
-from trajopt.estimation._posterior_kernels import _max_and_nans
+from trajopt.estimation.linear_kernels import subtract_quadratic, subtract_quadratic_max
+from trajopt.estimation.posterior_kernels import _max_and_nans
 from trajopt.flows import RankineVortex
 from trajopt.flows.rankine import rankine_profile, rankine_velocity_at
 from trajopt.kernels.planar_circle import fly_circle

@@ -106,7 +106,7 @@ def test_mission_options_are_checked():
     with pytest.raises(UnknownOptionError, match="accepted"):
         solve(p, workers=2)
     with pytest.raises(ProblemValueError) as err:
-        solve(p, n_jobs=1000)
+        solve(p, n_jobs=0)
     assert err.value.field == "n_jobs"
     with pytest.raises(ProblemValueError) as err:
         solve(p, backend="mpi")

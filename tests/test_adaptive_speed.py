@@ -7,7 +7,7 @@
 * The per-step path of a mission (:meth:`trajopt.adaptive.mission._ClosedLoop.interval`, noise drawn
   once per interval, the flow's parameters split once) against one measurement at a time through
   the general interfaces (``run_mission(reference=True)``): the same missions, histories included.
-* The filter's sparse normalisation (:func:`trajopt.estimation._posterior_kernels.log_normalise_mode`)
+* The filter's sparse normalisation (:func:`trajopt.estimation.posterior_kernels.log_normalise_mode`)
   against the dense passes over every cell (``log_normalise_mode_dense``): the same log-masses,
   masses, marginals and mode, bit for bit.
 """
@@ -21,7 +21,7 @@ import xarray as xr
 from trajopt.problems import load_problem
 from trajopt.adaptive import mission as adaptive
 from trajopt.adaptive.mission import SHARED_SCORES, SteadyScoreCache, run_mission, score_candidates, search_formation
-from trajopt.estimation import Grid, GridFilter, RankineLikelihood, _posterior_kernels
+from trajopt.estimation import Grid, GridFilter, RankineLikelihood, posterior_kernels
 from trajopt.flows import RankineVortex
 
 
@@ -161,8 +161,8 @@ def test_sparse_normalisation_equals_the_dense_one(shape):
         a, b = buf.copy(), buf.copy()
         pa, pb = np.full(n, 9.0), np.full(n, 9.0)
         ma, mb = np.full(dims.sum(), 9.0), np.full(dims.sum(), 9.0)
-        got = _posterior_kernels.log_normalise_mode(a, pa, dims, ma, np.empty(n, dtype=np.int64))
-        want = _posterior_kernels.log_normalise_mode_dense(b, pb, dims, mb)
+        got = posterior_kernels.log_normalise_mode(a, pa, dims, ma, np.empty(n, dtype=np.int64))
+        want = posterior_kernels.log_normalise_mode_dense(b, pb, dims, mb)
         assert got == want, name
         for x, y in ((a, b), (pa, pb), (ma, mb)):
             np.testing.assert_array_equal(x, y, err_msg=name)
@@ -174,8 +174,8 @@ def test_sparse_normalisation_refuses_what_the_dense_one_refuses(bad):
     buf = np.zeros(n)
     buf[5] = bad
     a, b = buf.copy(), buf.copy()
-    got = _posterior_kernels.log_normalise_mode(a, np.zeros(n), dims, np.zeros(7), np.empty(n, dtype=np.int64))
-    assert got == _posterior_kernels.log_normalise_mode_dense(b, np.zeros(n), dims, np.zeros(7))
+    got = posterior_kernels.log_normalise_mode(a, np.zeros(n), dims, np.zeros(7), np.empty(n, dtype=np.int64))
+    assert got == posterior_kernels.log_normalise_mode_dense(b, np.zeros(n), dims, np.zeros(7))
     np.testing.assert_array_equal(a, buf)
 
 

@@ -169,7 +169,7 @@ def _xi_under_round_off(name: str, distance: float, radius: float, perturbed: in
 
 
 def test_strong_vortex_steady_scores_are_decided_by_round_off():
-    """Why Fig 5.13's settling point is not a reproducible number (README, "Claims").
+    """Why Fig 5.13's settling point is not a reproducible number (docs/studies/adaptive_sampling.md, "Fig 5.13").
 
     In the strong vortex (v_max = 1.2 above the vehicles' unit speed) the perturbed closed loops of
     the two circles the missions settle on, χ = (22, 22) and (28, 30), are so sensitive that moving

@@ -276,7 +276,7 @@ def _perturbed_positions(problem, distance: float, radius: float, dt: float) -> 
 
 @pytest.mark.parametrize(("v_max", "distance", "sensitive"), [(0.6, 28.0, False), (1.0, 27.0, True)])
 def test_sensitive_perturbed_loop_is_why_strong_vortex_designs_fail_validation(v_max, distance, sensitive):
-    """README, "Sweep it": at v_max = 1.0 the +20 % flow makes the chosen circle's loop step-sensitive.
+    """docs/studies/formation_selection.md, "Sweeping the vortex strength": at v_max = 1.0 the +20 % flow makes the chosen circle's loop step-sensitive.
 
     Halving the step moves one perturbed trajectory along its circle by many length units, and
     the solver's index disagrees with the CasADi re-simulation, so the verdict fails; at the
@@ -284,7 +284,7 @@ def test_sensitive_perturbed_loop_is_why_strong_vortex_designs_fail_validation(v
     """
     from trajopt.problems.formation.validate import validate
 
-    # the circle the full grid chooses at this v_max (README), scored alone
+    # the circle the full grid chooses at this v_max (docs/studies/formation_selection.md), scored alone
     p = load_problem("rankine_circle_center", overrides=[
         f"flow.v_max={v_max}", f"decision.center_distance={{start={distance}, stop={distance}, num=1}}"])
     moved = np.abs(_perturbed_positions(p, distance, 10.0, 0.1) - _perturbed_positions(p, distance, 10.0, 0.05))

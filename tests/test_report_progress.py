@@ -134,7 +134,8 @@ def test_level_set_closed_loop_counts_simulated_time(monkeypatch):
 
 
 def test_a_scenario_shows_its_elapsed_time(monkeypatch):
-    from trajopt.solvers.scenario import ScenarioOutcome, solve_scenario
+    from trajopt.solvers.protocols import ScenarioOutcome
+    from trajopt.solvers.scenario import solve_scenario
 
     class Slow:
         def simulate(self):

@@ -147,7 +147,7 @@ def test_problem_files_end_to_end(tmp_path, name):
     doc = json.loads((out / "result.json").read_text())
     v = doc["validation"]
     if name == "prototype_slots":
-        # the design loses to the prototype in the rheotaxis loop (README): exit 3, and only those checks fail
+        # the design loses to the prototype in the rheotaxis loop (docs/studies/sensor_placement.md): exit 3, and only those checks fail
         failed = {c["name"] for c in v["checks"] if not c["passed"]}
         assert code == 3 and doc["status"] == "validation_failed"
         assert failed and all(n.startswith("closed_loop_rheotaxis_") for n in failed)

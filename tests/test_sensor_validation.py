@@ -291,7 +291,7 @@ def test_the_shipped_slot_design_is_validated_by_the_loop():
 
 @pytest.mark.slow
 def test_the_robust_slot_design_loses_rheotaxis_and_wins_station_holding(solved):
-    """README, "Placement validated by the loop": with the shipped settings the robust E-optimal slot
+    """docs/studies/sensor_placement.md, "Placement validated by the loop": with the shipped settings the robust E-optimal slot
     design does worse than the prototype in rheotaxis (the verdict fails it) and no worse in
     station-holding (every check of that loop passes)."""
     r = solved["prototype_slots"]

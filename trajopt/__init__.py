@@ -16,7 +16,8 @@ back-end and none of numba, matplotlib, casadi, pyomo or cvxpy):
 Layout, floors from the ground up; each imports only floors below it:
 
 1. ground floor: :mod:`~trajopt.errors`, :mod:`~trajopt.checks`, :mod:`~trajopt.progress`,
-   :mod:`~trajopt.verdict`, :mod:`~trajopt.geometry`, :mod:`~trajopt.parallel`;
+   :mod:`~trajopt.verdict`, :mod:`~trajopt.geometry`, :mod:`~trajopt.parallel`, :mod:`~trajopt.jit`
+   (numba decorators that import numba and compile on first use);
 2. models: :mod:`~trajopt.flows`, :mod:`~trajopt.vehicles`, :mod:`~trajopt.control`,
    :mod:`~trajopt.kernels`, :mod:`~trajopt.estimation`, :mod:`~trajopt.simulate`;
 3. :mod:`~trajopt.observability` (Gramian, metrics, sensitivity, formation Gramians);

@@ -32,15 +32,15 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-import joblib
-
-from trajopt.errors import ProblemTypeError, ProblemValueError
+from trajopt import checks
+from trajopt.errors import ProblemValueError
 
 __all__ = ["parallel_map", "progress_bar", "set_progress", "suspended_progress", "imap_unordered", "available_cores", "cap_workers",
            "dask_client", "BACKENDS"]
 
-#: back-ends of :func:`imap_unordered`
-BACKENDS = ("loky", "dask")
+#: the joblib back-ends trajopt runs parallel work on: loky processes (the default), threads,
+#: multiprocessing, in-process one after the other, and Dask (through joblib's dask backend)
+BACKENDS = ("loky", "threading", "multiprocessing", "sequential", "dask")
 
 _PROGRESS = {"enabled": True, "suspended": 0}
 _SUSPEND_LOCK = threading.Lock()
@@ -112,9 +112,10 @@ def parallel_map(
     items : iterable
         Arguments; each must be picklable and hashable by joblib when ``cache_dir`` is set.
     n_jobs : int
-        Workers (1 runs in-process; -1 all cores).
+        Workers (1 runs in-process; -1 all cores); on this machine's back-ends capped at the
+        cores and the items (:func:`cap_workers`).
     backend : str, optional
-        joblib backend name; None uses the active ``joblib.parallel_config`` (loky by default).
+        One of :data:`BACKENDS`; None uses the active ``joblib.parallel_config`` (loky by default).
     cache_dir : path, optional
         Directory for the resume cache.
     desc : str, optional
@@ -125,7 +126,13 @@ def parallel_map(
     list
         ``[func(item) for item in items]``.
     """
+    import joblib  # here, not at import: building a problem does not load it
+
     items = list(items)
+    if backend is not None:
+        checks.one_of(backend, "backend", BACKENDS)
+    if backend != "dask":  # on this machine: no more workers than cores or items
+        n_jobs = cap_workers(n_jobs, len(items))
     f = joblib.Memory(str(cache_dir), verbose=0).cache(func) if cache_dir is not None else func
     with progress_bar(len(items), desc) as bar:
         if n_jobs == 1 and backend is None:
@@ -168,10 +175,7 @@ def cap_workers(n_jobs: int, tasks: int, *, cores: int | None = None, where: str
     ProblemTypeError, ProblemValueError
         Naming ``where`` for a non-integer, or an integer < 1 other than -1.
     """
-    if isinstance(n_jobs, bool) or not isinstance(n_jobs, int):
-        raise ProblemTypeError(where, f"expected an integer >= 1 or -1 (every core), got {n_jobs!r}")
-    if n_jobs != -1 and n_jobs < 1:
-        raise ProblemValueError(where, f"must be >= 1 or -1 (every core), got {n_jobs}")
+    checks.n_jobs(n_jobs, where)
     cores = available_cores() if cores is None else cores
     return max(1, min(cores if n_jobs == -1 else n_jobs, cores, max(tasks, 1)))
 
@@ -232,9 +236,10 @@ def imap_unordered(func: Callable[[Any], Any], items: Sequence[Any], *, n_jobs: 
         Its arguments (picklable).
     n_jobs : int
         Workers; 1 with the loky back-end runs in this process, in order.
-    backend : {"loky", "dask"}
-        ``"dask"`` runs on the scheduler at ``scheduler``, or on a LocalCluster of ``n_jobs``
-        workers started for this call, through ``joblib.parallel_config(backend="dask")``.
+    backend : str
+        One of :data:`BACKENDS`. ``"dask"`` runs on the scheduler at ``scheduler``, or on a
+        LocalCluster of ``n_jobs`` workers started for this call, through
+        ``joblib.parallel_config(backend="dask")``; the others are joblib's own.
     scheduler : str, optional
         Address of a Dask scheduler (``tcp://host:8786``); only with ``backend="dask"``.
 
@@ -243,17 +248,18 @@ def imap_unordered(func: Callable[[Any], Any], items: Sequence[Any], *, n_jobs: 
     (int, object)
         The item's index and its result; each index exactly once.
     """
-    if backend not in BACKENDS:
-        raise ProblemValueError("--backend", f"unknown back-end {backend!r}; accepted: {', '.join(BACKENDS)}")
+    import joblib
+
+    checks.one_of(backend, "--backend", BACKENDS)
     if scheduler and backend != "dask":
         raise ProblemValueError("--scheduler", "goes with --backend dask")
     tasks = [joblib.delayed(_indexed)(func, i, it) for i, it in enumerate(items)]
-    if backend == "loky":
-        if n_jobs == 1:
+    if backend != "dask":
+        if n_jobs == 1 or backend == "sequential":
             for i, it in enumerate(items):
                 yield i, func(it)
             return
-        yield from joblib.Parallel(n_jobs=n_jobs, backend="loky", return_as="generator_unordered")(tasks)
+        yield from joblib.Parallel(n_jobs=n_jobs, backend=backend, return_as="generator_unordered")(tasks)
         return
     with dask_client(scheduler, n_jobs) as client:
         workers = max(1, sum(client.nthreads().values())) if scheduler else n_jobs

@@ -27,6 +27,7 @@ from trajopt.adaptive import mission as adaptive
 from trajopt.errors import ProblemTypeError, ProblemValueError, check_budget
 from trajopt.estimation import Grid
 from trajopt.flows import RankineVortex
+from trajopt import checks
 
 __all__ = ["TrueFlow", "Estimator", "Decision", "Vehicles", "Steering", "Observability", "Algorithm", "MonteCarlo",
            "Simulation", "SolverSpec", "AdaptiveSampling"]
@@ -41,10 +42,10 @@ def _built(obj: Any, value: Any) -> None:
 class TrueFlow:
     """The vortex the vehicles fly in (unknown to them)."""
 
-    model: Literal["rankine"] = "rankine"
-    r_max: float = 30.0
-    v_max: float = 0.6
-    mu: float = 0.8
+    model: Literal["rankine"] = "rankine"  # [-] model of the true flow: a Rankine vortex (3.34)
+    r_max: float = 30.0  # [L] true radius of maximum wind r_max
+    v_max: float = 0.6  # [L/T] true maximum tangential flow speed v_max
+    mu: float = 0.8  # [-] true decay exponent μ outside r_max
     _built: RankineVortex = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -68,12 +69,12 @@ class Estimator:
     nodes.
     """
 
-    r_max: tuple[float, ...] = (0.0, 100.0)
-    v_max: tuple[float, ...] = (0.0, 1.0)
-    mu: tuple[float, ...] = (0.0, 1.0)
-    cells: tuple[int, ...] = (50, 25, 25)
-    noise: float = 0.05
-    measure_every: float = 1.0
+    r_max: tuple[float, ...] = (0.0, 100.0)  # [L] prior bounds [lower, upper] of r_max (uniform prior)
+    v_max: tuple[float, ...] = (0.0, 1.0)  # [L/T] prior bounds [lower, upper] of v_max (uniform prior)
+    mu: tuple[float, ...] = (0.0, 1.0)  # [-] prior bounds [lower, upper] of μ (uniform prior)
+    cells: tuple[int, ...] = (50, 25, 25)  # [count] filter grid cells along r_max, v_max and μ
+    noise: float = 0.05  # [L/T] standard deviation of each measured flow-velocity component (4.32)
+    measure_every: float = 1.0  # [T] every vehicle measures the flow once per this interval
     _built: adaptive.GridEstimator = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -109,8 +110,8 @@ _SEARCH = {"search": "search", "stride": "stride", "feasible_only": "feasibility
 class Decision:
     """Candidate formations: a grid (or one value) of centre distance and of radius."""
 
-    center_distance: float | GridSpec = field(default_factory=lambda: GridSpec(0.0, 80.0, 81))
-    radius: float | GridSpec = 10.0
+    center_distance: float | GridSpec = field(default_factory=lambda: GridSpec(0.0, 80.0, 81))  # [L] candidate distances |c0| of the formation centre from the vortex centre
+    radius: float | GridSpec = 10.0  # [L] candidate circle radii |ω0|⁻¹
 
     def __post_init__(self) -> None:
         with file_fields(_DECISION):
@@ -121,9 +122,9 @@ class Decision:
 class Vehicles:
     """The sampling vehicles (3.12); initial positions uniform in ``[-init_box, init_box]²``."""
 
-    n: int = 5
-    u_max: float = math.pi / 2
-    init_box: float = 60.0
+    n: int = 5  # [count] number of vehicles
+    u_max: float = math.pi / 2  # [rad/T] turn-rate bound u_max (3.13)
+    init_box: float = 60.0  # [L] initial positions uniform in [-init_box, init_box]², headings uniform
     _built: adaptive.Fleet = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -137,8 +138,8 @@ class Vehicles:
 class Steering:
     """The multi-vehicle distance law (3.77), steering with the estimated flow."""
 
-    gain: float = 0.1
-    nu_max: float = math.pi / 2
+    gain: float = 0.1  # [1/T] gain K of the multi-vehicle distance law (3.77)
+    nu_max: float = math.pi / 2  # [rad/T] course-rate saturation ν_max (3.56); inf disables it
     _built: adaptive.Steering = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -164,11 +165,11 @@ class Observability:
     estimate) or ``"truth"`` (of the true parameters, an oracle for diagnosis).
     """
 
-    horizon: float = 150.0
-    perturbation: float = 0.2
-    metric: str = "unobservability_index"
-    window: float = 1.0
-    perturbation_of: Literal["estimate", "truth"] = "estimate"
+    horizon: float = 150.0  # [T] T_opt: horizon of the Gramian and time between optimisations
+    perturbation: float = 0.2  # [-] each parameter is perturbed by ± this fraction of its estimate (2.15)
+    metric: str = "unobservability_index"  # [-] Gramian metric minimised (e.g. the unobservability index ξ)
+    window: float = 1.0  # [T_opt] Gramian horizon in units of T_opt (1: over the next T_opt)
+    perturbation_of: Literal["estimate", "truth"] = "estimate"  # [-] perturbations are a fraction of the current estimate, or of the truth (an oracle)
 
     def __post_init__(self) -> None:
         with file_fields(_OBSERVABILITY):
@@ -188,16 +189,16 @@ class Algorithm:
     candidates are scored under (steering always uses the MAP).
     """
 
-    duration: float = 1350.0
-    scoring: Literal["transient", "steady", "steady+transient"] = "transient"
-    hysteresis: float = 0.0
-    placement: Literal["splay", "phase"] = "splay"
-    pooling: Literal["pooled", "single"] = "pooled"
-    estimate: Literal["map", "mean"] = "map"
-    feasibility: bool = False
-    search: Literal["grid", "refine"] = "refine"
-    stride: int = 4
-    seed: int = 0
+    duration: float = 1350.0  # [T] mission length T_final, a whole number of horizons T_opt
+    scoring: Literal["transient", "steady", "steady+transient"] = "transient"  # [-] Gramian of the transient from the current states (Table 1), of vehicles already on the candidate, or both
+    hysteresis: float = 0.0  # [-] keep the formation unless a candidate improves ξ by more than this fraction
+    placement: Literal["splay", "phase"] = "splay"  # [-] steady score: vehicles evenly spaced on the candidate, or at their current azimuths
+    pooling: Literal["pooled", "single"] = "pooled"  # [-] one Gramian of all vehicles' measurements, or of one vehicle flown alone
+    estimate: Literal["map", "mean"] = "map"  # [-] estimate candidates are scored under: MAP or posterior mean
+    feasibility: bool = False  # [-] score only candidates feasible under the estimate (Theorem 1, §5.4.3)
+    search: Literal["grid", "refine"] = "refine"  # [-] score every candidate, or a coarse sub-grid then a pattern search around the best
+    stride: int = 4  # [count] spacing of the coarse sub-grid of the refine search, in candidates
+    seed: int = 0  # [-] seed of the first mission (random initial positions and estimates)
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.duration) and self.duration > 0):
@@ -216,7 +217,7 @@ class MonteCarlo:
     """Many missions with seeds ``algorithm.seed, algorithm.seed + 1, ...`` (random positions and
     initial estimates)."""
 
-    missions: int = 1
+    missions: int = 1  # [count] number of seeded missions flown
 
     def __post_init__(self) -> None:
         if self.missions < 1:
@@ -227,7 +228,7 @@ class MonteCarlo:
 class Simulation:
     """Integration settings (fixed-step RK4)."""
 
-    dt: float = 0.1
+    dt: float = 0.1  # [T] fixed RK4 step
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.dt) and self.dt > 0):
@@ -242,14 +243,13 @@ class SolverSpec:
     empty) is its resume cache. None of them changes the result.
     """
 
-    method: Literal["mission"] = "mission"
-    n_jobs: int = 2
-    backend: Literal["loky", "dask", "threading", "sequential"] = "loky"
-    cache_dir: str = ""
+    method: Literal["mission"] = "mission"  # [-] solver of trajopt run: the mission runner
+    n_jobs: int = 2  # [count] parallel workers of a Monte Carlo (-1: all cores)
+    backend: Literal["loky", "dask", "threading", "sequential"] = "loky"  # [-] joblib backend the missions run on
+    cache_dir: str = ""  # [-] directory of the resume cache of a Monte Carlo (empty: none)
 
     def __post_init__(self) -> None:
-        if not (self.n_jobs == -1 or 1 <= self.n_jobs <= 64):
-            raise ProblemValueError("n_jobs", f"must be in [1, 64] or -1 (all cores), got {self.n_jobs}")
+        checks.n_jobs(self.n_jobs, "n_jobs")
 
 
 #: library names of :class:`trajopt.adaptive.mission.Mission`'s own checks -> paths in the file
@@ -269,16 +269,16 @@ class AdaptiveSampling:
     (2, [1])
     """
 
-    study: Literal["adaptive_sampling"] = "adaptive_sampling"
-    title: str = ""
+    study: Literal["adaptive_sampling"] = "adaptive_sampling"  # [-] study key of the problem file
+    title: str = ""  # [-] free-text title of the problem file, shown in the report
     flow: TrueFlow = field(default_factory=TrueFlow)
     estimator: Estimator = field(default_factory=Estimator)
     decision: Decision = field(default_factory=Decision)
     vehicles: Vehicles = field(default_factory=Vehicles)
     steering: Steering = field(default_factory=Steering)
     observability: Observability = field(default_factory=Observability)
-    algorithm: Algorithm = field(default_factory=Algorithm)
-    montecarlo: MonteCarlo = field(default_factory=MonteCarlo)
+    algorithm: Algorithm = field(default_factory=Algorithm)  # [-] the adaptive algorithm's settings (Table 1) and its stabilising options
+    montecarlo: MonteCarlo = field(default_factory=MonteCarlo)  # [-] many seeded missions (random initial positions and estimates)
     simulation: Simulation = field(default_factory=Simulation)
     solver: SolverSpec = field(default_factory=SolverSpec)
     _mission: adaptive.Mission = field(init=False, repr=False, compare=False)

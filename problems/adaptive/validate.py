@@ -22,8 +22,8 @@ A single mission (Table 1) is held to:
   estimate (Table 1's input), not from measurements, so its feasibility is chance;
 * ``chi_settled`` — with a steady score only: ``χ*/r_max`` stays within ``SETTLE_BAND = 0.1``
   of its final value (both coordinates) from iteration ``max(2, ⌈I/2⌉)`` on (Fig 5.8: after
-  about four of nine iterations). Table 1's transient score does not settle (README, "Why
-  Table 1 needs the steady score to settle"), so it is not held to it.
+  about four of nine iterations). Table 1's transient score does not settle (docs/studies/adaptive_sampling.md,
+  "Why Table 1 needs the steady score to settle"), so it is not held to it.
 
 A Monte Carlo is held to what the reference reports and the shipped files reproduce
 (``reference/targets.md``, Chapter 5):

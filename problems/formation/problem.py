@@ -25,6 +25,7 @@ from trajopt.flows.base import Flow
 from trajopt.observability.formations import formation_gramians, spirograph_gramians, start_on_circle
 from trajopt.observability.gramian import METRICS, metric, metric_sense
 from trajopt.observability.metrics import parse_metric
+from trajopt import checks
 
 __all__ = ["FlowSpec", "Decision", "Formation", "Vehicles", "Steering", "Observability", "Simulation",
            "SolverSpec", "FormationSelection", "pattern_subset"]
@@ -34,12 +35,12 @@ __all__ = ["FlowSpec", "Decision", "Formation", "Vehicles", "Steering", "Observa
 class FlowSpec:
     """Flow model and its parameters (fields not used by the model are ignored)."""
 
-    model: Literal["rankine", "uniform"] = "rankine"
-    r_max: float = 30.0
-    v_max: float = 0.6
-    mu: float = 0.8
-    psi: float = 0.5
-    heading: float = 0.0
+    model: Literal["rankine", "uniform"] = "rankine"  # [-] flow model: Rankine vortex (3.34) or uniform flow (3.33)
+    r_max: float = 30.0  # [L] Rankine radius of maximum wind r_max
+    v_max: float = 0.6  # [L/T] Rankine maximum tangential flow speed v_max, reached at r_max
+    mu: float = 0.8  # [-] Rankine decay exponent μ of the flow speed outside r_max
+    psi: float = 0.5  # [-] uniform flow speed ψ relative to the vehicle's flow-relative speed
+    heading: float = 0.0  # [rad] direction of the uniform flow from the real axis
 
     def __post_init__(self) -> None:
         check_field_types(self, "flow")
@@ -55,9 +56,9 @@ class FlowSpec:
 class Decision:
     """Decision variables: a single value or a grid ``{start, stop, num}`` each."""
 
-    center_distance: float | GridSpec = 28.0
-    radius: float | GridSpec = 10.0
-    rotation_rate: float | GridSpec = 0.0  # Ω of the spirograph family's rotating frame (rad per unit time)
+    center_distance: float | GridSpec = 28.0  # [L] candidate distance |c0| of the formation centre from the vortex centre
+    radius: float | GridSpec = 10.0  # [L] candidate circle radius |ω0|⁻¹
+    rotation_rate: float | GridSpec = 0.0  # [rad/T] rotation rate Ω of the spirograph family's rotating frame (§3.3.3)
 
     def __post_init__(self) -> None:
         check_field_types(self, "decision")
@@ -79,9 +80,9 @@ class Formation:
     rotating at ``decision.rotation_rate`` (§3.3.3), which are spirographs in the inertial frame.
     """
 
-    family: Literal["circle", "spirograph"] = "circle"
-    center_azimuth: float = 90.0  # degrees: centres on the positive imaginary axis
-    direction: Literal["ccw", "cw"] = "ccw"
+    family: Literal["circle", "spirograph"] = "circle"  # [-] circles in the inertial frame, or circles in a rotating frame (spirographs)
+    center_azimuth: float = 90.0  # [deg] azimuth of the formation centres (90: on the positive imaginary axis)
+    direction: Literal["ccw", "cw"] = "ccw"  # [-] direction of travel on the circle: counter-clockwise (with the vortex) or clockwise
 
     def __post_init__(self) -> None:
         check_field_types(self, "formation")
@@ -95,9 +96,9 @@ class Formation:
 class Vehicles:
     """The sampling vehicles (3.12)."""
 
-    n: int = 1
-    u_max: float = math.pi / 2
-    start: Literal["on_circle"] = "on_circle"
+    n: int = 1  # [count] number of vehicles
+    u_max: float = math.pi / 2  # [rad/T] turn-rate bound u_max (3.13)
+    start: Literal["on_circle"] = "on_circle"  # [-] initial state: each vehicle starts on its circle at c0 + radius
 
     def __post_init__(self) -> None:
         check_field_types(self, "vehicles")
@@ -111,9 +112,9 @@ class Vehicles:
 class Steering:
     """Steering law: prescribed centre distance (3.77) or prescribed centre (3.71)."""
 
-    law: Literal["distance", "center"] = "distance"
-    gain: float = 0.1
-    nu_max: float = math.pi / 2
+    law: Literal["distance", "center"] = "distance"  # [-] prescribed centre distance (3.77) (one vehicle: (3.62)) or prescribed centre (3.71)
+    gain: float = 0.1  # [1/T] gain K of the steering law
+    nu_max: float = math.pi / 2  # [rad/T] course-rate saturation ν_max (3.56)
 
     def __post_init__(self) -> None:
         check_field_types(self, "steering")
@@ -127,11 +128,11 @@ class Steering:
 class Observability:
     """Objective: a Gramian metric over the horizon with relative perturbations."""
 
-    horizon: float = 150.0
-    perturbation: float = 0.2
-    metric: str = "unobservability_index"
-    observed: tuple[str, ...] = ("r_max", "v_max", "mu")
-    rtol: float = 1e-10
+    horizon: float = 150.0  # [T] horizon of the empirical observability Gramian (2.15)
+    perturbation: float = 0.2  # [-] each parameter is perturbed by ± this fraction of its nominal value (2.15)
+    metric: str = "unobservability_index"  # [-] Gramian metric scored: unobservability_index, condition_number, trace, log_det, ... or diag_<i>
+    observed: tuple[str, ...] = ("r_max", "v_max", "mu")  # [-] flow parameters Ω whose observability is scored (names of the flow model's parameters)
+    rtol: float = 1e-10  # [-] relative rank tolerance: ξ = inf where σ_min <= rtol · σ_max
 
     def __post_init__(self) -> None:
         check_field_types(self, "observability")
@@ -163,9 +164,9 @@ class Simulation:
     does scoring with any other ``engine`` (``split_step`` is then unused).
     """
 
-    dt: float = 0.1
-    engine: Literal["fused", "fused_split", "numpy"] = "fused"
-    split_step: float | None = None
+    dt: float = 0.1  # [T] fixed RK4 step; must divide observability.horizon
+    engine: Literal["fused", "fused_split", "numpy"] = "fused"  # [-] integration engine: compiled fused kernel, fused with split steps, or numpy (any flow)
+    split_step: float | None = None  # [T] largest RK4 step of the fused_split engine (unset: dt)
 
     def __post_init__(self) -> None:
         check_field_types(self, "simulation")
@@ -184,13 +185,12 @@ class Simulation:
 class SolverSpec:
     """Default solver and its settings (``trajopt run`` uses these)."""
 
-    method: Literal["grid", "parallel", "ipopt"] = "grid"
-    n_jobs: int = 2
+    method: Literal["grid", "parallel", "ipopt"] = "grid"  # [-] default solver of trajopt run: grid search, parallel grid search, or IPOPT
+    n_jobs: int = 2  # [count] parallel workers (-1: all cores)
 
     def __post_init__(self) -> None:
         check_field_types(self, "solver")
-        if not (self.n_jobs == -1 or 1 <= self.n_jobs <= 64):
-            raise ProblemValueError("solver.n_jobs", f"must be in [1, 64] or -1 (all cores), got {self.n_jobs}")
+        checks.n_jobs(self.n_jobs, "solver.n_jobs")
 
 
 @dataclass(frozen=True)
@@ -204,7 +204,7 @@ class FormationSelection:
     >>> p = FormationSelection(decision=Decision(center_distance=GridSpec(0, 80, 81), radius=10.0))
     """
 
-    study: Literal["formation_selection"] = "formation_selection"
+    study: Literal["formation_selection"] = "formation_selection"  # [-] study key of the problem file
     flow: FlowSpec = field(default_factory=FlowSpec)
     decision: Decision = field(default_factory=Decision)
     formation: Formation = field(default_factory=Formation)
@@ -213,7 +213,7 @@ class FormationSelection:
     observability: Observability = field(default_factory=Observability)
     simulation: Simulation = field(default_factory=Simulation)
     solver: SolverSpec = field(default_factory=SolverSpec)
-    title: str = ""
+    title: str = ""  # [-] free-text title of the problem file, shown in the report
 
 
     def __post_init__(self) -> None:

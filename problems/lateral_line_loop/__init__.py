@@ -8,12 +8,40 @@
 * :mod:`trajopt.problems.lateral_line_loop.figures` — the report figures, from the validation traces.
 """
 
-from trajopt.problems.lateral_line_loop.figures import figures
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
 from trajopt.problems.lateral_line_loop.problem import LateralLineLoop
-from trajopt.problems.lateral_line_loop.validate import validate
 from trajopt.problems.registry import Study
+from trajopt.verdict import Validation
 
 __all__ = ["LateralLineLoop", "STUDY"]
+
+
+def validate(result: Any) -> Validation:
+    """The study's verdict, :func:`trajopt.problems.lateral_line_loop.validate.validate`.
+
+    That module (and the closed loop it runs) is imported on the first call, so building a
+    problem imports none of it.
+    """
+    from trajopt.problems.lateral_line_loop.validate import validate as verdict
+
+    globals()["validate"] = STUDY.validate  # the import bound the submodule to this name
+    return verdict(result)
+
+
+def figures(result: Any, out_dir: Path) -> list[tuple[str, Path]]:
+    """The study's report figures, :func:`trajopt.problems.lateral_line_loop.figures.figures`.
+
+    That module (and matplotlib) is imported on the first call.
+    """
+    from trajopt.problems.lateral_line_loop.figures import figures as draw
+
+    globals()["figures"] = STUDY.figures  # the import bound the submodule to this name
+    return draw(result, out_dir)
+
 
 STUDY = Study(name="lateral_line_closed_loop", problem=LateralLineLoop, validate=validate, figures=figures,
               methods=("simulate", "grid"),

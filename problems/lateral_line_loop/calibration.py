@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from trajopt.solvers.scenario import ScenarioOutcome
+from trajopt.solvers.protocols import ScenarioOutcome
 from trajopt.estimation import Grid, GridFilter, PrecomputedGaussian
 from trajopt.flows.foil import FoilUniformFlow
 from trajopt.lateral_line import pair_indices

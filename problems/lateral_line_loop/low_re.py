@@ -35,15 +35,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from trajopt.problems.lateral_line_loop.problem import ParticleSpec
-from trajopt.problems.lateral_line_loop.validate import bound_ratio
-from trajopt.solvers.scenario import ScenarioOutcome
+from trajopt.solvers.protocols import ScenarioOutcome
 from trajopt.lateral_line.station_holding_low_re import LowReTrace, run_low_re_loop
 from trajopt.estimation.particle import ParticleFilter
 from trajopt.flows.foil import KarmanStreet
 from trajopt.flows.moving_street import MovingStreet
 from trajopt.lateral_line import LateralLine
-from trajopt.lateral_line.single_vortex import (PARTICLE_NAMES, LineGeometry, ObstaclePrior, RenewingModel,
+from trajopt.lateral_line.station_holding import bound_ratio
+from trajopt.lateral_line.single_vortex import (RENEWAL_RATE, PARTICLE_NAMES, LineGeometry, ObstaclePrior, RenewingModel,
                                                 SingleVortexModel)
 from trajopt.verdict import Validation, Verdict, at_least, at_most
 
@@ -53,7 +52,6 @@ __all__ = ["fly_low_re", "fly_one_low_re", "validate_low_re", "low_re_parts", "d
 #: shedding periods of one edge (ω = 0.75 Hz), so a wrong settled hypothesis is re-examined every
 #: few vortices while a right one, renewed in 5 % of its particles a step, keeps its weight.
 #: The default of the file's ``particles.renewal_rate``.
-RENEWAL_RATE = ParticleSpec.renewal_rate
 
 
 def _line(problem, foil, *, offset_deg: float, length: float) -> LateralLine:

@@ -37,10 +37,11 @@ from typing import Literal
 import numpy as np
 
 from trajopt.problems.spec import GridSpec
-from trajopt.problems.sensor.problem import PROTOTYPE_FLOW_DEG, PROTOTYPE_PRESSURE_DEG
+from trajopt.lateral_line.sensors import PROTOTYPE_FLOW_DEG, PROTOTYPE_PRESSURE_DEG
 from trajopt.errors import ProblemTypeError, ProblemValueError
 from trajopt.flows.foil import FoilObstacleFlow, FoilUniformFlow, JoukowskiFoil
 from trajopt.lateral_line import LateralLine
+from trajopt.lateral_line.single_vortex import RENEWAL_RATE
 
 __all__ = ["FoilSpec", "SensorSpec", "FlowSpec", "TruthSpec", "LoopSpec", "FilterSpec", "SeedSpec",
            "LoopValidation", "VortexSpec", "CalibrationSpec", "StreetSpec", "ParticleSpec", "SolverSpec",
@@ -76,8 +77,8 @@ def _foil(R: float, xi0: float, r_name: str, xi0_name: str) -> JoukowskiFoil:
 class FoilSpec:
     """The filter's foil (7.1): disk radius ``R`` and offset ``xi0``, cm."""
 
-    R: float = 4.35
-    xi0: float = -1.5
+    R: float = 4.35  # [cm] disk radius R of the filter's Joukowski foil (7.1)
+    xi0: float = -1.5  # [cm] offset ξ0 of the filter's Joukowski foil (−R < xi0 < 0)
 
     def __post_init__(self) -> None:
         _foil(self.R, self.xi0, "R", "xi0")
@@ -94,12 +95,12 @@ class SensorSpec:
     ``sigma_flow`` on the squared normal flow, (m/s)²; ``sigma_pressure`` on each difference, kPa.
     """
 
-    flow_deg: tuple[float, ...] = PROTOTYPE_FLOW_DEG
-    pressure_deg: tuple[float, ...] = PROTOTYPE_PRESSURE_DEG
-    length: float = 1.0
-    sigma_flow: float = 0.02
-    sigma_pressure: float = 0.08
-    rho: float = 1000.0
+    flow_deg: tuple[float, ...] = PROTOTYPE_FLOW_DEG  # [deg] polar angles of the flow sensors (default: the §7.5.2 prototype)
+    pressure_deg: tuple[float, ...] = PROTOTYPE_PRESSURE_DEG  # [deg] polar angles of the pressure sensors (default: the §7.5.2 prototype)
+    length: float = 1.0  # [cm] flow-sensor protrusion along the surface normal
+    sigma_flow: float = 0.02  # [(m/s)²] noise standard deviation of each squared-normal-flow measurement (7.12)
+    sigma_pressure: float = 0.08  # [kPa] noise standard deviation of each pressure difference (7.14)
+    rho: float = 1000.0  # [kg/m³] water density
 
     def __post_init__(self) -> None:
         if len(self.flow_deg) + len(self.pressure_deg) == 0:
@@ -125,8 +126,8 @@ class SensorSpec:
 class FlowSpec:
     """The flow as the filter knows it: speed ``U`` (m/s); the obstacle's upstream position ``x_obs`` (cm)."""
 
-    U: float = 0.3
-    x_obs: float = -15.0
+    U: float = 0.3  # [m/s] free-stream speed U of the filter's model
+    x_obs: float = -15.0  # [cm] upstream position of the obstacle in the filter's model
 
     def __post_init__(self) -> None:
         _positive("U", self.U)
@@ -142,12 +143,12 @@ class TruthSpec:
     ``U`` (m/s), ``x_obs`` and ``d`` (cm): the true speed, obstacle position and diameter.
     """
 
-    xi0: float = -1.5
-    flow_length: float = 1.0
-    flow_offset_deg: float = 0.0
-    U: float = 0.3
-    x_obs: float = -15.0
-    d: float = 5.0
+    xi0: float = -1.5  # [cm] true foil offset ξ0
+    flow_length: float = 1.0  # [cm] true flow-sensor protrusion
+    flow_offset_deg: float = 0.0  # [deg] mounting error: every flow sensor sits this far from its nominal angle
+    U: float = 0.3  # [m/s] true free-stream speed
+    x_obs: float = -15.0  # [cm] true upstream position of the obstacle
+    d: float = 5.0  # [cm] true obstacle diameter
 
     def __post_init__(self) -> None:
         _finite("xi0", self.xi0)
@@ -163,11 +164,11 @@ class LoopSpec:
     """The loop: step ``dt`` and ``duration`` (s), the gain (``K_α`` or ``K_s``, 1/s), the set point
     ``target`` (α_des in degrees, or the station ``y_obs`` in cm), the nominal initial value ``q0``."""
 
-    dt: float = 0.1
-    duration: float = 60.0
-    gain: float = 1.0
-    target: float = 0.0
-    q0: float = 10.0
+    dt: float = 0.1  # [s] step of the loop
+    duration: float = 60.0  # [s] duration of each run
+    gain: float = 1.0  # [1/s] gain of the proportional law: K_α (7.28) or K_s (7.30)
+    target: float = 0.0  # [deg or cm] set point: α_des (rheotaxis) or the station y_obs (station holding)
+    q0: float = 10.0  # [deg or cm] nominal initial value of the steered coordinate (α or y_obs)
 
     def __post_init__(self) -> None:
         dt = _positive("dt", self.dt)
@@ -195,12 +196,12 @@ class FilterSpec:
     cells (``"clamp"``) or lost (``"drop"``).
     """
 
-    U: GridSpec = GridSpec(0.01, 0.6, 60)
-    alpha_deg: GridSpec = GridSpec(-15.0, 15.0, 61)
-    y_obs: GridSpec = GridSpec(-10.0, 10.0, 81)
-    d: GridSpec = GridSpec(1.0, 10.0, 37)
-    process_var: tuple[float, ...] = (0.025, 0.05)
-    boundary: Literal["clamp", "drop"] = "clamp"
+    U: GridSpec = GridSpec(0.01, 0.6, 60)  # [m/s] speed axis of the rheotaxis grid filter
+    alpha_deg: GridSpec = GridSpec(-15.0, 15.0, 61)  # [deg] angle-of-attack axis of the rheotaxis grid filter
+    y_obs: GridSpec = GridSpec(-10.0, 10.0, 81)  # [cm] lateral obstacle-offset axis of the station-holding grid filter
+    d: GridSpec = GridSpec(1.0, 10.0, 37)  # [cm] obstacle-diameter axis of the station-holding grid filter
+    process_var: tuple[float, ...] = (0.025, 0.05)  # [(m/s)²/s, rad²/s or cm²/s] process-noise variance rates Σ_p of the two axes; per-step std sqrt(Σ_p dt)
+    boundary: Literal["clamp", "drop"] = "clamp"  # [-] mass pushed past a grid edge is kept in the edge cells (clamp) or lost (drop)
 
     def __post_init__(self) -> None:
         for name in ("U", "alpha_deg", "y_obs", "d"):
@@ -218,9 +219,9 @@ class FilterSpec:
 class SeedSpec:
     """``n`` seeded runs with initial values drawn from ``q0_range`` (generator seeded by ``seed``)."""
 
-    n: int = 20
-    seed: int = 0
-    q0_range: tuple[float, ...] = (-12.0, 12.0)
+    n: int = 20  # [count] seeded runs besides the nominal one
+    seed: int = 0  # [-] seed of the generator the initial values are drawn with
+    q0_range: tuple[float, ...] = (-12.0, 12.0)  # [deg or cm] [low, high] the seeded initial values are drawn from, uniformly
 
     def __post_init__(self) -> None:
         if isinstance(self.n, bool) or not isinstance(self.n, int) or self.n < 0:
@@ -245,11 +246,11 @@ class LoopValidation:
     the maximum no test of the filter).
     """
 
-    transient: float = 20.0
-    steady_tol: float = 2.0
-    estimate_tol: float = 0.05
-    estimate_sigmas: float = 0.0
-    zeta_max: float = 12.0
+    transient: float = 20.0  # [s] time after which a run counts as steady
+    steady_tol: float = 2.0  # [deg or cm] largest accepted mean |q − target| over the steady state
+    estimate_tol: float = 0.05  # [m/s or cm] largest accepted median error of the auxiliary estimate (Û or d̂), besides the model-error bias
+    estimate_sigmas: float = 0.0  # [-] estimate_tol grows by this many of the filter's posterior std of the auxiliary axis
+    zeta_max: float = 12.0  # [deg or cm] largest accepted filter error ζ = max |q̂ − q| over the steady state
 
     def __post_init__(self) -> None:
         for name in ("transient", "steady_tol", "estimate_tol", "zeta_max"):
@@ -264,13 +265,13 @@ class VortexSpec:
     ``gamma`` ((m/s)·cm), perturbations ``eps`` of (x, y, Γ) for the Gramian (2.15), and the
     clearances (cm from the surface) of the rings the verdict samples (``validate.py``)."""
 
-    x: GridSpec = GridSpec(-20.0, 20.0, 81)
-    y: GridSpec = GridSpec(-12.0, 12.0, 49)
-    gamma: float = 2.0
-    eps: tuple[float, ...] = (0.05, 0.05, 0.05)
-    rings: tuple[float, ...] = (1.0, 3.0, 6.0)
-    far_ring: float = 8.0
-    growth_min: float = 10.0
+    x: GridSpec = GridSpec(-20.0, 20.0, 81)  # [cm] streamwise candidate positions of the vortex
+    y: GridSpec = GridSpec(-12.0, 12.0, 49)  # [cm] cross-stream candidate positions of the vortex
+    gamma: float = 2.0  # [(m/s)·cm] circulation Γ of the vortex
+    eps: tuple[float, ...] = (0.05, 0.05, 0.05)  # [cm, cm, (m/s)·cm] perturbations of (x, y, Γ) of the empirical Gramian (2.15)
+    rings: tuple[float, ...] = (1.0, 3.0, 6.0)  # [cm] clearances from the surface of the rings the verdict samples ξ on
+    far_ring: float = 8.0  # [cm] clearance of the far ring ξ must have grown to
+    growth_min: float = 10.0  # [-] least ratio of median ξ on the far ring to that on the nearest ring
 
     def __post_init__(self) -> None:
         for name in ("x", "y"):
@@ -300,22 +301,22 @@ class CalibrationSpec:
     them, and the fitted coefficients within ``a_rtol`` (relative) and ``b_tol`` ((m/s)²).
     """
 
-    speeds: tuple[float, ...] = (0.2, 0.3, 0.4, 0.5)
-    pairs: tuple[tuple[float, float], ...] = ((156.3, -156.3), (170.7, -156.3), (156.3, -170.7))
-    target_angles_deg: tuple[float, ...] = (0.0, 4.95, -4.95)
-    gain: float = 20.0
-    duration: float = 60.0
-    collect: float = 30.0
-    alpha0_deg: float = 6.0
-    sigma_chi: float = 0.002
-    a_range: tuple[float, ...] = (0.5, 2.0)
-    b_range: tuple[float, ...] = (-0.01, 0.01)
-    seed: int = 0
-    angle_tol: float = 0.3
-    hold_tol: float = 1.0
-    speed_rtol: float = 0.15
-    a_rtol: float = 0.05
-    b_tol: float = 0.005
+    speeds: tuple[float, ...] = (0.2, 0.3, 0.4, 0.5)  # [m/s] free-stream speeds the experiment runs at
+    pairs: tuple[tuple[float, float], ...] = ((156.3, -156.3), (170.7, -156.3), (156.3, -170.7))  # [deg] pressure pairs (polar angles) whose zero-difference angles are held
+    target_angles_deg: tuple[float, ...] = (0.0, 4.95, -4.95)  # [deg] analytic zero-difference angles of the pairs
+    gain: float = 20.0  # [deg/(s·kPa)] gain of the pressure-differencing law (7.35)
+    duration: float = 60.0  # [s] duration of each hold
+    collect: float = 30.0  # [s] the outputs are averaged over the last collect seconds of each hold
+    alpha0_deg: float = 6.0  # [deg] initial angle of attack of each hold
+    sigma_chi: float = 0.002  # [-] noise standard deviation of each synthetic sensor output χ_k
+    a_range: tuple[float, ...] = (0.5, 2.0)  # [-] range the true gains a_k are drawn from, uniformly
+    b_range: tuple[float, ...] = (-0.01, 0.01)  # [(m/s)²] range the true offsets b_k are drawn from, uniformly
+    seed: int = 0  # [-] seed of the true coefficients and the noise
+    angle_tol: float = 0.3  # [deg] the found zero-difference angles must be within this of the targets
+    hold_tol: float = 1.0  # [deg] the held angle's mean must be within this of the pair's zero-difference angle
+    speed_rtol: float = 0.15  # [-] relative error allowed in the pressure-only speed estimate
+    a_rtol: float = 0.05  # [-] relative error allowed in the fitted gains a_k (7.34)
+    b_tol: float = 0.005  # [(m/s)²] error allowed in the fitted offsets b_k (7.34)
 
     def __post_init__(self) -> None:
         if len(self.speeds) < 2 or not all(np.isfinite(u) and u > 0 for u in self.speeds):
@@ -348,13 +349,13 @@ class StreetSpec:
     particle's ``ω = St U/d``).
     """
 
-    strouhal: float = 0.22
-    vortices_per_cycle: int = 2
-    circulation: float = 1.17
-    substep: float = 0.02
-    warmup: float = 3.0
-    x_end: float = 20.0
-    known_frequency: float = 0.0
+    strouhal: float = 0.22  # [-] Strouhal number St of the shedding (ω = St U/d)
+    vortices_per_cycle: int = 2  # [count] vortices shed per cycle 1/ω (1 or 2, alternate edges)
+    circulation: float = 1.17  # [(m/s)·cm] circulation |Γ| of each shed vortex
+    substep: float = 0.02  # [s] Routh advection step of the street
+    warmup: float = 3.0  # [s] shedding before the loop starts (the foil held still)
+    x_end: float = 20.0  # [cm] streamwise position where vortices leave the simulation
+    known_frequency: float = 0.0  # [Hz] shedding frequency ω the filter knows (0: unknown, each particle's St U/d)
 
     def __post_init__(self) -> None:
         if _finite("street.known_frequency", self.known_frequency) < 0:
@@ -378,17 +379,17 @@ class ParticleSpec:
     jump process on the static parameters, weights kept: the filter's way out of a wrong mode; 0
     turns it off); ``seed`` offsets every run's filter generator."""
 
-    n: int = 500
-    vortex_speed_std: float = 0.05
-    y_obs: tuple[float, ...] = (-10.0, 10.0)
-    d: tuple[float, ...] = (2.0, 10.0)
-    x_v: tuple[float, ...] = (-20.0, 3.0)
-    gamma: tuple[float, ...] = (0.9, 1.45)
-    jitter: tuple[float, ...] = (0.1, 0.05, 0.3, 0.05)
-    drift: tuple[float, ...] = (0.0, 0.0, 0.0)
-    ess_threshold: float = 0.5
-    renewal_rate: float = 0.5
-    seed: int = 0
+    n: int = 500  # [count] number of particles
+    vortex_speed_std: float = 0.05  # [m/s] process-noise standard deviation of the vortex motion
+    y_obs: tuple[float, ...] = (-10.0, 10.0)  # [cm] prior range of the lateral obstacle offset y_obs
+    d: tuple[float, ...] = (2.0, 10.0)  # [cm] prior range of the obstacle diameter d
+    x_v: tuple[float, ...] = (-20.0, 3.0)  # [cm] prior range of the vortex's streamwise position x_v
+    gamma: tuple[float, ...] = (0.9, 1.45)  # [(m/s)·cm] prior range of the vortex circulation |Γ_v| (either sign)
+    jitter: tuple[float, ...] = (0.1, 0.05, 0.3, 0.05)  # [cm, cm, cm, (m/s)·cm] roughening of (y_obs, d, x_v, Γ_v) after a resampling
+    drift: tuple[float, ...] = (0.0, 0.0, 0.0)  # [cm, cm, (m/s)·cm] random-walk std per step of the static (y_obs, d, Γ_v)
+    ess_threshold: float = 0.5  # [-] resample when the effective sample size falls below this fraction of n
+    renewal_rate: float = RENEWAL_RATE  # [1/s] rate at which each particle's obstacle hypothesis is redrawn from the prior (0: off)
+    seed: int = 0  # [-] offset of every run's filter generator seed
 
     def __post_init__(self) -> None:
         if isinstance(self.n, bool) or not isinstance(self.n, int) or not 10 <= self.n <= 100_000:
@@ -415,29 +416,29 @@ class ParticleSpec:
 class SolverSpec:
     """Default method of ``trajopt run``: ``simulate`` for the loops, ``grid`` for the vortex map."""
 
-    method: Literal["simulate", "grid"] = "simulate"
+    method: Literal["simulate", "grid"] = "simulate"  # [-] default method of trajopt run: simulate the loops, or grid (the vortex map)
 
 
 @dataclass(frozen=True)
 class LateralLineLoop:
     """A closed-loop lateral-line scenario (module notes), frozen and self-validating."""
 
-    study: Literal["lateral_line_closed_loop"] = "lateral_line_closed_loop"
-    title: str = ""
+    study: Literal["lateral_line_closed_loop"] = "lateral_line_closed_loop"  # [-] study key of the problem file
+    title: str = ""  # [-] free-text title of the problem file, shown in the report
     scenario: Literal["rheotaxis", "station_holding_high_re", "vortex_observability", "calibration_bootstrap",
-                      "station_holding_low_re"] = "rheotaxis"
+                      "station_holding_low_re"] = "rheotaxis"  # [-] the loop or map run: rheotaxis (Fig 7.9), station holding (Figs 7.10, 7.12), vortex map (Fig 7.11), calibration (§7.5.4)
     foil: FoilSpec = field(default_factory=FoilSpec)
     sensors: SensorSpec = field(default_factory=SensorSpec)
     flow: FlowSpec = field(default_factory=FlowSpec)
     truth: TruthSpec = field(default_factory=TruthSpec)
-    loop: LoopSpec = field(default_factory=LoopSpec)
+    loop: LoopSpec = field(default_factory=LoopSpec)  # [-] the loop: step, duration, gain, set point and nominal initial value
     filter: FilterSpec = field(default_factory=FilterSpec)
     seeds: SeedSpec = field(default_factory=SeedSpec)
     validation: LoopValidation = field(default_factory=LoopValidation)
-    vortex: VortexSpec = field(default_factory=VortexSpec)
+    vortex: VortexSpec = field(default_factory=VortexSpec)  # [-] the single-vortex observability map (Fig 7.11) and the rings its verdict samples
     calibration: CalibrationSpec = field(default_factory=CalibrationSpec)
     street: StreetSpec = field(default_factory=StreetSpec)
-    particles: ParticleSpec = field(default_factory=ParticleSpec)
+    particles: ParticleSpec = field(default_factory=ParticleSpec)  # [-] the particle filter on the reduced single-vortex model (7.33) (station_holding_low_re)
     solver: SolverSpec = field(default_factory=SolverSpec)
 
     def __post_init__(self) -> None:

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from trajopt.solvers.scenario import ScenarioOutcome
+from trajopt.solvers.protocols import ScenarioOutcome
 from trajopt.lateral_line.estimation_loop import LoopTrace, run_estimation_loop
 from trajopt.lateral_line.rheotaxis import rheotaxis_rate
 from trajopt.lateral_line.station_holding import station_holding_velocity, ultimate_bound

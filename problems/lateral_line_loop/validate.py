@@ -26,25 +26,10 @@ import numpy as np
 
 from trajopt.problems.lateral_line_loop.scenarios import setup
 from trajopt.problems.lateral_line_loop.validate_map import validate_map
-from trajopt.lateral_line.station_holding import discrete_bound, ultimate_bound
+from trajopt.lateral_line.station_holding import bound_ratio
 from trajopt.verdict import Validation, Verdict, at_least, at_most
 
-__all__ = ["validate", "bound_ratio", "model_error_diameter"]
-
-
-def bound_ratio(trace, target: float, gain: float, transient: float) -> tuple[float, float, float]:
-    """``(max_k |e_k| / bound_k, ζ, |e_final| / (ζ max(1, 1/K)))`` of one run after ``transient``."""
-    e = np.abs(trace.q - target)
-    w = np.flatnonzero(trace.t >= transient)
-    zeta = float(np.max(np.abs(trace.estimate_error[w])))
-    k0 = int(w[0])
-    bounds = np.array([discrete_bound(zeta, gain, trace.dt, e[k0], k - k0) for k in w])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = np.where(bounds > 0, e[w] / bounds, np.where(e[w] > 0, np.inf, 0.0))
-    e_final = abs(trace.final_q - target)
-    ub = ultimate_bound(zeta, gain)
-    final = e_final / ub if ub > 0 else (0.0 if e_final == 0 else np.inf)
-    return float(np.max(ratio)), zeta, float(final)
+__all__ = ["validate", "model_error_diameter"]
 
 
 def model_error_diameter(problem) -> float:

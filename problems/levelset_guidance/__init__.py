@@ -7,12 +7,40 @@ the verdicts, ``figures.py`` the report figures. The solver is :mod:`trajopt.sol
 (``method="levelset"``); a comparison also flies the ``ipopt`` receding-horizon law.
 """
 
-from trajopt.problems.levelset_guidance.figures import figures
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
 from trajopt.problems.levelset_guidance.problem import LevelSetGuidance
-from trajopt.problems.levelset_guidance.validate import validate
 from trajopt.problems.registry import Study
+from trajopt.verdict import Validation
 
 __all__ = ["LevelSetGuidance", "STUDY"]
+
+
+def validate(result: Any) -> Validation:
+    """The study's verdict, :func:`trajopt.problems.levelset_guidance.validate.validate`.
+
+    That module (and the closed loop it runs) is imported on the first call, so building a
+    problem imports none of it.
+    """
+    from trajopt.problems.levelset_guidance.validate import validate as verdict
+
+    globals()["validate"] = STUDY.validate  # the import bound the submodule to this name
+    return verdict(result)
+
+
+def figures(result: Any, out_dir: Path) -> list[tuple[str, Path]]:
+    """The study's report figures, :func:`trajopt.problems.levelset_guidance.figures.figures`.
+
+    That module (and matplotlib) is imported on the first call.
+    """
+    from trajopt.problems.levelset_guidance.figures import figures as draw
+
+    globals()["figures"] = STUDY.figures  # the import bound the submodule to this name
+    return draw(result, out_dir)
+
 
 STUDY = Study(name="levelset_guidance", problem=LevelSetGuidance, validate=validate, figures=figures,
               methods=("levelset",),

@@ -59,6 +59,8 @@ from trajopt.problems.wake_observability.problem import WakeModel
 from trajopt.errors import ProblemTypeError, ProblemValueError
 from trajopt.levelset import COST_KINDS, CostToGo, LevelSetFeedback, cost_to_go
 from trajopt.wake.tracking import WakeSensingLoop
+from trajopt import checks
+from trajopt.parallel import BACKENDS
 
 __all__ = ["LevelSetSpec", "ComparisonSpec", "LevelSetValidation", "LevelSetSolverSpec", "LevelSetGuidance",
            "LIBRARY_FIELDS", "wake_cost_to_go"]
@@ -87,12 +89,12 @@ class LevelSetSpec:
     disc rather than crossing it and chattering about the slot; ``false`` is (6.15) as written.
     """
 
-    gain: float = 0.1
-    cost_kind: Literal["log", "as_given"] = "log"
-    log_offset: float = 1.0
-    target_radius: float = 0.0
-    keep_out: tuple[tuple[float, ...], ...] = ()
-    no_overshoot: bool = True
+    gain: float = 0.1  # [wingspans/s] gain K_W of u = −K_W ∇J_W (2.8)/(6.15), per unit of the running cost l
+    cost_kind: Literal["log", "as_given"] = "log"  # [-] marched running cost: l = ln(ξ/ξ_min) + log_offset (log) or l = ξ (as_given)
+    log_offset: float = 1.0  # [-] offset of the log cost: the running cost of the best-observed cell
+    target_radius: float = 0.0  # [wingspans] radius ρ of the target disc of the march (0: two cells)
+    keep_out: tuple[tuple[float, ...], ...] = ()  # [wingspans] discs [y_L, z_L, radius] the march and the follower never enter
+    no_overshoot: bool = True  # [-] bound each held command by the distance left to the target disc, |u| <= J/(|∇J| Δt)
 
     def __post_init__(self) -> None:
         if not isinstance(self.no_overshoot, bool):
@@ -115,21 +117,19 @@ class ComparisonSpec:
     ``start_jitter`` the standard deviation (wingspans) of the seeded offset of the true start;
     "ξ high" is ξ above its ``high_xi_quantile`` over the cost map."""
 
-    runs: int = 20
-    start_jitter: float = 0.1
-    first_seed: int = 0
-    n_jobs: int = 2
-    backend: str = ""
-    high_xi_quantile: float = 0.5
+    runs: int = 20  # [count] seeded closed loops flown by each guidance law
+    start_jitter: float = 0.1  # [wingspans] standard deviation of the seeded offset of the true start
+    first_seed: int = 0  # [-] seed of the first run (run k uses first_seed + k)
+    n_jobs: int = 2  # [count] runs flown at a time (-1: all cores)
+    backend: str = ""  # [-] joblib backend of the runs (empty: the default)
+    high_xi_quantile: float = 0.5  # [-] quantile of ξ over the cost map above which ξ counts as high
 
     def __post_init__(self) -> None:
         if self.runs < 1:
             raise ProblemValueError("runs", f"must be >= 1, got {self.runs}")
-        if self.n_jobs == 0 or self.n_jobs < -1:
-            raise ProblemValueError("n_jobs", f"must be >= 1 or -1 (all cores), got {self.n_jobs}")
-        if self.backend not in ("", "loky", "threading", "multiprocessing", "dask"):
-            raise ProblemValueError("backend", f"must be '', loky, threading, multiprocessing or dask, got "
-                                    f"{self.backend!r}")
+        checks.n_jobs(self.n_jobs, "n_jobs")
+        if self.backend != "":  # "": the default back-end of trajopt.parallel.parallel_map
+            checks.one_of(self.backend, "backend", BACKENDS)
         if not (math.isfinite(self.start_jitter) and self.start_jitter >= 0):
             raise ProblemValueError("start_jitter", f"must be a finite number >= 0, got {self.start_jitter}")
         if not 0.0 < self.high_xi_quantile < 1.0:
@@ -140,10 +140,10 @@ class ComparisonSpec:
 class LevelSetValidation:
     """What the verdict holds a run to (``validate.py`` says why)."""
 
-    slot_tolerance: float = 0.1
-    estimate_cells: float = 2.0
-    convergence_cells: float = 1.0
-    reach_fraction: float = 1.0
+    slot_tolerance: float = 0.1  # [wingspans] the re-flown true final position must be within this of the slot
+    estimate_cells: float = 2.0  # [cells] the final estimate must be within this many filter cells of the truth
+    convergence_cells: float = 1.0  # [cells] the filter counts as converged when within this many cells of the truth
+    reach_fraction: float = 1.0  # [-] fraction of comparison seeds that must reach the slot with the estimate
 
     def __post_init__(self) -> None:
         for name in ("slot_tolerance", "estimate_cells", "convergence_cells"):
@@ -158,8 +158,8 @@ class LevelSetValidation:
 class LevelSetSolverSpec:
     """Default solver of ``trajopt run``; ``warm_start`` is the receding-horizon law's in a comparison."""
 
-    method: Literal["levelset"] = "levelset"
-    warm_start: bool = True
+    method: Literal["levelset"] = "levelset"  # [-] solver of trajopt run: the level-set law
+    warm_start: bool = True  # [-] warm start of the receding-horizon law's cycles in a comparison
 
 
 def _discs_mask(axis: np.ndarray, discs: tuple[tuple[float, ...], ...]) -> np.ndarray | None:
@@ -213,19 +213,19 @@ class LevelSetGuidance:
     construction); ``levelset``, ``comparison`` and ``validation`` are this study's.
     """
 
-    study: Literal["levelset_guidance"] = "levelset_guidance"
-    run: Literal["cost_to_go", "closed_loop", "comparison"] = "closed_loop"
+    study: Literal["levelset_guidance"] = "levelset_guidance"  # [-] study key of the problem file
+    run: Literal["cost_to_go", "closed_loop", "comparison"] = "closed_loop"  # [-] the cost-to-go field and its path, one closed loop, or the seeded comparison with receding horizon
     model: WakeModel = field(default_factory=WakeModel)
-    cost: CostMapSpec = field(default_factory=CostMapSpec)
+    cost: CostMapSpec = field(default_factory=CostMapSpec)  # [-] the running cost map: log ξ of the ΔC_p Gramian (2.15) on a grid of leader positions
     guidance: GuidanceSpec = field(default_factory=GuidanceSpec)
     truth: TruthSpec = field(default_factory=TruthSpec)
     sensors: SensorSpec = field(default_factory=SensorSpec)
     estimator: EstimatorSpec = field(default_factory=EstimatorSpec)
     levelset: LevelSetSpec = field(default_factory=LevelSetSpec)
-    comparison: ComparisonSpec = field(default_factory=ComparisonSpec)
+    comparison: ComparisonSpec = field(default_factory=ComparisonSpec)  # [-] the seeded comparison of the level-set and receding-horizon laws
     validation: LevelSetValidation = field(default_factory=LevelSetValidation)
     solver: LevelSetSolverSpec = field(default_factory=LevelSetSolverSpec)
-    title: str = ""
+    title: str = ""  # [-] free-text title of the problem file, shown in the report
     _receding: Any = field(init=False, repr=False, compare=False)  # WakeGuidance
     _field: Any = field(init=False, repr=False, compare=False)  # CostToGo
 

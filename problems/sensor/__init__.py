@@ -7,12 +7,40 @@
 * :mod:`trajopt.problems.sensor.figures` — the report figures (Figs 7.3–7.9), from the validation.
 """
 
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
 from trajopt.problems.registry import Study
-from trajopt.problems.sensor.figures import figures
+from trajopt.verdict import Validation
 from trajopt.problems.sensor.problem import SensorPlacement
-from trajopt.problems.sensor.validate import validate
 
 __all__ = ["SensorPlacement", "STUDY"]
+
+
+def validate(result: Any) -> Validation:
+    """The study's verdict, :func:`trajopt.problems.sensor.validate.validate`.
+
+    That module (and the closed loop it runs) is imported on the first call, so building a
+    problem imports none of it.
+    """
+    from trajopt.problems.sensor.validate import validate as verdict
+
+    globals()["validate"] = STUDY.validate  # the import bound the submodule to this name
+    return verdict(result)
+
+
+def figures(result: Any, out_dir: Path) -> list[tuple[str, Path]]:
+    """The study's report figures, :func:`trajopt.problems.sensor.figures.figures`.
+
+    That module (and matplotlib) is imported on the first call.
+    """
+    from trajopt.problems.sensor.figures import figures as draw
+
+    globals()["figures"] = STUDY.figures  # the import bound the submodule to this name
+    return draw(result, out_dir)
+
 
 STUDY = Study(name="sensor_placement", problem=SensorPlacement, validate=validate, figures=figures,
               methods=("grid", "convex", "greedy", "milp"),

@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from trajopt.problems.sensor.problem import PROTOTYPE_FLOW_DEG, PROTOTYPE_PRESSURE_DEG
+from trajopt.lateral_line.sensors import PROTOTYPE_FLOW_DEG, PROTOTYPE_PRESSURE_DEG
 from trajopt.verdict import Check, at_most
 
 __all__ = ["CLOSED_LOOP_SCENARIOS", "ArmResult", "loop_problem", "fly_arm", "run_metrics", "compare", "prototype_arrays", "validate_by_loop"]
@@ -69,9 +69,11 @@ class ArmResult:
 
 def loop_problem(scenario: str, flow_deg, pressure_deg, *, duration: float, transient: float, seeds: int):
     """The scenario's problem file with the given sensor angles, duration, transient and seeded runs."""
-    from trajopt.problems import load_problem
+    from trajopt.problems.files import resolve_problem_file
+    from trajopt.problems.lateral_line_loop.problem import LateralLineLoop
+    from trajopt.problems.spec import build, read_toml
 
-    p = load_problem(scenario)
+    p = build(LateralLineLoop, read_toml(resolve_problem_file(scenario)))
     return dataclasses.replace(
         p, sensors=dataclasses.replace(p.sensors, flow_deg=tuple(float(a) for a in flow_deg),
                                        pressure_deg=tuple(float(a) for a in pressure_deg)),

@@ -33,6 +33,8 @@ from trajopt.problems.spec import GridSpec, decision_values
 from trajopt.errors import CANDIDATE_BUDGET, ProblemTypeError, ProblemValueError, check_budget
 from trajopt.flows.foil import FoilUniformFlow, JoukowskiFoil
 from trajopt.observability.gramian import METRICS, metric, metric_sense
+from trajopt.lateral_line.sensors import PROTOTYPE_FLOW_DEG, PROTOTYPE_PRESSURE_DEG
+from trajopt.checks import positive_float
 from trajopt.lateral_line import (
     AGGREGATES,
     MEASUREMENTS,
@@ -49,9 +51,6 @@ __all__ = ["FoilSpec", "Candidates", "FlowSensors", "PressureSensors", "Operatin
            "Objective", "ValidationSpec", "SolverSpec", "SensorPlacement", "PROTOTYPE_FLOW_SLOTS_DEG",
            "PROTOTYPE_PRESSURE_SLOTS_DEG", "PROTOTYPE_FLOW_DEG", "PROTOTYPE_PRESSURE_DEG", "ALPHA_RANGE_DEG"]
 
-#: §7.5.2: the eight IPMC sensors and four pressure sensors of the prototype, degrees.
-PROTOTYPE_FLOW_DEG = (84.9, 105.6, 130.7, 161.0, -84.9, -105.6, -130.7, -161.0)
-PROTOTYPE_PRESSURE_DEG = (156.3, 170.7, -156.3, -170.7)
 #: The text gives ten IPMC clamping slots per side but only the four used angles; the other six
 #: per side are a choice: midpoints of the gaps between used slots (118.2°, 145.9°), two
 #: toward the tail at ~20° steps (45°, 65°) and two toward the nose (168°, 175°).
@@ -86,13 +85,6 @@ def _real(path: str, value: object) -> float:
     if not np.isfinite(value):
         raise ProblemValueError(path, f"must be finite, got {value}")
     return float(value)
-
-
-def _positive(path: str, value: object, unit: str = "") -> float:
-    v = _real(path, value)
-    if not v > 0:
-        raise ProblemValueError(path, f"must be > 0{' ' + unit if unit else ''}, got {v}")
-    return v
 
 
 def _count(path: str, value: object, low: int = 0) -> int:
@@ -130,11 +122,11 @@ def _kind(path: str, value: object, cls: type) -> None:
 class FoilSpec:
     """Joukowski foil (7.1): disk radius ``R`` and offset ``xi0``, cm (``−R < xi0 < 0``)."""
 
-    R: float = 4.35
-    xi0: float = -1.5
+    R: float = 4.35  # [cm] disk radius R of the Joukowski map (7.1)
+    xi0: float = -1.5  # [cm] offset ξ0 of the disk centre, −R < xi0 < 0 (symmetric foil)
 
     def __post_init__(self) -> None:
-        r = _positive("foil.R", self.R, "cm")
+        r = positive_float(self.R, "foil.R", unit="cm")
         x = _real("foil.xi0", self.xi0)
         if not -r < x < 0:
             raise ProblemValueError("foil.xi0", f"must be in (−R, 0) = ({-r:g}, 0) cm for a symmetric foil, got {x}")
@@ -154,8 +146,8 @@ class Candidates:
     of the trailing-edge cusp (0°), and no two may coincide modulo 360°.
     """
 
-    arc: GridSpec | None = None
-    slots_deg: tuple[float, ...] = ()
+    arc: GridSpec | None = None  # [deg] candidate polar angles as an evenly spaced arc {start, stop, num} (or use slots_deg)
+    slots_deg: tuple[float, ...] = ()  # [deg] candidate polar angles as a list of mounting slots (or use arc)
 
     def __post_init__(self) -> None:
         if self.arc is not None:
@@ -190,11 +182,11 @@ class FlowSensors:
     the cross-stream component of ``total`` (default ``sigma``).
     """
 
-    n: int = 9
-    measurement: Literal["total", "speed_sq", "normal_sq", "tangential_sq"] = "total"
-    length: float = 1.0
-    sigma: float = 0.05
-    sigma_v: float | None = None
+    n: int = 9  # [count] number N_f of flow sensors to place
+    measurement: Literal["total", "speed_sq", "normal_sq", "tangential_sq"] = "total"  # [-] what each flow sensor measures: the flow (total) or its squared speed, normal or tangential component
+    length: float = 1.0  # [cm] how far the sensor protrudes along the surface normal
+    sigma: float = 0.05  # [m/s or (m/s)²] noise standard deviation of a measurement (m/s for total, (m/s)² for the squared kinds)
+    sigma_v: float | None = None  # [m/s] noise standard deviation of the cross-stream component of total (unset: sigma)
     candidates: Candidates = field(default_factory=lambda: Candidates(arc=GridSpec(30.0, 330.0, 601)))
 
     def __post_init__(self) -> None:
@@ -206,9 +198,9 @@ class FlowSensors:
         _choice("flow_sensors.measurement", self.measurement, MEASUREMENTS)
         if _real("flow_sensors.length", self.length) < 0:
             raise ProblemValueError("flow_sensors.length", f"must be >= 0 cm, got {self.length}")
-        _positive("flow_sensors.sigma", self.sigma)
+        positive_float(self.sigma, "flow_sensors.sigma")
         if self.sigma_v is not None:
-            _positive("flow_sensors.sigma_v", self.sigma_v)
+            positive_float(self.sigma_v, "flow_sensors.sigma_v")
 
     @property
     def noise(self) -> float | tuple[float, float]:
@@ -226,9 +218,9 @@ class PressureSensors:
     density, kg/m³.
     """
 
-    n: int = 0
-    sigma: float = 0.2
-    rho: float = 1000.0
+    n: int = 0  # [count] number N_p of flush pressure sensors to place (0 or >= 2)
+    sigma: float = 0.2  # [kPa] noise standard deviation of each pressure difference (7.14)
+    rho: float = 1000.0  # [kg/m³] water density
     candidates: Candidates = field(default_factory=lambda: Candidates(slots_deg=PROTOTYPE_PRESSURE_SLOTS_DEG))
 
     def __post_init__(self) -> None:
@@ -239,19 +231,19 @@ class PressureSensors:
         size = self.candidates.angles().size
         if n > size:
             raise ProblemValueError("pressure_sensors.n", f"must be <= the {size} candidates, got {n}")
-        _positive("pressure_sensors.sigma", self.sigma, "kPa")
-        _positive("pressure_sensors.rho", self.rho, "kg/m³")
+        positive_float(self.sigma, "pressure_sensors.sigma", unit="kPa")
+        positive_float(self.rho, "pressure_sensors.rho", unit="kg/m³")
 
 
 @dataclass(frozen=True)
 class OperatingPoint:
     """The nominal flow: speed ``U`` (m/s) and angle of attack ``alpha_deg`` (degrees)."""
 
-    U: float = 0.3
-    alpha_deg: float = 10.0
+    U: float = 0.3  # [m/s] nominal free-stream speed U
+    alpha_deg: float = 10.0  # [deg] nominal angle of attack α
 
     def __post_init__(self) -> None:
-        _positive("operating_point.U", self.U, "m/s")
+        positive_float(self.U, "operating_point.U", unit="m/s")
         a = _real("operating_point.alpha_deg", self.alpha_deg)
         if not ALPHA_RANGE_DEG[0] <= a <= ALPHA_RANGE_DEG[1]:
             raise ProblemValueError("operating_point.alpha_deg", f"must be in [-15, 15] degrees (the potential-flow "
@@ -262,8 +254,8 @@ class OperatingPoint:
 class Envelope:
     """The flow envelope of a robust design: a grid of ``U`` (m/s) and ``alpha_deg`` (degrees)."""
 
-    U: float | GridSpec = field(default_factory=lambda: GridSpec(0.01, 0.6, 3))
-    alpha_deg: float | GridSpec = field(default_factory=lambda: GridSpec(-15.0, 15.0, 7))
+    U: float | GridSpec = field(default_factory=lambda: GridSpec(0.01, 0.6, 3))  # [m/s] free-stream speeds of the robust design's envelope
+    alpha_deg: float | GridSpec = field(default_factory=lambda: GridSpec(-15.0, 15.0, 7))  # [deg] angles of attack of the robust design's envelope
 
     def __post_init__(self) -> None:
         for name in ("U", "alpha_deg"):
@@ -293,12 +285,12 @@ class Objective:
     ``rtol`` — the rank tolerance of the metrics.
     """
 
-    metric: str = "log_det"
-    robust: Literal["nominal", "worst", "sum"] = "nominal"
-    parameterisation: Literal["log_speed", "raw"] = "log_speed"
-    gramian: Literal["analytic", "empirical"] = "analytic"
-    eps: tuple[float, ...] = (1e-4, 1e-4)
-    rtol: float = 1e-10
+    metric: str = "log_det"  # [-] Gramian metric optimised (log_det, sigma_min, unobservability_index, trace, ..., diag_0, diag_1)
+    robust: Literal["nominal", "worst", "sum"] = "nominal"  # [-] score at the operating point, or the worst case or sum over the envelope
+    parameterisation: Literal["log_speed", "raw"] = "log_speed"  # [-] Gramian in (ln U, α) (relative speed perturbations) or in (U, α)
+    gramian: Literal["analytic", "empirical"] = "analytic"  # [-] exact Gramian (2.17) or empirical Gramian (2.15)
+    eps: tuple[float, ...] = (1e-4, 1e-4)  # [— or m/s; rad] perturbations of (ln U or U, α) of the empirical Gramian
+    rtol: float = 1e-10  # [-] relative rank tolerance of the metrics
 
     def __post_init__(self) -> None:
         if not isinstance(self.metric, str):
@@ -311,7 +303,7 @@ class Objective:
         if len(self.eps) != 2:
             raise ProblemValueError("objective.eps", f"must be two perturbations > 0 (ln U, α rad), got {self.eps}")
         for e in self.eps:
-            _positive("objective.eps", e)
+            positive_float(e, "objective.eps")
         if not 0 < _real("objective.rtol", self.rtol) < 1:
             raise ProblemValueError("objective.rtol", f"must be in (0, 1), got {self.rtol}")
 
@@ -352,29 +344,29 @@ class ValidationSpec:
     flow (7.12), so the design's flow sensors must be ``normal_sq``.
     """
 
-    U: GridSpec = field(default_factory=lambda: GridSpec(0.01, 0.6, 60))
-    alpha_deg: GridSpec = field(default_factory=lambda: GridSpec(-15.0, 15.0, 61))
-    n_random: int = 0
-    random_lattice_deg: float = 0.1
-    seed: int = 0
-    modalities: bool = False
-    kl_map_U: GridSpec = field(default_factory=lambda: GridSpec(0.05, 0.6, 12))
-    kl_map_alpha_deg: GridSpec = field(default_factory=lambda: GridSpec(-15.0, 15.0, 7))
-    rheotaxis: bool = False
-    rheotaxis_steps: int = 100
-    rheotaxis_dt: float = 0.1
-    rheotaxis_gain: float = 1.0
-    rheotaxis_alpha0_deg: float = 10.0
-    rheotaxis_alpha_des_deg: float = 0.0
-    rheotaxis_sigma_flow: float = 0.02
-    rheotaxis_sigma_pressure: float = 0.08
-    rheotaxis_process_var: tuple[float, ...] = (0.025, 0.05)
-    closed_loop: bool = False
-    closed_loop_duration: float = 20.0
-    closed_loop_transient: float = 10.0
-    closed_loop_seeds: int = 5
-    closed_loop_margin: float = 0.25
-    closed_loop_noise: Literal["scenario", "design"] = "scenario"
+    U: GridSpec = field(default_factory=lambda: GridSpec(0.01, 0.6, 60))  # [m/s] speed axis of the validation grid-Bayes posterior
+    alpha_deg: GridSpec = field(default_factory=lambda: GridSpec(-15.0, 15.0, 61))  # [deg] angle-of-attack axis of the validation grid-Bayes posterior
+    n_random: int = 0  # [count] seeded random flow-sensor configurations compared by KL divergence (7.23)
+    random_lattice_deg: float = 0.1  # [deg] spacing of the lattice the random configurations' angles are drawn from
+    seed: int = 0  # [-] seed of the random configurations and of the rheotaxis noise
+    modalities: bool = False  # [-] add the flow, pressure and fused likelihoods and their symmetrised KL (7.27) (Figs 7.7–7.8)
+    kl_map_U: GridSpec = field(default_factory=lambda: GridSpec(0.05, 0.6, 12))  # [m/s] speed axis of the modality KL map
+    kl_map_alpha_deg: GridSpec = field(default_factory=lambda: GridSpec(-15.0, 15.0, 7))  # [deg] angle-of-attack axis of the modality KL map
+    rheotaxis: bool = False  # [-] run the rheotaxis closed loop (7.28) with the grid filter (Fig 7.9)
+    rheotaxis_steps: int = 100  # [count] steps of the rheotaxis loop
+    rheotaxis_dt: float = 0.1  # [s] step of the rheotaxis loop
+    rheotaxis_gain: float = 1.0  # [1/s] rheotaxis gain K_α (K_α dt < 2)
+    rheotaxis_alpha0_deg: float = 10.0  # [deg] initial angle of attack of the rheotaxis loop
+    rheotaxis_alpha_des_deg: float = 0.0  # [deg] desired angle of attack α_des of the rheotaxis loop
+    rheotaxis_sigma_flow: float = 0.02  # [m/s or (m/s)²] flow-measurement noise standard deviation of the rheotaxis loop
+    rheotaxis_sigma_pressure: float = 0.08  # [kPa] pressure-difference noise standard deviation of the rheotaxis loop
+    rheotaxis_process_var: tuple[float, ...] = (0.025, 0.05)  # [(m/s)²/s, rad²/s] process-noise variance rates Σ_p of (U, α); per-step variance Σ_p dt
+    closed_loop: bool = False  # [-] also validate the design in the lateral-line closed loops (Figs 7.9–7.10)
+    closed_loop_duration: float = 20.0  # [s] length of each closed-loop run
+    closed_loop_transient: float = 10.0  # [s] time after which a closed-loop run counts as steady
+    closed_loop_seeds: int = 5  # [count] seeded starts flown besides the nominal one
+    closed_loop_margin: float = 0.25  # [-] the design fails if a figure is worse than (1 + margin) × the prototype's plus a floor
+    closed_loop_noise: Literal["scenario", "design"] = "scenario"  # [-] sensor noise of the loops: the loop files' σ_f, σ_p, or this design's sigmas
 
     def __post_init__(self) -> None:
         self._check_grids()
@@ -382,7 +374,7 @@ class ValidationSpec:
         # each configuration holds its sensor indices (at most _MAX_CONFIG_SENSORS) and its KL value
         check_budget("validation.n_random", self.n_random, item_bytes=8 * (_MAX_CONFIG_SENSORS + 1),
                      limit=CANDIDATE_BUDGET, what="random configurations")
-        lat = _positive("validation.random_lattice_deg", self.random_lattice_deg, "degrees")
+        lat = positive_float(self.random_lattice_deg, "validation.random_lattice_deg", unit="degrees")
         if lat > 10:
             raise ProblemValueError("validation.random_lattice_deg", f"must be in (0, 10] degrees, got {lat}")
         _count("validation.seed", self.seed)
@@ -393,8 +385,8 @@ class ValidationSpec:
 
     def _check_closed_loop(self) -> None:
         _flag("validation.closed_loop", self.closed_loop)
-        dur = _positive("validation.closed_loop_duration", self.closed_loop_duration, "s")
-        tr = _positive("validation.closed_loop_transient", self.closed_loop_transient, "s")
+        dur = positive_float(self.closed_loop_duration, "validation.closed_loop_duration", unit="s")
+        tr = positive_float(self.closed_loop_transient, "validation.closed_loop_transient", unit="s")
         if not tr < dur:
             raise ProblemValueError("validation.closed_loop_transient", f"must be shorter than closed_loop_duration "
                                                                         f"({dur:g} s), got {tr:g}")
@@ -422,8 +414,8 @@ class ValidationSpec:
 
     def _check_rheotaxis(self) -> None:
         _count("validation.rheotaxis_steps", self.rheotaxis_steps, low=2)
-        dt = _positive("validation.rheotaxis_dt", self.rheotaxis_dt, "s")
-        gain = _positive("validation.rheotaxis_gain", self.rheotaxis_gain, "1/s")
+        dt = positive_float(self.rheotaxis_dt, "validation.rheotaxis_dt", unit="s")
+        gain = positive_float(self.rheotaxis_gain, "validation.rheotaxis_gain", unit="1/s")
         if not gain * dt < 2:
             raise ProblemValueError("validation.rheotaxis_gain", f"K_α dt must be < 2 for the discrete loop to converge, "
                                                                  f"got {gain} × {dt} = {gain * dt:g}")
@@ -431,8 +423,8 @@ class ValidationSpec:
         for name in ("rheotaxis_alpha0_deg", "rheotaxis_alpha_des_deg"):
             _within(f"validation.{name}", np.array([_real(f"validation.{name}", getattr(self, name))]), lo, hi,
                     "degrees (the validation grid)")
-        _positive("validation.rheotaxis_sigma_flow", self.rheotaxis_sigma_flow)
-        _positive("validation.rheotaxis_sigma_pressure", self.rheotaxis_sigma_pressure, "kPa")
+        positive_float(self.rheotaxis_sigma_flow, "validation.rheotaxis_sigma_flow")
+        positive_float(self.rheotaxis_sigma_pressure, "validation.rheotaxis_sigma_pressure", unit="kPa")
         if len(self.rheotaxis_process_var) != 2:
             raise ProblemValueError("validation.rheotaxis_process_var", "give two variance rates >= 0 ((m/s)²/s, rad²/s)")
         for v in self.rheotaxis_process_var:
@@ -444,7 +436,7 @@ class ValidationSpec:
 class SolverSpec:
     """Default method of ``trajopt run``."""
 
-    method: Literal["grid", "convex", "greedy", "milp"] = "convex"
+    method: Literal["grid", "convex", "greedy", "milp"] = "convex"  # [-] default subset solver of trajopt run: exhaustive, convex relaxation, greedy, or MILP
 
     def __post_init__(self) -> None:
         _choice("solver.method", self.method, _METHODS)
@@ -466,10 +458,11 @@ class SensorPlacement:
     >>> from trajopt.solvers import solve
     >>> r = solve(p, "greedy")
     >>> r.x["flow_sensors_deg"]
+    (154.5, 180.0, 205.5)
     """
 
-    study: Literal["sensor_placement"] = "sensor_placement"
-    title: str = ""
+    study: Literal["sensor_placement"] = "sensor_placement"  # [-] study key of the problem file
+    title: str = ""  # [-] free-text title of the problem file, shown in the report
     foil: FoilSpec = field(default_factory=FoilSpec)
     flow_sensors: FlowSensors = field(default_factory=FlowSensors)
     pressure_sensors: PressureSensors = field(default_factory=PressureSensors)

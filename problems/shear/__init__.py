@@ -1,11 +1,39 @@
 """Study: altitude-induced speed regulation in shear flow (Chapter 4; Figs 4.3–4.6)."""
 
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
 from trajopt.problems.registry import Study
-from trajopt.problems.shear.figures import figures
+from trajopt.verdict import Validation
 from trajopt.problems.shear.problem import ShearStudy
-from trajopt.problems.shear.validate import validate
 
 __all__ = ["ShearStudy", "STUDY"]
+
+
+def validate(result: Any) -> Validation:
+    """The study's verdict, :func:`trajopt.problems.shear.validate.validate`.
+
+    That module (and the closed loop it runs) is imported on the first call, so building a
+    problem imports none of it.
+    """
+    from trajopt.problems.shear.validate import validate as verdict
+
+    globals()["validate"] = STUDY.validate  # the import bound the submodule to this name
+    return verdict(result)
+
+
+def figures(result: Any, out_dir: Path) -> list[tuple[str, Path]]:
+    """The study's report figures, :func:`trajopt.problems.shear.figures.figures`.
+
+    That module (and matplotlib) is imported on the first call.
+    """
+    from trajopt.problems.shear.figures import figures as draw
+
+    globals()["figures"] = STUDY.figures  # the import bound the submodule to this name
+    return draw(result, out_dir)
+
 
 STUDY = Study(name="shear_speed_regulation", problem=ShearStudy, validate=validate, figures=figures,
               methods=("simulate", "grid"),

@@ -24,12 +24,12 @@ from typing import Literal
 import numpy as np
 
 from trajopt.problems.spec import GridSpec, decision_values
-from trajopt.solvers.scenario import ScenarioOutcome
+from trajopt.solvers.protocols import ScenarioOutcome
 from trajopt.control.parallel import ParallelFormation
 from trajopt.control.speed_regulation import ClimbRateControl, SpeedConsensus
 from trajopt.control.splay import PhasePotential, SplaySteering, phase_spacing_error
 from trajopt.errors import ProblemValueError
-from trajopt.shear.feasibility import circle_feasibility, point_feasibility, straight_feasibility
+from trajopt.shear.feasibility import circle_feasibility, straight_feasibility
 from trajopt.flows import RankineVortex, UniformFlow
 from trajopt.flows.shear import LogShearFlow
 from trajopt.shear.estimation import SHEAR_PARAMETERS, ShearFlowEstimator
@@ -45,14 +45,14 @@ __all__ = ["ShearFlowSpec", "VehicleSpec", "ControlSpec", "StartSpec", "Simulati
 class ShearFlowSpec:
     """The flow (4.3): log profile (4.4) times a uniform flow or a unit-peak Rankine vortex."""
 
-    horizontal: Literal["uniform", "rankine"] = "uniform"
-    w_ref: float = 25.7
-    h0: float = 12.0
-    h_ref: float = 1000.0
-    psi: float = 1.0
-    heading: float = 0.0
-    r_max: float = 20_100.0
-    mu: float = 0.6
+    horizontal: Literal["uniform", "rankine"] = "uniform"  # [-] horizontal flow the log profile (4.4) scales: uniform (3.33) or unit-peak Rankine vortex (3.34)
+    w_ref: float = 25.7  # [m/s] reference wind speed W_ref at h_ref (4.4)
+    h0: float = 12.0  # [m] roughness height h0 shaping the vertical gradient of (4.4)
+    h_ref: float = 1000.0  # [m] reference altitude h_ref of (4.4)
+    psi: float = 1.0  # [-] speed of the uniform horizontal flow, as a multiple of the log-profile wind speed (4.4)
+    heading: float = 0.0  # [rad] direction of the uniform horizontal flow from the x axis
+    r_max: float = 20_100.0  # [m] radius of maximum wind of the Rankine horizontal flow
+    mu: float = 0.6  # [-] decay exponent μ of the Rankine flow outside r_max
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.w_ref) and self.w_ref > 0):
@@ -75,13 +75,13 @@ class ShearFlowSpec:
 class VehicleSpec:
     """``n`` vehicles; flow-relative speeds ``speed`` or drawn from ``speed_range`` (m/s)."""
 
-    n: int = 6
-    model: Literal["kinematic", "aerosonde"] = "kinematic"
-    speed: float = 25.7
-    speed_range: tuple[float, float] | None = None
-    climb_rate_max: float = 5.0
-    turn_rate_max: float = 0.5
-    speed_hold_gain: float = 0.2
+    n: int = 6  # [count] number of vehicles
+    model: Literal["kinematic", "aerosonde"] = "kinematic"  # [-] vehicle model: kinematic, constant flow-relative speed (4.5), or Aerosonde-like airspeed dynamics (4.1)
+    speed: float = 25.7  # [m/s] flow-relative speed v0 of every vehicle (the Aerosonde's cruise speed)
+    speed_range: tuple[float, float] | None = None  # [m/s] [low, high] to draw each vehicle's flow-relative speed from (unset: speed)
+    climb_rate_max: float = 5.0  # [m/s] climb-rate bound z2_max
+    turn_rate_max: float = 0.5  # [rad/s] turn-rate bound (also the course-rate saturation ν_max)
+    speed_hold_gain: float = 0.2  # [1/s] airspeed-hold throttle gain K_T of the Aerosonde model
 
     def __post_init__(self) -> None:
         if self.n < 1:
@@ -110,17 +110,17 @@ class ControlSpec:
     (see :class:`trajopt.control.splay.SplaySteering`).
     """
 
-    speed: float = 35.98
-    speed_gain: float = 0.1
-    course_gain: float = 0.1
-    climb_gain: float = 0.1
-    informed: int = 3
-    course: float = 0.7853981633974483
-    radius: float = 20_100.0
-    center_x: float = 6_700.0
-    center_y: float = 0.0
-    phase_weight: float = 1.0
-    altitude_band: tuple[float, float] = (100.0, 5000.0)
+    speed: float = 35.98  # [m/s] common ground speed s0 of the speed consensus (4.22)
+    speed_gain: float = 0.1  # [1/s] speed-consensus gain K_sp of (4.22)
+    course_gain: float = 0.1  # [1/s or s/m²] steering gain K_γ of (3.55) (parallel) or (4.29) (splay)
+    climb_gain: float = 0.1  # [1/s] climb-rate control gain K_λ of (4.25)
+    informed: int = 3  # [count] vehicles informed of the reference (a_k0 = 1)
+    course: float = 0.7853981633974483  # [rad] common course γ0 of the parallel formation
+    radius: float = 20_100.0  # [m] radius |ω0|⁻¹ of the splay circular formation
+    center_x: float = 6_700.0  # [m] x coordinate of the splay formation's centre c0
+    center_y: float = 0.0  # [m] y coordinate of the splay formation's centre c0
+    phase_weight: float = 1.0  # [-] weight of the phase potential U in the composite potential (4.27)
+    altitude_band: tuple[float, float] = (100.0, 5000.0)  # [m] [low, high] altitudes the climb demand keeps the vehicles within
 
     def __post_init__(self) -> None:
         for name in ("speed", "speed_gain", "course_gain", "climb_gain", "radius"):
@@ -143,18 +143,18 @@ class ControlSpec:
 class StartSpec:
     """Initial state: altitude (m), position spread (m) about the formation, seed."""
 
-    altitude: float = 300.0
-    spread: float = 2000.0
-    seed: int = 1
+    altitude: float = 300.0  # [m] initial altitude of every vehicle
+    spread: float = 2000.0  # [m] standard deviation of the initial positions about the formation
+    seed: int = 1  # [-] seed of the initial positions, headings, speeds and the measurement noise
 
 
 @dataclass(frozen=True)
 class SimulationSpec:
     """RK4 step and duration (s)."""
 
-    t_final: float = 3000.0
-    dt: float = 0.5
-    record_every: int = 10
+    t_final: float = 3000.0  # [s] duration of the run
+    dt: float = 0.5  # [s] RK4 step
+    record_every: int = 10  # [count] steps between recorded samples
 
     def __post_init__(self) -> None:
         if not 0 < self.t_final < float("inf"):
@@ -169,15 +169,15 @@ class SimulationSpec:
 class EstimationSpec:
     """The 4-D grid Bayes filter over (W_ref, h0, r_max, μ) and the flow noise (Fig 4.6)."""
 
-    enabled: bool = False
-    points: int = 25
-    every: float = 180.0
-    sigma_horizontal: float = 2.0
-    sigma_vertical: float = 1.0
-    w_ref: tuple[float, float] = (10.0, 40.0)
-    h0: tuple[float, float] = (2.0, 30.0)
-    r_max: tuple[float, float] = (5_000.0, 40_000.0)
-    mu: tuple[float, float] = (0.2, 1.0)
+    enabled: bool = False  # [-] fly with the grid Bayes filter in the loop (Fig 4.6)
+    points: int = 25  # [count] filter grid nodes per parameter axis
+    every: float = 180.0  # [s] interval between filter updates
+    sigma_horizontal: float = 2.0  # [m/s] noise standard deviation of each measured horizontal flow component
+    sigma_vertical: float = 1.0  # [m/s] noise standard deviation of the vertical flow measurement
+    w_ref: tuple[float, float] = (10.0, 40.0)  # [m/s] prior bounds [low, high] of W_ref
+    h0: tuple[float, float] = (2.0, 30.0)  # [m] prior bounds [low, high] of h0
+    r_max: tuple[float, float] = (5_000.0, 40_000.0)  # [m] prior bounds [low, high] of r_max
+    mu: tuple[float, float] = (0.2, 1.0)  # [-] prior bounds [low, high] of μ
 
     def __post_init__(self) -> None:
         if not self.every > 0:
@@ -204,15 +204,15 @@ class EstimationSpec:
 class MapSpec:
     """Fig 4.3 grids: straight (γ0, s0) and circle centres (x, y) at speed ``circle_speed``."""
 
-    gamma0: GridSpec = field(default_factory=lambda: GridSpec(0.0, 2 * math.pi, 73))
-    s0: GridSpec = field(default_factory=lambda: GridSpec(5.0, 55.0, 51))
-    v0: float = 25.7
-    altitude_max: float = 5000.0
-    circle_speed: float = 42.662
-    circle_x: GridSpec = field(default_factory=lambda: GridSpec(-40_000.0, 40_000.0, 41))
-    circle_y: GridSpec = field(default_factory=lambda: GridSpec(-40_000.0, 40_000.0, 41))
-    check_feasible: tuple[float, float] = (5.497787143782138, 30.0)
-    check_infeasible: tuple[float, float] = (3.141592653589793, 30.0)
+    gamma0: GridSpec = field(default_factory=lambda: GridSpec(0.0, 2 * math.pi, 73))  # [rad] course axis γ0 of the straight-trajectory feasibility map (Fig 4.3a)
+    s0: GridSpec = field(default_factory=lambda: GridSpec(5.0, 55.0, 51))  # [m/s] ground-speed axis s0 of the straight-trajectory feasibility map
+    v0: float = 25.7  # [m/s] flow-relative speed v0 of the maps' vehicle
+    altitude_max: float = 5000.0  # [m] highest altitude the maps admit
+    circle_speed: float = 42.662  # [m/s] ground speed s_d of the circles of the circle-centre map (Fig 4.3c)
+    circle_x: GridSpec = field(default_factory=lambda: GridSpec(-40_000.0, 40_000.0, 41))  # [m] x axis of the circle-centre map
+    circle_y: GridSpec = field(default_factory=lambda: GridSpec(-40_000.0, 40_000.0, 41))  # [m] y axis of the circle-centre map
+    check_feasible: tuple[float, float] = (5.497787143782138, 30.0)  # [rad, m/s] (γ0, s0) of a straight trajectory the validation flies and expects feasible
+    check_infeasible: tuple[float, float] = (3.141592653589793, 30.0)  # [rad, m/s] (γ0, s0) of a straight trajectory the validation flies and expects infeasible
 
     def __post_init__(self) -> None:
         if not self.v0 > 0:
@@ -225,25 +225,25 @@ class MapSpec:
 class ValidationSpec:
     """Tolerances of the verdict (see :mod:`trajopt.problems.shear.validate`)."""
 
-    speed_tol: float = 0.05
-    course_tol: float = 0.01
-    phase_tol: float = 0.1
-    center_tol: float = 1000.0
-    estimate_rtol: float = 0.1
-    settle_fraction: float = 0.5
+    speed_tol: float = 0.05  # [m/s] bound on max_k |s_k − s0| at the end
+    course_tol: float = 0.01  # [rad] bound on max_k |γ_k − γ0| at the end (parallel)
+    phase_tol: float = 0.1  # [rad] bound on the sorted phase gaps' deviation from 2π/n (splay)
+    center_tol: float = 1000.0  # [m] bound on each circle centre's distance from c0 (splay)
+    estimate_rtol: float = 0.1  # [-] relative error allowed in the MAP estimates of W_ref and r_max
+    settle_fraction: float = 0.5  # [-] fraction of the run after which the climb-rate bound is checked
 
 
 @dataclass(frozen=True)
 class SolverSpec:
-    method: Literal["simulate", "grid"] = "simulate"
+    method: Literal["simulate", "grid"] = "simulate"  # [-] default method of trajopt run: simulate the loop, or grid (the feasibility map)
 
 
 @dataclass(frozen=True)
 class ShearStudy:
     """A Chapter 4 scenario (see the module docstring)."""
 
-    study: str = "shear_speed_regulation"
-    scenario: Literal["feasibility", "parallel", "splay"] = "parallel"
+    study: str = "shear_speed_regulation"  # [-] study key of the problem file
+    scenario: Literal["feasibility", "parallel", "splay"] = "parallel"  # [-] feasibility map (Fig 4.3), parallel formation (Fig 4.4) or splay formation (Figs 4.5–4.6)
     flow: ShearFlowSpec = field(default_factory=ShearFlowSpec)
     vehicles: VehicleSpec = field(default_factory=VehicleSpec)
     control: ControlSpec = field(default_factory=ControlSpec)
@@ -252,7 +252,7 @@ class ShearStudy:
     estimation: EstimationSpec = field(default_factory=EstimationSpec)
     map: MapSpec = field(default_factory=MapSpec)
     validation: ValidationSpec = field(default_factory=ValidationSpec)
-    solver: SolverSpec = field(default_factory=SolverSpec)
+    solver: SolverSpec = field(default_factory=SolverSpec)  # [-] default method of trajopt run
 
     def __post_init__(self) -> None:
         flow = self.flow.build()

@@ -6,12 +6,40 @@ on a plan run or a closed loop, ``figures.py`` the report figures. The solver is
 :mod:`trajopt.solvers.guidance` (``method="ipopt"``).
 """
 
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
 from trajopt.problems.registry import Study
-from trajopt.problems.wake_guidance.figures import figures
+from trajopt.verdict import Validation
 from trajopt.problems.wake_guidance.problem import WakeGuidance
-from trajopt.problems.wake_guidance.validate import validate
 
 __all__ = ["WakeGuidance", "STUDY"]
+
+
+def validate(result: Any) -> Validation:
+    """The study's verdict, :func:`trajopt.problems.wake_guidance.validate.validate`.
+
+    That module (and the closed loop it runs) is imported on the first call, so building a
+    problem imports none of it.
+    """
+    from trajopt.problems.wake_guidance.validate import validate as verdict
+
+    globals()["validate"] = STUDY.validate  # the import bound the submodule to this name
+    return verdict(result)
+
+
+def figures(result: Any, out_dir: Path) -> list[tuple[str, Path]]:
+    """The study's report figures, :func:`trajopt.problems.wake_guidance.figures.figures`.
+
+    That module (and matplotlib) is imported on the first call.
+    """
+    from trajopt.problems.wake_guidance.figures import figures as draw
+
+    globals()["figures"] = STUDY.figures  # the import bound the submodule to this name
+    return draw(result, out_dir)
+
 
 STUDY = Study(name="wake_guidance", problem=WakeGuidance, validate=validate, figures=figures, methods=("ipopt",),
               summary="receding-horizon follower guidance on the wake's log xi with the grid filter in the loop "

@@ -77,11 +77,11 @@ class CostMapSpec:
     positions over ``±half_width`` wingspans, at the nominal ``gamma_l`` with perturbations
     ``eps``, fitted by a cubic B-spline."""
 
-    gamma_l: float = 0.05
-    eps: tuple[float, ...] = (1e-3, 1e-3, 5e-5)
-    noise_std: float = 1.0
-    half_width: float = 2.0
-    points: int = 200
+    gamma_l: float = 0.05  # [wingspans × cruise speed] nominal wake circulation Γ_L of the cost map's Gramian
+    eps: tuple[float, ...] = (1e-3, 1e-3, 5e-5)  # [wingspans, wingspans, wingspans × cruise speed] perturbations (ε_y, ε_z, ε_Γ) of the Gramian (2.15)
+    noise_std: float = 1.0  # [-] weight (noise standard deviation) of the ΔC_p outputs in the Gramian
+    half_width: float = 2.0  # [wingspans] the cost grid spans ±half_width in y_L and z_L
+    points: int = 200  # [count] cost-grid nodes per axis (even: no node on z_L = 0, where ξ is infinite)
 
     def __post_init__(self) -> None:
         perturbation_sizes(self.gamma_l, self.eps)  # names gamma_l or eps
@@ -107,18 +107,18 @@ class GuidanceSpec:
     ``t_execute`` T_e and ``t_final`` T of the closed loop (s); ``max_iter``, ``tol`` IPOPT's.
     """
 
-    start: tuple[float, ...] = (-0.8, 1.4)
-    target: tuple[float, ...] = (math.pi / 4, 0.0)
-    kappa: tuple[float, ...] = (2.0,)
-    horizon: float = 5.0
-    intervals: int = 50
-    u_max: float = 0.7
-    bound: Literal["box", "norm"] = "box"
-    control_weight: tuple[float, ...] = (1.0, 1.0)
-    t_execute: float = 1.0
-    t_final: float = 15.0
-    max_iter: int = 200
-    tol: float = 1e-8
+    start: tuple[float, ...] = (-0.8, 1.4)  # [wingspans] initial relative leader position r0 = (y_L, z_L)
+    target: tuple[float, ...] = (math.pi / 4, 0.0)  # [wingspans] slot r_des = (y_L, z_L) the follower steers to
+    kappa: tuple[float, ...] = (2.0,)  # [-] weights κ of log ξ in the running cost (one plan each; one for a closed loop)
+    horizon: float = 5.0  # [s] horizon T_f of the NLP (2.6)/(6.14)
+    intervals: int = 50  # [count] multiple-shooting intervals N over the horizon
+    u_max: float = 0.7  # [wingspans/s] bound on each velocity command component |V_y|, |V_z|
+    bound: Literal["box", "norm"] = "box"  # [-] bound each component (box), or also the norm of the command (norm)
+    control_weight: tuple[float, ...] = (1.0, 1.0)  # [(wingspans/s)⁻²] diagonal of the control weight R of uᵀRu
+    t_execute: float = 1.0  # [s] planning cycle T_e: the closed loop re-plans every t_execute
+    t_final: float = 15.0  # [s] duration T of the closed loop
+    max_iter: int = 200  # [count] IPOPT iteration limit
+    tol: float = 1e-8  # [-] IPOPT convergence tolerance
     _options: Any = field(init=False, repr=False, compare=False)  # HorizonOptions
 
     def __post_init__(self) -> None:
@@ -154,8 +154,8 @@ class GuidanceSpec:
 class TruthSpec:
     """The simulated leader of a closed loop: its wake circulation and the noise seed."""
 
-    gamma_l: float = 0.05
-    seed: int = 0
+    gamma_l: float = 0.05  # [wingspans × cruise speed] true wake circulation Γ_L of the simulated leader
+    seed: int = 0  # [-] seed of the simulated sensor noise
 
     def __post_init__(self) -> None:
         _finite_positive(self.gamma_l, "gamma_l")
@@ -165,8 +165,8 @@ class TruthSpec:
 class SensorSpec:
     """Noise of the readings: ``ΔC_p`` (standard deviation, dimensionless) and the sign of ``z_L``."""
 
-    pressure_noise_std: float = 1e-5
-    sign_noise_std: float = 0.1
+    pressure_noise_std: float = 1e-5  # [-] standard deviation of the ΔC_p readings
+    sign_noise_std: float = 0.1  # [-] standard deviation of the sign-of-z_L reading (6.8)
 
     def __post_init__(self) -> None:
         _finite_positive(self.pressure_noise_std, "pressure_noise_std")
@@ -182,14 +182,14 @@ class EstimatorSpec:
     (6.12); ``boundary`` the grid-edge rule of the motion update.
     """
 
-    rate: float = 5.0
-    y_bounds: tuple[float, ...] = (-2.0, 2.0)
-    z_bounds: tuple[float, ...] = (-2.0, 2.0)
-    gamma_bounds: tuple[float, ...] = (0.01, 0.1)
-    counts: tuple[int, ...] = (100, 100, 19)
-    process_noise_std: tuple[float, ...] = (0.05, 0.05, 0.001)
-    sign_sigma: float = 0.1
-    boundary: Literal["drop", "clamp"] = "clamp"
+    rate: float = 5.0  # [Hz] rate of the readings and filter updates
+    y_bounds: tuple[float, ...] = (-2.0, 2.0)  # [wingspans] [lower, upper] of the filter grid in y_L (uniform prior)
+    z_bounds: tuple[float, ...] = (-2.0, 2.0)  # [wingspans] [lower, upper] of the filter grid in z_L (uniform prior)
+    gamma_bounds: tuple[float, ...] = (0.01, 0.1)  # [wingspans × cruise speed] [lower, upper] of the filter grid in Γ_L (uniform prior)
+    counts: tuple[int, ...] = (100, 100, 19)  # [count] filter grid nodes along y_L, z_L, Γ_L
+    process_noise_std: tuple[float, ...] = (0.05, 0.05, 0.001)  # [wingspans, wingspans, wingspans × cruise speed] motion-model standard deviation per axis over one update
+    sign_sigma: float = 0.1  # [-] σ_ζ of the sign likelihood (6.12)
+    boundary: Literal["drop", "clamp"] = "clamp"  # [-] grid-edge rule of the motion update: drop the mass that leaves, or clamp it to the edge
     _grid: Grid = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -220,13 +220,13 @@ class EstimatorSpec:
 class GuidanceValidation:
     """What the verdict holds a run to (``validate.py`` says why each tolerance is what it is)."""
 
-    slot_tolerance: float = 0.1
-    estimate_cells: float = 2.0
-    max_fallback_fraction: float = 0.1
-    reach_tolerance: float = 1e-6
-    objective_rtol: float = 0.01
-    quadrature_points: int = 4
-    convergence_cells: float = 1.0
+    slot_tolerance: float = 0.1  # [wingspans] the final position must be within this of the target
+    estimate_cells: float = 2.0  # [cells] the final estimate must be within this many grid cells of the truth in y_L and z_L
+    max_fallback_fraction: float = 0.1  # [-] largest allowed fraction of failed planning solves
+    reach_tolerance: float = 1e-6  # [wingspans] a re-flown plan must end within this of the target
+    objective_rtol: float = 0.01  # [-] relative tolerance of the reported objective against an exact quadrature
+    quadrature_points: int = 4  # [count] Gauss–Legendre nodes per interval of the exact quadrature
+    convergence_cells: float = 1.0  # [cells] the filter counts as converged when within this many cells of the truth
 
     def __post_init__(self) -> None:
         for name in ("slot_tolerance", "estimate_cells", "reach_tolerance", "objective_rtol", "convergence_cells"):
@@ -242,8 +242,8 @@ class SolverSpec:
     """Default solver and its settings (``trajopt run`` uses them): ``warm_start`` starts each
     closed-loop cycle from the retimed previous plan and its multipliers."""
 
-    method: Literal["ipopt"] = "ipopt"
-    warm_start: bool = True
+    method: Literal["ipopt"] = "ipopt"  # [-] solver of trajopt run: IPOPT through CasADi
+    warm_start: bool = True  # [-] start each closed-loop cycle from the retimed previous plan and its multipliers
 
 
 def _check_positions(line, gamma_l: float, eps: tuple[float, ...], points: dict[str, np.ndarray]) -> None:
@@ -268,17 +268,17 @@ class WakeGuidance:
     value is reported under the field of the file that holds it.
     """
 
-    study: Literal["wake_guidance"] = "wake_guidance"
-    run: Literal["plan", "closed_loop"] = "closed_loop"
+    study: Literal["wake_guidance"] = "wake_guidance"  # [-] study key of the problem file
+    run: Literal["plan", "closed_loop"] = "closed_loop"  # [-] one open-loop plan per κ (Fig 6.3) or the receding-horizon closed loop (Figs 6.4–6.5)
     model: WakeModel = field(default_factory=WakeModel)
-    cost: CostMapSpec = field(default_factory=CostMapSpec)
+    cost: CostMapSpec = field(default_factory=CostMapSpec)  # [-] the running cost map: log ξ of the ΔC_p Gramian (2.15) on a grid of leader positions, as a cubic B-spline
     guidance: GuidanceSpec = field(default_factory=GuidanceSpec)
     truth: TruthSpec = field(default_factory=TruthSpec)
     sensors: SensorSpec = field(default_factory=SensorSpec)
     estimator: EstimatorSpec = field(default_factory=EstimatorSpec)
     validation: GuidanceValidation = field(default_factory=GuidanceValidation)
-    solver: SolverSpec = field(default_factory=SolverSpec)
-    title: str = ""
+    solver: SolverSpec = field(default_factory=SolverSpec)  # [-] default solver of trajopt run and its settings
+    title: str = ""  # [-] free-text title of the problem file, shown in the report
     _cost: Any = field(init=False, repr=False, compare=False)  # CostMap
 
     def __post_init__(self) -> None:

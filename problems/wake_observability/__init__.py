@@ -5,12 +5,40 @@ positions) and the model and Gramian settings the guidance study shares, ``valid
 verdict, ``figures.py`` the report figures.
 """
 
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
 from trajopt.problems.registry import Study
-from trajopt.problems.wake_observability.figures import figures
+from trajopt.verdict import Validation
 from trajopt.problems.wake_observability.problem import Observability, WakeModel, WakeObservability
-from trajopt.problems.wake_observability.validate import validate
 
 __all__ = ["WakeObservability", "WakeModel", "Observability", "STUDY"]
+
+
+def validate(result: Any) -> Validation:
+    """The study's verdict, :func:`trajopt.problems.wake_observability.validate.validate`.
+
+    That module (and the closed loop it runs) is imported on the first call, so building a
+    problem imports none of it.
+    """
+    from trajopt.problems.wake_observability.validate import validate as verdict
+
+    globals()["validate"] = STUDY.validate  # the import bound the submodule to this name
+    return verdict(result)
+
+
+def figures(result: Any, out_dir: Path) -> list[tuple[str, Path]]:
+    """The study's report figures, :func:`trajopt.problems.wake_observability.figures.figures`.
+
+    That module (and matplotlib) is imported on the first call.
+    """
+    from trajopt.problems.wake_observability.figures import figures as draw
+
+    globals()["figures"] = STUDY.figures  # the import bound the submodule to this name
+    return draw(result, out_dir)
+
 
 STUDY = Study(name="wake_observability", problem=WakeObservability, validate=validate, figures=figures,
               methods=("grid", "parallel"),

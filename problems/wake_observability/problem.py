@@ -71,13 +71,13 @@ class WakeModel:
     the cruise speed the lifting line takes as ``V_z``.
     """
 
-    aspect_ratio: float = C17_ASPECT_RATIO
-    n_vortices: int = DEFAULT_N_VORTICES
-    alpha: float = 0.0
-    leader_span: float = 1.0
-    core_radius: float = 0.0
-    span_m: float = C17_SPAN_M
-    cruise_speed: float = C17_CRUISE_SPEED
+    aspect_ratio: float = C17_ASPECT_RATIO  # [-] aspect ratio A of the follower's flat rectangular wing (default: the C-17's)
+    n_vortices: int = DEFAULT_N_VORTICES  # [count] number D of horseshoe vortices of the lifting line
+    alpha: float = 0.0  # [rad] geometric angle of attack of the follower's wing
+    leader_span: float = 1.0  # [wingspans] leader wingspan b, in follower wingspans (the wake vortices are b apart)
+    core_radius: float = 0.0  # [wingspans] Lamb–Oseen core radius of the wake vortices (0: potential vortices (6.1))
+    span_m: float = C17_SPAN_M  # [m] follower wingspan, to convert wingspans/s to fractions of the cruise speed
+    cruise_speed: float = C17_CRUISE_SPEED  # [m/s] cruise speed Q∞, to convert wingspans/s to fractions of the cruise speed
     _line: LiftingLine = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -108,13 +108,13 @@ class Observability:
     zero below ``rtol σ_max`` (ξ = ∞).
     """
 
-    gamma_l: float = 1.0
-    eps: tuple[float, ...] = (1e-3, 1e-3, 1e-3)
-    noise_std: float = 1.0
-    sign_noise_std: float = 1.0
-    sign_sensor: bool = True
-    metric: Literal["unobservability_index", "condition_number"] = "unobservability_index"
-    rtol: float = MAP_RTOL
+    gamma_l: float = 1.0  # [wingspans × cruise speed] nominal wake circulation Γ_L the Gramian is computed at
+    eps: tuple[float, ...] = (1e-3, 1e-3, 1e-3)  # [wingspans, wingspans, wingspans × cruise speed] perturbations (ε_y, ε_z, ε_Γ) of the empirical Gramian (2.15)
+    noise_std: float = 1.0  # [-] weight (noise standard deviation) of the ΔC_p outputs in the Gramian
+    sign_noise_std: float = 1.0  # [-] weight (noise standard deviation) of the sign-of-z_L output (6.8)
+    sign_sensor: bool = True  # [-] include the sign-of-z_L output (6.8)
+    metric: Literal["unobservability_index", "condition_number"] = "unobservability_index"  # [-] metric of the map: unobservability index ξ (2.20) or condition number (2.21)
+    rtol: float = MAP_RTOL  # [-] relative rank tolerance: σ_min counts as zero below rtol · σ_max (ξ = ∞)
 
     def __post_init__(self) -> None:
         perturbation_sizes(self.gamma_l, self.eps)  # names gamma_l or eps
@@ -146,8 +146,8 @@ class Observability:
 class Decision:
     """Candidate leader positions: a value or a grid ``{start, stop, num}`` each, wingspans."""
 
-    y_L: float | GridSpec = GridSpec(-2.0, 2.0, 201)
-    z_L: float | GridSpec = GridSpec(-2.0, 2.0, 201)
+    y_L: float | GridSpec = GridSpec(-2.0, 2.0, 201)  # [wingspans] candidate lateral positions y_L of the leader relative to the follower
+    z_L: float | GridSpec = GridSpec(-2.0, 2.0, 201)  # [wingspans] candidate vertical positions z_L of the leader relative to the follower
 
     def __post_init__(self) -> None:
         for name in ("y_L", "z_L"):
@@ -166,12 +166,12 @@ class WakeValidation:
     ``|ξ(y, z) − ξ(y, −z)|/ξ``.
     """
 
-    loop_samples: int = 12
-    loop_rtol: float = 1e-6
-    symmetry_rtol: float = 1e-8
-    growth_orders: tuple[float, ...] = (5.5, 8.5)
-    least_observable: tuple[str, ...] = ("Gamma_L",)
-    least_observable_fraction: float = 0.8
+    loop_samples: int = 12  # [count] map positions per axis recomputed by the loop baseline
+    loop_rtol: float = 1e-6  # [-] relative tolerance of the loop baseline against the fast map
+    symmetry_rtol: float = 1e-8  # [-] bound on |ξ(y, z) − ξ(y, −z)|/ξ
+    growth_orders: tuple[float, ...] = (5.5, 8.5)  # [decades] [min, max] growth of ξ from the disc |r| <= 0.1 to the ring |r| = 2 wingspans
+    least_observable: tuple[str, ...] = ("Gamma_L",)  # [-] states (y_L, z_L, Gamma_L) the least observable state must be one of
+    least_observable_fraction: float = 0.8  # [-] fraction of the map on which the least observable state must be one of those
 
     def __post_init__(self) -> None:
         if self.loop_samples < 2:
@@ -195,8 +195,8 @@ class WakeValidation:
 class SolverSpec:
     """Default solver (``trajopt run`` uses it)."""
 
-    method: Literal["grid", "parallel"] = "grid"
-    n_jobs: int = 2
+    method: Literal["grid", "parallel"] = "grid"  # [-] default solver of trajopt run: grid evaluation, serial or parallel
+    n_jobs: int = 2  # [count] parallel workers (-1: all cores)
 
 
 def _check_clear(line: LiftingLine, obs: Observability, y: np.ndarray, z: np.ndarray) -> None:
@@ -232,13 +232,13 @@ class WakeObservability:
     201
     """
 
-    study: Literal["wake_observability"] = "wake_observability"
+    study: Literal["wake_observability"] = "wake_observability"  # [-] study key of the problem file
     model: WakeModel = field(default_factory=WakeModel)
     decision: Decision = field(default_factory=Decision)
     observability: Observability = field(default_factory=Observability)
     validation: WakeValidation = field(default_factory=WakeValidation)
     solver: SolverSpec = field(default_factory=SolverSpec)
-    title: str = ""
+    title: str = ""  # [-] free-text title of the problem file, shown in the report
 
     def __post_init__(self) -> None:
         grid = self.decision_grid()

@@ -13,7 +13,7 @@ functions the general interfaces call — :func:`~trajopt.kernels.planar_circle.
 same order on the same numbers, so it gives the missions of one step at a time bit for bit
 (``tests/test_adaptive_speed.py``). One change of order that keeps the numbers: the copy of the
 log-masses, the likelihood's quadratic and the normalisation's search for the largest value are
-one pass over the grid (:func:`~trajopt.estimation._linear_kernels.subtract_quadratic_max`)
+one pass over the grid (:func:`~trajopt.estimation.linear_kernels.subtract_quadratic_max`)
 instead of three.
 """
 
@@ -21,16 +21,16 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numba as nb
 import numpy as np
 
 from trajopt.errors import ProblemValueError
 from trajopt.estimation import GridFilter, RankineLikelihood
-from trajopt.estimation._linear_kernels import subtract_quadratic, subtract_quadratic_max
-from trajopt.estimation._posterior_kernels import log_normalise_mode_after_max, log_normalise_mode_dense
+from trajopt.estimation.linear_kernels import subtract_quadratic, subtract_quadratic_max
+from trajopt.estimation.posterior_kernels import log_normalise_mode_after_max, log_normalise_mode_dense
 from trajopt.estimation.rankine_likelihood import rankine_statistics
 from trajopt.flows.rankine import rankine_velocity_at
 from trajopt.kernels.planar_circle import FLOW_RANKINE, MODE_DISTANCE, fly_headings
+from trajopt.jit import njit
 
 __all__ = ["IntervalSteps", "run_interval", "OK", "NONFINITE_STATE", "NONFINITE_MEASUREMENT", "NAN_LIKELIHOOD",
            "INF_LIKELIHOOD", "IMPOSSIBLE"]
@@ -62,7 +62,7 @@ class IntervalSteps:
     estimate: np.ndarray
 
 
-@nb.njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True)
 def _steps(count, truth, estimate, x, y, heading, radius, distance, gain, informed, u_max, nu_max, dt, nsteps,
            noise, half_wr, half_wi, radii, mu_nodes, table, v_nodes, axis_r, axis_v, axis_mu,
            logp, scratch, prob, marg, marg_scratch, shape, active, sparse,

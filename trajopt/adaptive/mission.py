@@ -53,6 +53,7 @@ from trajopt.observability.formations import formation_gramians, start_on_circle
 from trajopt.observability.gramian import metric
 from trajopt.kernels.planar_circle import fly_circle
 from trajopt.vehicles.planar import heading_for_course
+from trajopt.checks import count, positive_float
 
 __all__ = ["Fleet", "Steering", "GridEstimator", "Candidates", "Scoring", "Mission", "MissionResult",
            "MissionSummary", "run_mission", "SteadyScoreCache", "SHARED_SCORES", "circle_feasible", "score_candidates", "search_formation",
@@ -71,18 +72,6 @@ PERTURBATION_BASES = ("estimate", "truth")
 #: which estimate of the filter the candidates are scored under
 SCORING_ESTIMATES = ("map", "mean")
 _WHOLE = 1e-9  # relative tolerance of "a whole number of steps"
-
-
-def _positive(name: str, value: float) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ProblemTypeError(name, f"expected a number, got {value!r}")
-    if not (math.isfinite(value) and value > 0):
-        raise ProblemValueError(name, f"must be finite and > 0, got {value}")
-
-
-def _count(name: str, value: int) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-        raise ProblemValueError(name, f"must be an integer >= 1, got {value!r}")
 
 
 def _whole_multiple(total: float, step: float) -> int | None:
@@ -110,9 +99,9 @@ class Fleet:
     init_box: float = 60.0
 
     def __post_init__(self) -> None:
-        _count("n", self.n)
-        _positive("u_max", self.u_max)
-        _positive("init_box", self.init_box)
+        count(self.n, "n")
+        positive_float(self.u_max, "u_max")
+        positive_float(self.init_box, "init_box")
 
 
 @dataclass(frozen=True)
@@ -131,7 +120,7 @@ class Steering:
     nu_max: float = math.pi / 2
 
     def __post_init__(self) -> None:
-        _positive("gain", self.gain)
+        positive_float(self.gain, "gain")
         if not self.nu_max > 0:
             raise ProblemValueError("nu_max", f"must be > 0, got {self.nu_max}")
 
@@ -173,8 +162,8 @@ class GridEstimator:
             raise ProblemValueError("grid", f"axes must be {', '.join(PARAMS)} in that order, got {', '.join(self.grid.names)}")
         if not self.grid.axes[0][0] > 0:
             raise ProblemValueError("grid", f"r_max nodes must be > 0, got {self.grid.axes[0][0]}")
-        _positive("noise", self.noise)
-        _positive("measure_every", self.measure_every)
+        positive_float(self.noise, "noise")
+        positive_float(self.measure_every, "measure_every")
         if self.update not in UPDATES:
             raise ProblemValueError("update", f"must be one of {', '.join(UPDATES)}, got {self.update!r}")
 
@@ -233,7 +222,7 @@ class Candidates:
         object.__setattr__(self, "radii", a)
         if self.search not in SEARCHES:
             raise ProblemValueError("search", f"must be one of {', '.join(SEARCHES)}, got {self.search!r}")
-        _count("stride", self.stride)
+        count(self.stride, "stride")
         if not isinstance(self.feasible_only, (bool, np.bool_)):
             raise ProblemTypeError("feasible_only", f"expected true or false, got {self.feasible_only!r}")
 
@@ -302,7 +291,7 @@ class Scoring:
     estimate: Literal["map", "mean"] = "map"
 
     def __post_init__(self) -> None:
-        _positive("horizon", self.horizon)
+        positive_float(self.horizon, "horizon")
         if not 0 < self.perturbation < 1:
             raise ProblemValueError("perturbation", f"must be in (0, 1), got {self.perturbation}")
         try:
@@ -320,7 +309,7 @@ class Scoring:
                 raise ProblemTypeError(name, f"expected one of {', '.join(accepted)} as a string, got {value!r}")
             if value not in accepted:
                 raise ProblemValueError(name, f"must be one of {', '.join(accepted)}, got {value!r}")
-        _positive("window", self.window)
+        positive_float(self.window, "window")
 
     @property
     def gramian_horizon(self) -> float:
@@ -375,9 +364,9 @@ class Mission:
                            ("scoring", Scoring), ("steering", Steering), ("fleet", Fleet)):
             if not isinstance(getattr(self, name), kind):
                 raise ProblemTypeError(name, f"expected a {kind.__name__}, got {type(getattr(self, name)).__name__}")
-        _positive("duration", self.duration)
-        _positive("dt", self.dt)
-        _positive("store_every", self.store_every)
+        positive_float(self.duration, "duration")
+        positive_float(self.dt, "dt")
+        positive_float(self.store_every, "store_every")
         if _whole_multiple(self.duration, self.scoring.horizon) is None:
             raise ProblemValueError("duration", f"must be a whole number (>= 1) of horizons T_opt = {self.scoring.horizon}")
         if _whole_multiple(self.scoring.horizon, self.estimator.measure_every) is None:
@@ -594,7 +583,7 @@ class SteadyScoreCache:
     """
 
     def __init__(self, max_entries: int = 200_000) -> None:
-        _count("max_entries", max_entries)
+        count(max_entries, "max_entries")
         self.max_entries = int(max_entries)
         self._values: dict[tuple, float] = {}
         self._lock = threading.Lock()

@@ -92,12 +92,13 @@ def _run(args: argparse.Namespace) -> int:
 
 def _run_file(args: argparse.Namespace) -> int:
     from trajopt.problems import load_problem, resolve_problem_file, study_of
-    from trajopt.app.report import write_report
 
     path = resolve_problem_file(args.file)
     problem = load_problem(path, args.set or [])
     out = Path(args.out) if args.out else Path("reports") / Path(str(args.file)).stem
     _check_out_dir(out)
+    from trajopt.app.report import write_report  # matplotlib: only once the input is accepted
+
     if str(path) != str(args.file):
         print(f"using {path}", flush=True)
     options = {"n_jobs": args.n_jobs} if args.n_jobs is not None else {}

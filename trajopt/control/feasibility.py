@@ -15,8 +15,9 @@ is undefined (outside a :class:`~trajopt.flows.RandomField`'s domain, NaN flow) 
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import xarray as xr
 from numpy.typing import ArrayLike, NDArray
 
 from trajopt.control.folium import PolarRose
@@ -24,6 +25,10 @@ from trajopt.errors import ProblemTypeError, ProblemValueError
 from trajopt.flows.base import Flow
 from trajopt.flows.rankine import RankineVortex
 from trajopt.geometry import inner
+from trajopt.checks import positive_float
+
+if TYPE_CHECKING:  # xarray is imported by the maps that return one
+    import xarray as xr
 
 __all__ = [
     "theorem1",
@@ -161,7 +166,7 @@ def circle_curve(radius: float, *, direction: int = 1, samples: int = 256) -> tu
     -------
     (offsets, tangents) : complex arrays of shape (samples,), ``R e^{iφ}`` and ``±i e^{iφ}``.
     """
-    _check_positive("radius", radius)
+    positive_float(radius, "radius")
     _check_direction(direction)
     _check_samples(samples)
     phi = np.linspace(0.0, 2 * np.pi, int(samples), endpoint=False)
@@ -174,11 +179,6 @@ def folium_curve(lobe: float, *, petals: int = 4, direction: int = 1, orientatio
     """Offsets and unit tangents of a b-petalled folium (see :class:`trajopt.control.PolarRose`)."""
     _check_samples(samples)
     return PolarRose(lobe=lobe, petals=petals, direction=direction, orientation=orientation).curve(samples)
-
-
-def _check_positive(name: str, v: float) -> None:
-    if not (np.isfinite(v) and v > 0):
-        raise ProblemValueError(name, f"must be > 0, got {v}")
 
 
 def _check_direction(d: int) -> None:
@@ -248,6 +248,8 @@ def centre_feasibility_map(flow: Flow, offsets: ArrayLike, tangents: ArrayLike, 
     def test(sl: slice) -> NDArray:
         z = centres[sl, None] + off[None, :]
         return theorem1(tan[None, :], _flow_values(flow, z, theta))
+
+    import xarray as xr
 
     feas = _chunked_all((ya.size, xa.size), off.size, test, max_points)
     return xr.DataArray(feas, dims=("y", "x"), coords={"x": xa, "y": ya}, name=name,
@@ -410,4 +412,6 @@ def spirograph_feasibility_map(vortex: RankineVortex, *, omega_hat: ArrayLike, c
     feas = np.broadcast_to(feas, tuple(coords[d].size for d in dims))
     attrs.update({"theorem": "2 (3.42)", "direction": int(direction), "r_max": float(vortex.r_max),
                   "v_max": float(vortex.v_max), "mu": float(vortex.mu), "samples": int(samples)})
+    import xarray as xr
+
     return xr.DataArray(np.array(feas), dims=tuple(dims), coords=coords, name="feasible", attrs=attrs)

@@ -13,13 +13,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from trajopt.errors import ProblemValueError
+from trajopt.checks import positive_float
 
 __all__ = ["SpeedControl", "SpeedConsensus", "ClimbRateControl"]
-
-
-def _positive(name: str, value: float) -> None:
-    if not (np.isfinite(value) and value > 0):
-        raise ProblemValueError(name, f"must be finite and > 0, got {value}")
 
 
 @dataclass(frozen=True)
@@ -42,8 +38,8 @@ class SpeedControl:
     gain: float = 0.1
 
     def __post_init__(self) -> None:
-        _positive("reference", self.reference)
-        _positive("gain", self.gain)
+        positive_float(self.reference, "reference")
+        positive_float(self.gain, "gain")
 
     def __call__(self, s: ArrayLike) -> NDArray:
         """``ξ`` for speeds of shape ``(..., n)``."""
@@ -71,8 +67,8 @@ class SpeedConsensus:
     informed: ArrayLike | None = None
 
     def __post_init__(self) -> None:
-        _positive("reference", self.reference)
-        _positive("gain", self.gain)
+        positive_float(self.reference, "reference")
+        positive_float(self.gain, "gain")
         if self.informed is not None and not np.any(np.asarray(self.informed, dtype=bool)):
             raise ProblemValueError("informed", "at least one vehicle must know the reference speed (Corollary 3)")
 
@@ -99,7 +95,7 @@ class ClimbRateControl:
     gain: float = 0.1
 
     def __post_init__(self) -> None:
-        _positive("gain", self.gain)
+        positive_float(self.gain, "gain")
 
     def __call__(self, z2_desired: ArrayLike, z2: ArrayLike) -> NDArray:
         return self.gain * (np.asarray(z2_desired) - np.asarray(z2))

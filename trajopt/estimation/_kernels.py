@@ -8,13 +8,14 @@ reads the prediction once and writes the accumulator once, in blocks that stay i
 
 from __future__ import annotations
 
-import numba
 import numpy as np
+
+from trajopt.jit import njit
 
 _BLOCK = 4096
 
 
-@numba.njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True)
 def accumulate_real(
     pred: np.ndarray, meas: np.ndarray, half_w: np.ndarray, out: np.ndarray
 ) -> None:  # pragma: no cover - compiled
@@ -30,7 +31,7 @@ def accumulate_real(
                 out[j] -= wk * d * d
 
 
-@numba.njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True)
 def accumulate_complex(
     pred: np.ndarray, meas: np.ndarray, half_wr: np.ndarray, half_wi: np.ndarray, out: np.ndarray
 ) -> None:  # pragma: no cover - compiled
@@ -55,7 +56,7 @@ def accumulate_complex(
 EXP_CUTOFF = -700.0
 
 
-@numba.njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True)
 def exp_shifted(src: np.ndarray, top: float, out: np.ndarray) -> None:  # pragma: no cover - compiled
     """``out = exp(src - top)``, exactly zero where ``src - top < EXP_CUTOFF``."""
     for j in range(src.size):

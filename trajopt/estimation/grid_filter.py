@@ -16,8 +16,8 @@ from typing import Any
 import numpy as np
 
 from trajopt.errors import ProblemTypeError, ProblemValueError
-from trajopt.estimation import _posterior_kernels
-from trajopt.estimation._checks import choice, fraction, per_axis
+from trajopt.estimation import posterior_kernels
+from trajopt.checks import choice, fraction, per_axis
 from trajopt.estimation.grid import Grid
 from trajopt.estimation.likelihood import MISSING, Likelihood, Observation, collect_observations
 from trajopt.estimation.motion import BOUNDARIES, propagate_log_density
@@ -45,7 +45,7 @@ class GridFilter:
         The prior as log-masses instead (``-inf`` allowed); give at most one of the two.
     sparse : bool
         Normalise over the cells within ``exp(-700)`` of the mode only (the others have exactly
-        zero mass; :func:`~trajopt.estimation._posterior_kernels.log_normalise_mode`), bit for bit
+        zero mass; :func:`~trajopt.estimation.posterior_kernels.log_normalise_mode`), bit for bit
         what ``sparse=False``, the dense passes over every cell, gives.
 
     Notes
@@ -56,13 +56,26 @@ class GridFilter:
 
     Examples
     --------
-    >>> grid = Grid.from_bounds({"r_max": (10, 60), "v_max": (0.2, 1.5)}, 50)
+    A Rankine vortex (3.34) with unknown ``r_max`` and ``v_max`` (``mu = 0.8``), measured at
+    sensors at complex positions ``z``:
+
+    >>> import numpy as np
+    >>> from trajopt.estimation import GaussianLikelihood, Grid, GridFilter, as_leading
+    >>> from trajopt.flows.rankine import rankine_profile
+    >>> def predict(params, z):                       # the flow at z on every grid node
+    ...     r_max, v_max = params
+    ...     zz = as_leading(z, params)
+    ...     return 1j * zz * rankine_profile(np.abs(zz), r_max, v_max, 0.8)[0]
+    >>> grid = Grid.from_bounds({"r_max": (10, 60), "v_max": (0.2, 1.2)}, 51)
     >>> lik = GaussianLikelihood(predict, sigma=0.05)
+    >>> z, z2 = np.array([20.0, 35j, -45.0]), np.array([10j, -25.0])
+    >>> beta = predict((np.array(30.0), np.array(0.6)), z)    # noise-free readings of the truth
+    >>> beta2 = predict((np.array(30.0), np.array(0.6)), z2)
     >>> filt = GridFilter(grid)
-    >>> filt.update(lik, beta, positions=z)           # one modality
-    >>> filt.update([lik.observe(beta, positions=z), press.observe(dp)])  # fused (7.26)
-    >>> filt.map_estimate()
-    {'r_max': 30.2, 'v_max': 0.61}
+    >>> filt = filt.update(lik, beta, z=z)                                # one modality
+    >>> filt = filt.update([lik.observe(beta, z=z), lik.observe(beta2, z=z2)])  # fused (7.26)
+    >>> {name: round(value, 6) for name, value in filt.map_estimate().items()}
+    {'r_max': 30.0, 'v_max': 0.6}
     """
 
     def __init__(self, grid: Grid, *, prior: object | None = None, log_prior: object | None = None,
@@ -117,10 +130,10 @@ class GridFilter:
             np.copyto(self._scratch, buf)
             buf = self._scratch
         if self.sparse:
-            top, nans, mode = _posterior_kernels.log_normalise_mode(buf.reshape(-1), self._prob.reshape(-1),
+            top, nans, mode = posterior_kernels.log_normalise_mode(buf.reshape(-1), self._prob.reshape(-1),
                                                                     self._shape, self._marg_scratch, self._active)
         else:
-            top, nans, mode = _posterior_kernels.log_normalise_mode_dense(buf.reshape(-1), self._prob.reshape(-1),
+            top, nans, mode = posterior_kernels.log_normalise_mode_dense(buf.reshape(-1), self._prob.reshape(-1),
                                                                           self._shape, self._marg_scratch)
         if nans:
             raise ProblemValueError(
@@ -170,7 +183,7 @@ class GridFilter:
             The log-masses and a buffer of their size, the masses, the marginals and a buffer of
             their size, the grid shape (int64) and the sparse normalisation's index buffer. An
             update copies ``log_p`` to ``scratch``, adds the log-likelihood there, normalises it
-            (:func:`~trajopt.estimation._posterior_kernels.log_normalise_mode`, or the dense
+            (:func:`~trajopt.estimation.posterior_kernels.log_normalise_mode`, or the dense
             passes when :attr:`sparse` is False, into ``prob`` and ``marg_scratch``) and then
             swaps the pairs; :meth:`kernel_committed` tells the filter what was done.
         """
@@ -448,11 +461,26 @@ class GridHistory:
 
     Examples
     --------
-    >>> hist = GridHistory(filt.grid)
-    >>> for t, beta in ...:
-    ...     filt.update(lik, beta, positions=z(t))
+    With the filter, likelihood and measurement of the :class:`GridFilter` example:
+
+    >>> import numpy as np
+    >>> from trajopt.estimation import GaussianLikelihood, Grid, GridFilter, GridHistory, as_leading
+    >>> from trajopt.flows.rankine import rankine_profile
+    >>> def predict(params, z):
+    ...     r_max, v_max = params
+    ...     zz = as_leading(z, params)
+    ...     return 1j * zz * rankine_profile(np.abs(zz), r_max, v_max, 0.8)[0]
+    >>> grid = Grid.from_bounds({"r_max": (10, 60), "v_max": (0.2, 1.2)}, 51)
+    >>> lik, z = GaussianLikelihood(predict, sigma=0.05), np.array([20.0, 35j, -45.0])
+    >>> beta = predict((np.array(30.0), np.array(0.6)), z)
+    >>> filt, hist = GridFilter(grid), GridHistory(grid)
+    >>> for t in [0.0, 0.5, 1.0]:
+    ...     filt = filt.update(lik, beta, z=z)
     ...     hist.record(filt, t)
-    >>> hist.marginal("r_max")        # (T, n_r_max) masses, rows in time order
+    >>> hist.marginal("r_max").shape        # (T, n_r_max) masses, rows in time order
+    (3, 51)
+    >>> hist.estimates("map")["r_max"]
+    array([30., 30., 30.])
     """
 
     def __init__(self, grid: Grid) -> None:

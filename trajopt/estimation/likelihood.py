@@ -33,7 +33,7 @@ import numpy as np
 
 from trajopt.errors import ProblemTypeError, ProblemValueError
 from trajopt.estimation import _kernels
-from trajopt.estimation._checks import fraction, positive_array
+from trajopt.checks import fraction, positive_array
 
 __all__ = [
     "Likelihood",

@@ -19,8 +19,8 @@ from typing import Any
 import numpy as np
 
 from trajopt.errors import ProblemTypeError, ProblemValueError
-from trajopt.estimation import _linear_kernels
-from trajopt.estimation._checks import positive_array
+from trajopt.estimation import linear_kernels
+from trajopt.checks import positive_array
 from trajopt.estimation.likelihood import (
     Likelihood,
     Params,
@@ -73,12 +73,23 @@ class LinearGaussianLikelihood(Likelihood):
 
     Examples
     --------
+    >>> import numpy as np
+    >>> from trajopt.estimation import GaussianLikelihood, Grid, GridFilter, LinearGaussianLikelihood, as_leading
+    >>> from trajopt.flows.rankine import rankine_profile
     >>> def predict(params, z):           # a vortex, linear in v_max (axis 1)
     ...     r_max, v_max, mu = params
     ...     zz = as_leading(z, params)
     ...     return 1j * zz * rankine_profile(np.abs(zz), r_max, 1.0, mu)[0] * v_max
+    >>> grid = Grid.from_bounds({"r_max": (10, 60), "v_max": (0.2, 1.2), "mu": (0.5, 1.0)}, (51, 51, 6))
+    >>> positions = np.array([20.0, 35j, -45.0])
+    >>> measured = predict((np.array(30.0), np.array(0.6), np.array(0.8)), positions)
     >>> lik = LinearGaussianLikelihood(predict, 0.05, linear_in=1)
-    >>> filt.update(lik, measured, z=positions)
+    >>> filt = GridFilter(grid).update(lik, measured, z=positions)
+    >>> {name: round(value, 6) for name, value in filt.map_estimate().items()}
+    {'r_max': 30.0, 'v_max': 0.6, 'mu': 0.8}
+    >>> direct = GridFilter(grid).update(GaussianLikelihood(predict, 0.05), measured, z=positions)
+    >>> bool(np.allclose(filt.posterior, direct.posterior, rtol=1e-9, atol=0))   # the same posterior
+    True
     """
 
     def __init__(self, predict: Predict, sigma: object, *, linear_in: int, sigma_imag: object | None = None) -> None:
@@ -139,10 +150,10 @@ class LinearGaussianLikelihood(Likelihood):
         b_out = np.empty(flat.shape[1])
         if is_complex:
             mm = np.ascontiguousarray(m, dtype=np.complex128).reshape(k)
-            c = _linear_kernels.statistics_complex(flat, mm, half_wr, half_wi, a_out, b_out)
+            c = linear_kernels.statistics_complex(flat, mm, half_wr, half_wi, a_out, b_out)
         else:
             mm = np.ascontiguousarray(m, dtype=np.float64).reshape(k)
-            c = _linear_kernels.statistics_real(flat, mm, half_wr, a_out, b_out)
+            c = linear_kernels.statistics_real(flat, mm, half_wr, a_out, b_out)
         return float(c), a_out.reshape(h_sub), b_out.reshape(h_sub)
 
     def accumulate(self, out: np.ndarray, params: Params, measurement: object, /, **inputs: Any) -> None:
@@ -157,7 +168,7 @@ class LinearGaussianLikelihood(Likelihood):
                 b_stat = np.broadcast_to(b_stat, plan.off_axis)
             a_flat = np.ascontiguousarray(a_stat).reshape(pre, post)
             b_flat = np.ascontiguousarray(b_stat).reshape(pre, post)
-            _linear_kernels.subtract_quadratic(out.reshape(pre, theta.size, post), theta, a_flat, b_flat, c)
+            linear_kernels.subtract_quadratic(out.reshape(pre, theta.size, post), theta, a_flat, b_flat, c)
             return
         theta = np.asarray(params[self.linear_in], dtype=np.float64)
         out -= c - 2.0 * theta * a_stat + theta * theta * b_stat

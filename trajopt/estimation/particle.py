@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from trajopt.errors import ProblemTypeError, ProblemValueError, check_options
-from trajopt.estimation._checks import as_rng, choice, fraction, per_axis, positive_float
+from trajopt.checks import as_rng, choice, fraction, per_axis, positive_float
 from trajopt.estimation.likelihood import MISSING, Likelihood, Observation, collect_observations
 from trajopt.estimation.resampling import effective_sample_size, get_scheme, normalise_log_weights
 

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 from typing import Any
 
-import numba
 import numpy as np
 
 from trajopt.errors import ProblemTypeError, ProblemValueError
@@ -19,6 +18,7 @@ from trajopt.estimation.grid import Grid
 from trajopt.estimation.likelihood import Params, as_leading
 from trajopt.estimation.linear_gaussian import LinearGaussianLikelihood
 from trajopt.flows.rankine import rankine_profile
+from trajopt.jit import njit
 
 __all__ = ["RankineLikelihood", "rankine_prediction", "rankine_statistics", "RANKINE_AXES"]
 
@@ -120,7 +120,7 @@ class RankineLikelihood(LinearGaussianLikelihood):
         return float(c), a_out.reshape(self._sub), b_out.reshape(self._sub)
 
 
-@numba.njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True)
 def rankine_statistics(
     z: np.ndarray, meas: np.ndarray, half_wr: np.ndarray, half_wi: np.ndarray, radii: np.ndarray, mu: np.ndarray,
     table: np.ndarray, a_out: np.ndarray, b_out: np.ndarray,

@@ -18,7 +18,7 @@ from collections.abc import Callable
 import numpy as np
 
 from trajopt.errors import ProblemTypeError, ProblemValueError
-from trajopt.estimation._checks import as_rng
+from trajopt.checks import as_rng
 
 __all__ = [
     "systematic",

@@ -31,6 +31,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from trajopt.errors import ProblemValueError
 from trajopt.flows.base import Flow, split_params
+from trajopt.checks import finite_float
 
 __all__ = [
     "CM_PER_M",
@@ -48,13 +49,6 @@ __all__ = [
 CM_PER_M = 100.0
 
 _TWO_PI = 2.0 * np.pi
-
-
-def _finite(value: float, name: str) -> float:
-    v = float(value)
-    if not np.isfinite(v):
-        raise ProblemValueError(name, f"must be finite, got {value!r}")
-    return v
 
 
 @dataclass(frozen=True)
@@ -79,8 +73,8 @@ class JoukowskiFoil:
     _table: tuple = field(init=False, repr=False, compare=False, hash=False, default=())
 
     def __post_init__(self) -> None:
-        r = _finite(self.R, "R")
-        x0 = _finite(self.xi0, "xi0")
+        r = finite_float(self.R, "R")
+        x0 = finite_float(self.xi0, "xi0")
         if not r > 0:
             raise ProblemValueError("R", f"must be > 0 cm, got {self.R}")
         if not -r < x0 < 0:

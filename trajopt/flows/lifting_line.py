@@ -42,7 +42,6 @@ from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
-import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
 from trajopt.errors import ProblemTypeError, ProblemValueError
@@ -206,6 +205,8 @@ class LiftingLine:
         self._build()
 
     def _build(self) -> None:
+        import scipy.linalg  # here, not at import: a problem that builds no wing does not load scipy
+
         d = self.n_vortices
         edges = np.linspace(-0.5, 0.5, d + 1)
         centres = 0.5 * (edges[:-1] + edges[1:])
@@ -304,6 +305,8 @@ class LiftingLine:
         else:
             w_l = np.asarray(gamma_l, dtype=float)[..., None] * self.unit_upwash(lp)
             rhs = self.normal_wash(np.asarray(v_z, dtype=float)[..., None]) - w_l
+        import scipy.linalg
+
         shape = rhs.shape
         sol = scipy.linalg.lu_solve(self._lu, np.reshape(rhs, (-1, self.n_vortices)).T, check_finite=False)
         return sol.T.reshape(shape)
@@ -381,6 +384,8 @@ class LiftingLine:
 
     def lift_slope(self) -> float:
         """``dC_L/dα`` without a leader, per rad: ``C_L`` for a unit normal wash ``sin α = 1`` of (6.5)."""
+        import scipy.linalg
+
         sol = scipy.linalg.lu_solve(self._lu, -np.ones(self.n_vortices))
         return float(self.lift_coefficient(sol))
 

@@ -18,14 +18,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from trajopt.errors import ProblemValueError
-from trajopt.flows.foil import CM_PER_M, FoilVortexFlow, JoukowskiFoil, KarmanStreet
+from trajopt.flows.foil import FoilVortexFlow, JoukowskiFoil, KarmanStreet
+from trajopt.jit import njit
 
-__all__ = ["MovingStreet", "street_dw", "street_routh_velocity", "kutta_circulation", "routh_midpoint_step"]
+__all__ = ["MovingStreet", "to_xi", "street_dw", "street_routh_velocity", "kutta_circulation", "routh_midpoint_step"]
 
 _TWO_PI = 2.0 * np.pi
 
@@ -132,8 +132,8 @@ def street_routh_velocity(foil: JoukowskiFoil, U: float, alpha: float, positions
 
 
 # ---------------------------------------------------------------------- the compiled midpoint step
-@numba.njit(cache=True, nogil=True)
-def _to_xi(z: complex, c0: float, xi0: float) -> complex:
+@njit(cache=True, nogil=True)
+def to_xi(z: complex, c0: float, xi0: float) -> complex:
     """Inverse Joukowski map (7.5), the root outside the disk."""
     root = np.sqrt(z * z - 4.0 * c0 * c0)
     a = 0.5 * (z + root)
@@ -141,7 +141,7 @@ def _to_xi(z: complex, c0: float, xi0: float) -> complex:
     return a if abs(a - xi0) >= abs(b - xi0) else b
 
 
-@numba.njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True)
 def _routh_kernel(z, gam, alive, R, xi0, c0, U, alpha, out):
     """(7.9)–(7.10) for the vortices with ``alive[k]``, written into ``out`` (m/s); see
     :func:`street_routh_velocity`, which this equals."""
@@ -153,7 +153,7 @@ def _routh_kernel(z, gam, alive, R, xi0, c0, U, alpha, out):
     c = np.empty(n, dtype=np.complex128)
     for k in range(n):
         if alive[k]:
-            s[k] = _to_xi(z[k], c0, xi0) - xi0
+            s[k] = to_xi(z[k], c0, xi0) - xi0
             img[k] = r2 / np.conj(s[k])
             c[k] = -1j * gam[k] / (2.0 * np.pi)
     ste = c0 - xi0
@@ -180,12 +180,12 @@ def _routh_kernel(z, gam, alive, R, xi0, c0, U, alpha, out):
         out[k] = np.conj((rest + 1j * gam[k] / (4.0 * np.pi) * d2 / d1) / d1)
 
 
-@numba.njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True)
 def _outside(z: complex, R: float, xi0: float, c0: float) -> bool:
-    return abs(_to_xi(z, c0, xi0) - xi0) >= R * (1.0 - 1e-12)
+    return abs(to_xi(z, c0, xi0) - xi0) >= R * (1.0 - 1e-12)
 
 
-@numba.njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True)
 def routh_midpoint_step(z, gam, alive, h, R, xi0, c0, U, alpha, x_end):
     """One midpoint (RK2) step of ``h`` s of (7.10), in place; a vortex whose midpoint or end
     point falls inside the foil, or that passes ``x_end``, is marked dead (``alive[k] = False``).

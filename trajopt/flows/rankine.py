@@ -21,12 +21,12 @@ from dataclasses import dataclass
 from types import ModuleType
 from typing import Any, ClassVar
 
-import numba
 import numpy as np
 from numpy.typing import NDArray
 
 from trajopt.errors import ProblemValueError
 from trajopt.flows.base import Flow
+from trajopt.jit import njit, vectorize
 
 __all__ = ["RankineVortex", "rankine_profile", "rankine_components", "rankine_velocity_at"]
 
@@ -90,7 +90,7 @@ def rankine_components(x: Any, y: Any, r_max: Any, v_max: Any, mu: Any,
     return -g * y, g * x, gw * x * y, -g * (1.0 - w * y * y), g * (1.0 - w * x * x), -gw * x * y
 
 
-@numba.njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True)
 def rankine_velocity_at(x: float, y: float, r_max: float, v_max: float, mu: float) -> complex:
     """Flow (3.34) at one point ``x + iy``: ``i r g`` with the gain ``g`` of :func:`rankine_profile`.
 
@@ -103,7 +103,7 @@ def rankine_velocity_at(x: float, y: float, r_max: float, v_max: float, mu: floa
     return complex(-g * y, g * x)
 
 
-@numba.vectorize(["complex128(float64, float64, float64, float64, float64)"], cache=True)
+@vectorize(["complex128(float64, float64, float64, float64, float64)"], cache=True)
 def _rankine_velocity(x: float, y: float, r_max: float, v_max: float, mu: float) -> complex:  # pragma: no cover
     return rankine_velocity_at(x, y, r_max, v_max, mu)
 

@@ -45,6 +45,7 @@ import numpy as np
 
 from trajopt.errors import ProblemValueError
 from trajopt.guidance.costmap import CostMap
+from trajopt.checks import positive_float
 
 __all__ = [
     "HorizonOptions",
@@ -69,12 +70,6 @@ _BOUNDS = ("box", "norm")
 _REACH_RTOL = 1e-9
 #: Fraction of the map's size by which the path is kept inside its edges (the spline is 0 off it).
 _MAP_MARGIN = 1e-6
-
-
-def _check_positive(name: str, value: float) -> None:
-    """Raise unless ``value`` is a finite number > 0."""
-    if not (math.isfinite(value) and value > 0):
-        raise ProblemValueError(name, f"must be finite and > 0, got {value}")
 
 
 def _check_weight(name: str, R: tuple[tuple[float, float], tuple[float, float]]) -> None:
@@ -154,7 +149,7 @@ class HorizonOptions:
         if int(self.max_iter) != self.max_iter or self.max_iter < 1:
             raise ProblemValueError("max_iter", f"must be an integer >= 1, got {self.max_iter}")
         for name in ("horizon", "u_max", "tol", "warm_mu_init", "warm_bound_push"):
-            _check_positive(name, float(getattr(self, name)))
+            positive_float(float(getattr(self, name)), name)
         _check_weight("R", self.R)
         _check_kappa(self.kappa)
         if self.bound not in _BOUNDS:
@@ -333,10 +328,22 @@ class HorizonPlanner:
 
     Examples
     --------
+    On a small map with a costly bump at the origin (the wake study's map is ``log xi``):
+
+    >>> import numpy as np
+    >>> from trajopt.guidance import CostMap, HorizonOptions, HorizonPlanner
+    >>> y = z = np.linspace(-2.0, 2.0, 41)
+    >>> Y, Z = np.meshgrid(y, z, indexing="ij")
+    >>> cost_map = CostMap(y, z, 1.0 + 4.0 * np.exp(-(Y**2 + Z**2) / 0.5))
     >>> planner = HorizonPlanner(cost_map, HorizonOptions(horizon=5.0, u_max=0.7))
     >>> plan = planner.solve([-0.8, 1.4], [0.785, 0.0], kappa=2.0)
+    >>> plan.success, plan.status
+    (True, 'Solve_Succeeded')
     >>> warm = planner.shift(plan, 1.0, retime=True)  # the rest of the plan over a full horizon
+    >>> estimate = plan.positions[5]                  # where the next cycle starts (here: on plan)
     >>> nxt = planner.solve(estimate, [0.785, 0.0], kappa=2.0, warm=warm)
+    >>> nxt.success, bool(np.allclose(nxt.positions[-1], [0.785, 0.0]))
+    (True, True)
     """
 
     def __init__(self, cost_map: CostMap, options: HorizonOptions | None = None) -> None:

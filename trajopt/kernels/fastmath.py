@@ -28,8 +28,9 @@ module, delete the cached ``planar_circle_soa*`` entries under ``trajopt/kernels
 
 from __future__ import annotations
 
-import numba as nb
 import numpy as np
+
+from trajopt.jit import njit
 
 __all__ = ["log2_lanes", "exp2_lanes", "pow_lanes", "EXP_TAYLOR", "ATANH_SERIES"]
 
@@ -48,7 +49,7 @@ ATANH_SERIES = tuple(2.0 / (2 * k + 1) for k in range(11))
 (_A0, _A1, _A2, _A3, _A4, _A5, _A6, _A7, _A8, _A9, _A10) = ATANH_SERIES
 
 
-@nb.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def _ln_mantissa(m: float) -> float:
     """ln m for m in [√½, √2) by the atanh series (F.1)."""
     s = (m - 1.0) / (m + 1.0)
@@ -67,7 +68,7 @@ def _ln_mantissa(m: float) -> float:
     return s * p
 
 
-@nb.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def _exp_reduced(r: float) -> float:
     """e^r for |r| ≤ ln2/2 by its degree-13 Taylor polynomial (F.2)."""
     p = _E13
@@ -86,7 +87,7 @@ def _exp_reduced(r: float) -> float:
     return p * r + _E0
 
 
-@nb.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def _split(z: np.ndarray, mbits: np.ndarray, ebuf: np.ndarray, n: int) -> None:
     """Exponent (as float, into ``ebuf``) and mantissa bits in [1, 2) (into ``mbits``) of z[:n] > 0."""
     zi = z.view(np.int64)
@@ -96,7 +97,7 @@ def _split(z: np.ndarray, mbits: np.ndarray, ebuf: np.ndarray, n: int) -> None:
         mbits[i] = (b & _MANT) | _EXP0
 
 
-@nb.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def _log2_from_split(m: float, e: float) -> float:
     big = m > _SQRT2
     m = 0.5 * m if big else m
@@ -104,7 +105,7 @@ def _log2_from_split(m: float, e: float) -> float:
     return e + _ln_mantissa(m) * _INV_LN2
 
 
-@nb.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def _exp2_parts(t: float) -> tuple[float, np.int64]:
     """``(e^r, bits of 2^n)`` with 2^t = e^r · 2^n (F.2)."""
     t = min(max(t, -1000.0), 1000.0)
@@ -113,7 +114,7 @@ def _exp2_parts(t: float) -> tuple[float, np.int64]:
     return p, (np.int64(nf) + 1023) << 52
 
 
-@nb.njit(cache=True)
+@njit(cache=True)
 def log2_lanes(z: np.ndarray, out: np.ndarray, mbits: np.ndarray, ebuf: np.ndarray) -> None:
     """``out[i] = log2 z[i]`` (F.1) for positive normal ``z``; ``mbits`` (int64), ``ebuf`` are scratch."""
     n = z.shape[0]
@@ -123,7 +124,7 @@ def log2_lanes(z: np.ndarray, out: np.ndarray, mbits: np.ndarray, ebuf: np.ndarr
         out[i] = _log2_from_split(m[i], ebuf[i])
 
 
-@nb.njit(cache=True)
+@njit(cache=True)
 def exp2_lanes(t: np.ndarray, out: np.ndarray, sbits: np.ndarray) -> None:
     """``out[i] = 2^t[i]`` (F.2); ``sbits`` (int64) is scratch."""
     n = t.shape[0]
@@ -136,7 +137,7 @@ def exp2_lanes(t: np.ndarray, out: np.ndarray, sbits: np.ndarray) -> None:
         out[i] *= sc[i]
 
 
-@nb.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def pow_core(z: np.ndarray, c: np.ndarray, out: np.ndarray, mbits: np.ndarray, ebuf: np.ndarray,
              sbits: np.ndarray, n: int) -> None:
     """``out[i] · sbits[i].view(float) = z[i]**c[i]`` for i < n: the caller multiplies the scale in.
@@ -151,7 +152,7 @@ def pow_core(z: np.ndarray, c: np.ndarray, out: np.ndarray, mbits: np.ndarray, e
         sbits[i] = s
 
 
-@nb.njit(cache=True)
+@njit(cache=True)
 def pow_lanes(z: np.ndarray, c: np.ndarray, out: np.ndarray) -> None:
     """``out[i] = z[i]**c[i]`` = 2^(c log2 z) for positive normal ``z`` ((F.1), (F.2))."""
     n = z.shape[0]

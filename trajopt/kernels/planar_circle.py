@@ -19,10 +19,10 @@ from __future__ import annotations
 
 import math
 
-import numba as nb
 import numpy as np
 
 from trajopt.simulate import TrajectoryStatus
+from trajopt.jit import njit
 
 __all__ = ["FLOW_IDS", "circle_gramians", "fly_circle", "STATUS_OK", "STATUS_NONFINITE", "STATUS_STALLED"]
 
@@ -36,7 +36,7 @@ STATUS_STALLED = int(TrajectoryStatus.STALLED)
 MODE_FREE, MODE_CENTER, MODE_DISTANCE = 0, 1, 2
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def _prepare(flow_id, P, Q):
     """Per-trajectory constants of the flow, so the inner loop does no parameter arithmetic."""
     for j in range(P.shape[0]):
@@ -52,7 +52,7 @@ def _prepare(flow_id, P, Q):
             Q[j, 1] = P[j, 0] * math.sin(P[j, 1])
 
 
-@nb.njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy")
 def _flow(flow_id, x, y, Q, j):
     """Flow (u, v) and Jacobian (u_x, u_y, v_x, v_y) at (x, y) for the constants ``Q[j]``."""
     if flow_id == FLOW_RANKINE:  # (3.34): the compiled copy of trajopt.flows.rankine.rankine_components
@@ -67,7 +67,7 @@ def _flow(flow_id, x, y, Q, j):
     return Q[j, 0], Q[j, 1], 0.0, 0.0, 0.0, 0.0
 
 
-@nb.njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy")
 def _derivs(flow_id, P, j, Pd, jd, same, x, y, hx, hy, n, inv_omega0, mode, c0x, c0y, dist, gain, informed,
             u_max, nu_max, D, stage, fu, fv, cx, cy, ex, ey, sp):
     """Closed-loop derivatives of trajectory ``j``'s n vehicles into ``D[stage]``.
@@ -141,7 +141,7 @@ def _derivs(flow_id, P, j, Pd, jd, same, x, y, hx, hy, n, inv_omega0, mode, c0x,
         D[stage, 3, k] = u * hx[k]
 
 
-@nb.njit(parallel=True, cache=True, error_model="numpy")
+@njit(parallel=True, cache=True, error_model="numpy")
 def _circle_gramians(flow_id, theta, eps, x0, y0, hx0, hy0, radius, direction, mode, c0x, c0y, dist,
                      gain, informed, u_max, nu_max, dt, nsteps, stall_speed, stall_steps):
     B, G = theta.shape
@@ -227,7 +227,7 @@ def _circle_gramians(flow_id, theta, eps, x0, y0, hx0, hy0, radius, direction, m
     return W, status
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def _fly(flow_id, theta_true, theta_ctrl, x, y, hx, hy, radius, direction, mode, c0x, c0y, dist, gain, informed,
          u_max, nu_max, dt, nsteps):
     """Integrate one fleet for ``nsteps`` RK4 steps: moved by the true flow, steered with another."""
@@ -265,7 +265,7 @@ def _fly(flow_id, theta_true, theta_ctrl, x, y, hx, hy, radius, direction, mode,
     return X, Y, HX, HY
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def fly_headings(flow_id, theta_true, theta_ctrl, x, y, heading, radius, direction, mode, c0x, c0y, dist, gain,
                  informed, u_max, nu_max, dt, nsteps):
     """:func:`_fly` from headings θ, not unit vectors: ``h = (cos θ, sin θ)`` in, ``θ = atan2(h_y, h_x)`` out.

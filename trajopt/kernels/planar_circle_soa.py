@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import math
 
-import numba as nb
 import numpy as np
 
 from trajopt.kernels.fastmath import pow_core
@@ -36,6 +35,7 @@ from trajopt.kernels.planar_circle_split import circle_gramians_split, ground_ve
 from trajopt.kernels.planar_circle import (
     FLOW_RANKINE, MODE_CENTER, MODE_DISTANCE, STATUS_NONFINITE, STATUS_OK, STATUS_STALLED, kernel_inputs,
 )
+from trajopt.jit import load_numba, njit
 
 __all__ = ["circle_gramians_soa", "balanced_chunk", "DEFAULT_CHUNK"]
 
@@ -47,7 +47,7 @@ DEFAULT_CHUNK = 64
 FASTMATH = {"contract"}
 
 
-@nb.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
+@njit(cache=True, error_model="numpy", fastmath=FASTMATH)
 def _rhs_single(L, q0, q1, q2, q3, q4, io, iio, c0x, c0y, dl, mode, gain, inf_k, u_max, nu_max,
                 x, y, hx, hy, dx, dy, dhx, dhy, fu, fv, sp, zb, pw, mb, eb, sb):
     """:func:`_rhs` for one vehicle in the Rankine flow: flow and steering fused in one lane loop."""
@@ -103,7 +103,7 @@ def _rhs_single(L, q0, q1, q2, q3, q4, io, iio, c0x, c0y, dl, mode, gain, inf_k,
         dhy[l] = u * hxx
 
 
-@nb.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
+@njit(cache=True, error_model="numpy", fastmath=FASTMATH)
 def _rhs(flow_id, L, n, q0, q1, q2, q3, q4, io, iio, c0x, c0y, dl, mode, gain, informed, u_max, nu_max,
          x, y, hx, hy, dx, dy, dhx, dhy, fu, fv, sp, ex, ey, cx, cy, fdx, fdy, zb, pw, mb, eb, sb, mcx, mcy):
     """Closed-loop derivatives of all lanes; arrays are flat ``(n·L)`` with vehicle ``k`` at ``k·L``.
@@ -205,7 +205,7 @@ def _rhs(flow_id, L, n, q0, q1, q2, q3, q4, io, iio, c0x, c0y, dl, mode, gain, i
             dhy[o + l] = u * hxx
 
 
-@nb.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
+@njit(cache=True, error_model="numpy", fastmath=FASTMATH)
 def _run_chunk(b0, chunk, flow_id, theta, eps, x0, y0, hx0, hy0, radius, direction, mode, c0x, c0y, dist,
                gain, informed, u_max, nu_max, dt, nsteps, stall_speed, stall_steps, W, status):
     """Integrate candidates ``b0 .. b0 + chunk − 1`` as lanes; accumulate their Gramians into ``W``."""
@@ -334,7 +334,7 @@ def _run_chunk(b0, chunk, flow_id, theta, eps, x0, y0, hx0, hy0, radius, directi
                     W[b, q, i] = W[b, i, q]
 
 
-@nb.njit(parallel=True, cache=True, error_model="numpy")
+@njit(parallel=True, cache=True, error_model="numpy")
 def _circle_gramians_soa(flow_id, theta, eps, x0, y0, hx0, hy0, radius, direction, mode, c0x, c0y, dist,
                          gain, informed, u_max, nu_max, dt, nsteps, stall_speed, stall_steps, chunk):
     B, G = theta.shape
@@ -415,7 +415,7 @@ def circle_gramians_soa(
             gain=gain, informed=informed, u_max=u_max, nu_max=nu_max, dt=dt, nsteps=nsteps, stall_speed=stall_speed,
             stall_time=stall_time, **({} if chunk is None else {"chunk": int(chunk)}))
     if chunk is None:
-        chunk = balanced_chunk(np.atleast_2d(np.asarray(r0)).shape[0], nb.get_num_threads())
+        chunk = balanced_chunk(np.atleast_2d(np.asarray(r0)).shape[0], load_numba().get_num_threads())
     return _circle_gramians_soa(*kernel_inputs(
         flow_model, theta, eps, r0, heading0, radius, center=center, distance=distance, direction=direction,
         gain=gain, informed=informed, u_max=u_max, nu_max=nu_max, dt=dt, nsteps=nsteps, stall_speed=stall_speed,

@@ -60,11 +60,11 @@ from __future__ import annotations
 import math
 from collections import namedtuple
 
-import numba as nb
 import numpy as np
 
 from trajopt.kernels.fastmath import pow_core
 from trajopt.kernels.planar_circle import MODE_CENTER, MODE_DISTANCE, STATUS_NONFINITE, STATUS_STALLED, kernel_inputs
+from trajopt.jit import load_numba, njit
 
 __all__ = ["circle_gramians_split", "candidate_steps", "schedule", "MAX_SEGMENTS", "EVENT_KINDS", "QUADRATURES",
            "TURN_STEP"]
@@ -90,7 +90,7 @@ QUADRATURES = ("corrected", "trapezoid")
 TURN_STEP = 0.2
 
 
-@nb.njit(cache=True, inline="always", error_model="numpy", fastmath=FASTMATH)
+@njit(cache=True, inline="always", error_model="numpy", fastmath=FASTMATH)
 def ground_velocity(hxx, hyy, u_, v_):
     """Inertial velocity ``w = e^{iθ} + f`` (3.6) of a unit-speed vehicle with heading ``(hxx, hyy)``
     in flow ``(u_, v_)``: returns ``(wx, wy, s, e1, e2)``, its speed ``s = |w|`` and course
@@ -105,7 +105,7 @@ def ground_velocity(hxx, hyy, u_, v_):
     return wx, wy, s, e1, e2
 
 
-@nb.njit(cache=True, inline="always", error_model="numpy", fastmath=FASTMATH)
+@njit(cache=True, inline="always", error_model="numpy", fastmath=FASTMATH)
 def _loop(xx, yy, hxx, hyy, out, q1l, pl, q3l, io, iio, c0x, c0y, dl, mode, gain, inf_k, u_max, nu_max,
           natural, fnu, fuu):
     """Closed-loop right-hand side of one lane on given branches.
@@ -152,7 +152,7 @@ def _loop(xx, yy, hxx, hyy, out, q1l, pl, q3l, io, iio, c0x, c0y, dl, mode, gain
     return wx, wy, -u * hyy, u * hxx, u_, v_, s, nu_raw, u_raw, fnu, fuu
 
 
-@nb.njit(cache=True, inline="always", error_model="numpy", fastmath=FASTMATH)
+@njit(cache=True, inline="always", error_model="numpy", fastmath=FASTMATH)
 def _rate_jump(xx, yy, vx, vy, q1l, q3l, now_out):
     """Jump ``(Df_new − Df_old) ṙ`` of the output's rate of change where a trajectory crosses
     ``|r| = r_max`` at ``r = (xx, yy)`` with velocity ``ṙ = (vx, vy)``.
@@ -166,7 +166,7 @@ def _rate_jump(xx, yy, vx, vy, q1l, q3l, now_out):
     return c * yy, -c * xx
 
 
-@nb.njit(cache=True, inline="always", error_model="numpy", fastmath=FASTMATH)
+@njit(cache=True, inline="always", error_model="numpy", fastmath=FASTMATH)
 def _output_rate(xx, yy, vx, vy, out, q1l, q2l, q3l, q4l):
     """Rate of change ``Df(r) ṙ`` of the output (5.3), the flow (3.34) at the vehicle, on the
     branch ``out`` (scalar power: called at the ends of the horizon only)."""
@@ -181,7 +181,7 @@ def _output_rate(xx, yy, vx, vy, out, q1l, q2l, q3l, q4l):
     return ux * vx + uy * vy, vx_ * vx - ux * vy
 
 
-@nb.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def _sat_side(v, bound):
     """Saturation branch of ``v`` against ``±bound``: −1, 0 or +1."""
     return 1.0 if v > bound else (-1.0 if v < -bound else 0.0)
@@ -192,7 +192,7 @@ Compact = namedtuple("Compact", "trem hpart active theta skind lo hi flo fhi lev
                                 "Se De Oe Sp Si Di Oi Dt Ka St Wf Wi En Et Ej")
 
 
-@nb.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
+@njit(cache=True, error_model="numpy", fastmath=FASTMATH)
 def _eval_stage(K, P, mode, gain, inf_k, u_max, nu_max, S, B, D, Wf, Wi):
     """State derivatives ``D`` (rows ẋ, ẏ, ḣx, ḣy) of lanes ``< K`` at states ``S`` (rows x, y, hx, hy)
     on the frozen branches ``B`` (rows: 1 outside r_max else 0; ν branch; u branch).
@@ -222,7 +222,7 @@ def _eval_stage(K, P, mode, gain, inf_k, u_max, nu_max, S, B, D, Wf, Wi):
         dhy[l] = r[3]
 
 
-@nb.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
+@njit(cache=True, error_model="numpy", fastmath=FASTMATH)
 def _eval_full(K, natural, P, mode, gain, inf_k, u_max, nu_max, S, B, D, O, Wf, Wi):
     """:func:`_eval_stage` plus ``O`` (rows: raw ν, raw u, the switching values of the saturations);
     with ``natural`` the branches are chosen from the state and written to ``B``.
@@ -263,7 +263,7 @@ def _eval_full(K, natural, P, mode, gain, inf_k, u_max, nu_max, S, B, D, O, Wf, 
             bu[l] = _sat_side(pu[l], u_max)
 
 
-@nb.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
+@njit(cache=True, error_model="numpy", fastmath=FASTMATH)
 def _rk4(K, h, P, mode, gain, inf_k, u_max, nu_max, S0, D0, B, S1, Dt, Ka, St, Wf, Wi):
     """One classical RK4 step of per-lane length ``h`` from ``S0`` (first stage ``D0`` given) to ``S1``,
     every stage on the frozen branches ``B``; the heading is renormalised after the step."""
@@ -292,7 +292,7 @@ def _rk4(K, h, P, mode, gain, inf_k, u_max, nu_max, S0, D0, B, S1, Dt, Ka, St, W
         hy[l] *= inrm
 
 
-@nb.njit(cache=True, inline="always", error_model="numpy", fastmath=FASTMATH)
+@njit(cache=True, inline="always", error_model="numpy", fastmath=FASTMATH)
 def _hermite(t, H, a0, d0, a1, d1):
     """Cubic Hermite interpolant at fraction ``t`` of a step of length ``H`` with end values
     ``a0, a1`` and derivatives ``d0, d1``."""
@@ -302,7 +302,7 @@ def _hermite(t, H, a0, d0, a1, d1):
             + (3.0 * t2 - 2.0 * t3) * a1 + (t3 - t2) * H * d1)
 
 
-@nb.njit(cache=True, inline="always", error_model="numpy", fastmath=FASTMATH)
+@njit(cache=True, inline="always", error_model="numpy", fastmath=FASTMATH)
 def _phi_r(t, H, x0, y0, vx0, vy0, x1, y1, vx1, vy1, q0):
     """Switching function ``|r|² − r_max²`` (3.34) on the interpolated position."""
     xx = _hermite(t, H, x0, vx0, x1, vx1)
@@ -310,7 +310,7 @@ def _phi_r(t, H, x0, y0, vx0, vy0, x1, y1, vx1, vy1, q0):
     return xx * xx + yy * yy - q0
 
 
-@nb.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
+@njit(cache=True, error_model="numpy", fastmath=FASTMATH)
 def _first_r_crossing(H, x0, y0, vx0, vy0, x1, y1, vx1, vy1, q0, outside, nsamp, nbis):
     """First fraction in (0, 1] at which the interpolated ``|r|² − r_max²`` leaves the side
     ``outside``; 2.0 when it does not (on ``nsamp`` samples), else refined by ``nbis`` bisections."""
@@ -331,7 +331,7 @@ def _first_r_crossing(H, x0, y0, vx0, vy0, x1, y1, vx1, vy1, q0, outside, nsamp,
     return 2.0
 
 
-@nb.njit(cache=True)
+@njit(cache=True)
 def _compact(L):
     """A :class:`Compact` work space for up to ``L`` lanes."""
     return Compact(np.empty(L), np.empty(L), np.zeros(L, np.bool_), np.empty(L), np.zeros(L, np.int64),
@@ -342,7 +342,7 @@ def _compact(L):
                    np.empty((MAX_SEGMENTS, L)), np.empty((2 * MAX_SEGMENTS, L)))
 
 
-@nb.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
+@njit(cache=True, error_model="numpy", fastmath=FASTMATH)
 def _resolve(K, P, mode, gain, inf_k, u_max, nu_max, dt, S, D, B, O, C, counts):
     """Integrate the compact lanes ``< K`` over one step ``dt`` from ``S`` (derivative ``D``, branches
     ``B``, raw ν and u in ``O``), split at each switch (at most :data:`MAX_SEGMENTS`).
@@ -461,7 +461,7 @@ def _resolve(K, P, mode, gain, inf_k, u_max, nu_max, dt, S, D, B, O, C, counts):
                 S[c, l] = Se[c, l]
 
 
-@nb.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
+@njit(cache=True, error_model="numpy", fastmath=FASTMATH)
 def _end_correction(W, b, base, G, S, D, Bf, P, coef, Fr):
     """``W[b, i, q] += coef · d/dt [ΔF_i · ΔF_q]`` at the current states of candidate ``b``'s lanes
     ``base .. base + 2G − 1`` (``ΔF_i`` = output of the ``+ε_i`` trajectory minus the ``−ε_i`` one);
@@ -483,7 +483,7 @@ def _end_correction(W, b, base, G, S, D, Bf, P, coef, Fr):
             W[b, i, q] += coef * acc
 
 
-@nb.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
+@njit(cache=True, error_model="numpy", fastmath=FASTMATH)
 def _kink_correction(W, b, base, G, jl, En, Et, Ej, k, dt, FU, FV, S, D):
     """Quadrature correction (see :func:`circle_gramians_split`) for the r_max crossings of lane
     ``base + jl`` (compact lane ``k``: ``En[k]`` crossings at times ``Et[:, k]`` into the step, jumps
@@ -510,7 +510,7 @@ def _kink_correction(W, b, base, G, jl, En, Et, Ej, k, dt, FU, FV, S, D):
                 W[b, q, i0] += coef * jump
 
 
-@nb.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
+@njit(cache=True, error_model="numpy", fastmath=FASTMATH)
 def _split_chunk(b0, nbk, theta, eps, x0, y0, hx0, hy0, radius, direction, mode, c0x, c0y, dist, gain, inf_k,
                  u_max, nu_max, dt, nsteps, stall_speed, stall_steps, corrected, W, status, counts, final):
     """Integrate candidates ``b0 .. b0 + nbk − 1`` (one vehicle each, Rankine flow) as lanes with
@@ -663,7 +663,7 @@ def _split_chunk(b0, nbk, theta, eps, x0, y0, hx0, hy0, radius, direction, mode,
                 W[b, q, i] = W[b, i, q]
 
 
-@nb.njit(parallel=True, cache=True, error_model="numpy")
+@njit(parallel=True, cache=True, error_model="numpy")
 def _split_gramians(theta, eps, x0, y0, hx0, hy0, radius, direction, mode, c0x, c0y, dist, gain, inf_k, u_max,
                     nu_max, cstart, csize, cdt, cnsteps, cstall, worker_start, worker_chunks, stall_speed, corrected):
     B_, G = theta.shape
@@ -815,7 +815,7 @@ def circle_gramians_split(
     if turn_step is not None and not (np.isfinite(turn_step) and turn_step > 0):
         raise ValueError(f"turn_step must be a finite angle > 0 (radians), got {turn_step}")
     steps = candidate_steps(radius, dt, nsteps, turn_step)
-    order, (cstart, csize, cnsteps), (worker_start, worker_chunks) = schedule(steps, int(chunk), nb.get_num_threads())
+    order, (cstart, csize, cnsteps), (worker_start, worker_chunks) = schedule(steps, int(chunk), load_numba().get_num_threads())
     horizon = dt * nsteps
     cdt = horizon / cnsteps
     cstall = np.array([np.iinfo(np.int64).max if not np.isfinite(stall_time) else max(1, int(round(stall_time / h)))

@@ -40,6 +40,8 @@ from trajopt.flows.foil import FoilFlow, JoukowskiFoil
 from trajopt.observability.gramian import fisher_information, gramian_from_differences, perturbation_batch
 
 __all__ = [
+    "PROTOTYPE_FLOW_DEG",
+    "PROTOTYPE_PRESSURE_DEG",
     "MEASUREMENTS",
     "PARAMETERISATIONS",
     "KPA_PER_PA",
@@ -52,6 +54,10 @@ __all__ = [
     "empirical_flow_sensor_information",
     "pair_indices",
 ]
+
+#: §7.5.2: the eight IPMC sensors and four pressure sensors of the prototype, degrees.
+PROTOTYPE_FLOW_DEG = (84.9, 105.6, 130.7, 161.0, -84.9, -105.6, -130.7, -161.0)
+PROTOTYPE_PRESSURE_DEG = (156.3, 170.7, -156.3, -170.7)
 
 MEASUREMENTS = ("total", "speed_sq", "normal_sq", "tangential_sq")
 PARAMETERISATIONS = ("log_speed", "raw")

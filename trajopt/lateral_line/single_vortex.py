@@ -39,18 +39,23 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from trajopt.errors import ProblemValueError
 from trajopt.flows.foil import CM_PER_M, JoukowskiFoil
-from trajopt.flows.moving_street import _to_xi, kutta_circulation, street_dw
+from trajopt.flows.moving_street import to_xi, kutta_circulation, street_dw
 from trajopt.lateral_line.model import LateralLine
 from trajopt.lateral_line.sensors import KPA_PER_PA, pair_indices
+from trajopt.jit import njit
 
-__all__ = ["PARTICLE_NAMES", "CLEARANCE", "MIN_SPEED_FRACTION", "LineGeometry", "SingleVortexModel", "ObstaclePrior",
+__all__ = ["RENEWAL_RATE", "PARTICLE_NAMES", "CLEARANCE", "MIN_SPEED_FRACTION", "LineGeometry", "SingleVortexModel", "ObstaclePrior",
            "RenewingModel"]
+
+#: Default rate (1/s) at which :class:`RenewingModel` redraws a particle's obstacle hypothesis from
+#: the prior (a jump process on the static parameters, weights kept); trajopt's choice, the text
+#: gives these parameters no process noise.
+RENEWAL_RATE = 0.5
 
 #: Columns of a particle.
 PARTICLE_NAMES = ("y_obs", "d", "x_v", "gamma")
@@ -61,12 +66,12 @@ MIN_SPEED_FRACTION = 0.5
 
 
 # ---------------------------------------------------------------------- compiled particle kernels
-@numba.njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True)
 def _model_vortex(y, d, xv, g, R, xi0, c0):
     """``s = ξ_v − ξ0`` of one particle's vortex (7.32), moved out to ``(1 + CLEARANCE) R``
     (as :meth:`SingleVortexModel.vortex_xi`)."""
     sg = 1.0 if g > 0 else (-1.0 if g < 0 else 0.0)
-    s = _to_xi(complex(xv, y - sg * 0.5 * d), c0, xi0) - xi0
+    s = to_xi(complex(xv, y - sg * 0.5 * d), c0, xi0) - xi0
     r = abs(s)
     lim = R * (1.0 + CLEARANCE)
     if r < lim:
@@ -74,14 +79,14 @@ def _model_vortex(y, d, xv, g, R, xi0, c0):
     return s
 
 
-@numba.njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True)
 def _kutta(b, c, U, R, r2, ste):
     """The Kutta circulation of one vortex ``c = −iΓ/2π`` at ``b`` (as :func:`kutta_circulation`, α = 0)."""
     w = U - U * r2 / (ste * ste) + c * (1.0 / (ste - b) - 1.0 / (ste - r2 / np.conj(b)) + 1.0 / ste)
     return (-1j * 2.0 * np.pi * R * w).real
 
 
-@numba.njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True)
 def _log_likelihood_kernel(x, s_pts, inv_dz, uni, normals, n_flow, pi, pj, R, xi0, c0, U, p_scale, beta, inv_sig, out):
     """``out[p] = −½ Σ_m ((β_m(particle p) − beta_m) / σ_m)²`` for the one-vortex flow (7.8), (7.14).
 
@@ -117,7 +122,7 @@ def _log_likelihood_kernel(x, s_pts, inv_dz, uni, normals, n_flow, pi, pj, R, xi
         out[p] = -0.5 * acc
 
 
-@numba.njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True)
 def _x_velocity_kernel(x, R, xi0, c0, U, floor, out):
     """``ẋ_v = Re g`` (7.33) in cm/s, at least ``floor`` (as :meth:`SingleVortexModel.x_velocity_reference`)."""
     r2 = R * R

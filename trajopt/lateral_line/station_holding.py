@@ -10,9 +10,11 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from trajopt.errors import ProblemValueError
 
-__all__ = ["station_holding_velocity", "ultimate_bound", "discrete_bound"]
+__all__ = ["station_holding_velocity", "ultimate_bound", "discrete_bound", "bound_ratio"]
 
 
 def station_holding_velocity(y_obs_hat: float, gain: float) -> float:
@@ -77,3 +79,35 @@ def discrete_bound(zeta: float, gain: float, dt: float, e0: float, steps: int) -
         raise ProblemValueError("dt", f"need 0 < K dt <= 1 for the first-order loop, got K dt = {gain * dt}")
     decay = r ** int(steps)
     return decay * abs(float(e0)) + float(zeta) * (1.0 - decay)
+
+
+def bound_ratio(trace, target: float, gain: float, transient: float) -> tuple[float, float, float]:
+    """How one station-holding run sits inside its bounds after ``transient``.
+
+    Parameters
+    ----------
+    trace : a loop trace with ``t``, ``q``, ``dt``, ``final_q`` and ``estimate_error`` (s, cm)
+    target : float
+        The station, cm.
+    gain : float
+        The feedback gain K, 1/s.
+    transient : float
+        Start of the steady state, s.
+
+    Returns
+    -------
+    (float, float, float)
+        ``max_k |e_k| / bound_k`` against :func:`discrete_bound`, the filter error bound
+        ``ζ = max |ψ|`` after the transient, and ``|e_final|`` over :func:`ultimate_bound`.
+    """
+    e = np.abs(trace.q - target)
+    w = np.flatnonzero(trace.t >= transient)
+    zeta = float(np.max(np.abs(trace.estimate_error[w])))
+    k0 = int(w[0])
+    bounds = np.array([discrete_bound(zeta, gain, trace.dt, e[k0], k - k0) for k in w])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(bounds > 0, e[w] / bounds, np.where(e[w] > 0, np.inf, 0.0))
+    e_final = abs(trace.final_q - target)
+    ub = ultimate_bound(zeta, gain)
+    final = e_final / ub if ub > 0 else (0.0 if e_final == 0 else np.inf)
+    return float(np.max(ratio)), zeta, float(final)

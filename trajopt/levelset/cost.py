@@ -13,7 +13,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from trajopt.errors import ProblemTypeError, ProblemValueError
-from trajopt.estimation._checks import choice, positive_float
+from trajopt.checks import choice, positive_float
 
 __all__ = ["COST_KINDS", "CostKind", "check_cost", "transform_cost"]
 

@@ -9,7 +9,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from trajopt.errors import ProblemValueError
-from trajopt.estimation._checks import positive_float
+from trajopt.checks import positive_float
 from trajopt.levelset.field import CostToGo
 from trajopt.levelset.kernels import steer
 

@@ -15,7 +15,7 @@ import skfmm
 from numpy.typing import ArrayLike, NDArray
 
 from trajopt.errors import ProblemTypeError, ProblemValueError
-from trajopt.estimation._checks import positive_float
+from trajopt.checks import positive_float
 from trajopt.levelset.cost import CostKind, check_cost, transform_cost
 from trajopt.levelset.kernels import PACK_GRAD_X, PACK_GRAD_Y, PACK_VALID, PACK_VALUE, interpolate
 

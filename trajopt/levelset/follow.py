@@ -25,7 +25,6 @@ follower cannot cycle.
 from __future__ import annotations
 
 import math
-import numbers
 from dataclasses import dataclass
 from enum import Enum
 
@@ -33,7 +32,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from trajopt.errors import ProblemValueError
-from trajopt.estimation._checks import fraction, positive_float
+from trajopt.checks import count, fraction, positive_float
 from trajopt.levelset.feedback import LevelSetFeedback
 from trajopt.levelset.field import CostToGo, check_point
 from trajopt.levelset.kernels import PACK_GRAD_X, interpolate
@@ -194,7 +193,7 @@ def _settings(
     step_fraction = fraction(step_fraction, "step_fraction", low_open=True)
     longest = step_fraction * cell_min
     default_budget = int(20 * sum(field.shape) / step_fraction)
-    budget = default_budget if max_steps is None else _positive_int(max_steps, "max_steps")
+    budget = default_budget if max_steps is None else count(max_steps, "max_steps")
     handoff = cell_max if handoff_radius is None else positive_float(handoff_radius, "handoff_radius")
     if handoff > field.target_radius:
         raise ProblemValueError(
@@ -366,13 +365,6 @@ def _touching(f: float, n: int) -> tuple[int, ...]:
     else:
         nodes = (k,)
     return tuple(sorted({min(max(m, 0), n - 1) for m in nodes}))
-
-
-def _positive_int(value: object, name: str) -> int:
-    """``value`` as an int ≥ 1."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
-        raise ProblemValueError(name, f"must be an integer >= 1, got {value!r}")
-    return int(value)
 
 
 def _result(

@@ -18,7 +18,8 @@ from __future__ import annotations
 
 import math
 
-import numba as nb
+from trajopt.jit import njit
+
 
 __all__ = ["PACK_GRAD_X", "PACK_GRAD_Y", "PACK_VALID", "PACK_VALUE", "interpolate", "steer"]
 
@@ -26,7 +27,7 @@ __all__ = ["PACK_GRAD_X", "PACK_GRAD_Y", "PACK_VALID", "PACK_VALUE", "interpolat
 PACK_GRAD_X, PACK_GRAD_Y, PACK_VALID, PACK_VALUE = 0, 1, 2, 3
 
 
-@nb.njit(cache=True)
+@njit(cache=True)
 def _cell(f: float, n: int) -> tuple[int, float]:
     """Cell index ``i`` in ``[0, n - 2]`` and local coordinate ``t`` in ``[0, 1]`` of the
     fractional node coordinate ``f`` (clamped to the grid)."""
@@ -40,7 +41,7 @@ def _cell(f: float, n: int) -> tuple[int, float]:
     return i, f - i
 
 
-@nb.njit(cache=True)
+@njit(cache=True)
 def interpolate(packed, x0: float, y0: float, dx: float, dy: float, px: float, py: float, layer: int):
     """Bilinear value of ``packed[..., layer]`` at ``(px, py)``, masked-node weights zeroed.
 
@@ -70,7 +71,7 @@ def interpolate(packed, x0: float, y0: float, dx: float, dy: float, px: float, p
     return a, b, weight
 
 
-@nb.njit(cache=True)
+@njit(cache=True)
 def steer(packed, x0: float, y0: float, dx: float, dy: float, px: float, py: float, scale: float, u_max: float,
           hold: float, floor: float):
     """The saturated steering ``u = scale · ∇J(p)``, ``|u| ≤ u_max`` — (2.8)/(6.15) with

@@ -21,7 +21,6 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-import numba
 import numpy as np
 from numpy.typing import NDArray
 
@@ -35,6 +34,7 @@ from trajopt.simulate import rk4_step
 from trajopt.vehicles.aerosonde import Aerosonde
 from trajopt.vehicles.shear3d import (FlowSample, ShearParticles, desired_climb_rate, flow_and_derivatives, sample_flow,
                                       speed_rate_coefficients, total_velocity, turn_rate_from_course_rate)
+from trajopt.jit import njit
 
 __all__ = ["ShearController", "ShearTrace", "ShearStart", "fly_shear"]
 
@@ -299,7 +299,7 @@ def fly_shear(vehicles: ShearParticles, controller: ShearController, start: Shea
 # control (4.25), sheared Rankine truth and model), fused into one RK4 step over the vehicles.
 # tests/test_shear.py holds it to the numpy path above.
 
-@numba.njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True)
 def _sheared_rankine(x, y, z1, par):
     """``(f, ∂f/∂x, ∂f/∂y, ∂f/∂z1)`` of (4.3)–(4.4) with the Rankine vortex (3.34);
     ``par = (W_ref, h0, h_ref, r_max, v_max, μ)``."""
@@ -321,12 +321,12 @@ def _sheared_rankine(x, y, z1, par):
             complex(dz * u, dz * v))
 
 
-@numba.njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True)
 def _inner(a, b):
     return a.real * b.real + a.imag * b.imag
 
 
-@numba.njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True)
 def _closed_loop_rhs(r, th, z1, z2, v, truth, model, same_model, ctl, a_steer, a_speed, harmonics, v0, gust, aero, dr,
                      dth, dz1, dz2, dv, zd_out):
     """Derivatives of ``(r, θ, z1, z2, v)`` and ``z2^d`` into the output arrays.
@@ -409,7 +409,7 @@ def _closed_loop_rhs(r, th, z1, z2, v, truth, model, same_model, ctl, a_steer, a
             dv[k] = 0.0
 
 
-@numba.njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True)
 def _closed_loop_rk4(r, th, z1, z2, v, dt, truth, model, same_model, ctl, a_steer, a_speed, harmonics, v0, gust,
                      aero, zd_out):
     """One RK4 step of the closed loop in place; ``zd_out`` gets ``z2^d`` at the start of the step."""

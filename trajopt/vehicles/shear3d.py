@@ -18,7 +18,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from trajopt.errors import ProblemValueError
 from trajopt.flows.rankine import RankineVortex, rankine_components
-from trajopt.flows.shear import LogShearFlow, log_profile
+from trajopt.flows.shear import LogShearFlow
 from trajopt.geometry import inner
 
 __all__ = ["FlowSample", "flow_and_derivatives", "sample_flow", "climb_saturation", "total_velocity", "course_rate",

@@ -35,11 +35,9 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import numba
 import numpy as np
-import xarray as xr
 from numpy.typing import ArrayLike, NDArray
 
 from trajopt.errors import ProblemTypeError, ProblemValueError
@@ -50,9 +48,14 @@ from trajopt.flows.lifting_line import (
     casadi_namespace,
     pressure_coefficients_xp,
 )
-from trajopt.flows.wake import SINGULAR_DISTANCE, real_number
+from trajopt.flows.wake import SINGULAR_DISTANCE
 from trajopt.observability.gramian import metric
 from trajopt.observability.metrics import DEFAULT_RTOL
+from trajopt.checks import positive_float
+from trajopt.jit import njit
+
+if TYPE_CHECKING:  # xarray is imported by the map that returns a dataset
+    import xarray as xr
 
 __all__ = [
     "MAP_RTOL",
@@ -99,10 +102,6 @@ def _axis(values: ArrayLike | None, field: str) -> NDArray:
     return a
 
 
-def _positive(value: object, field: str) -> float:
-    return real_number(value, field, low=0.0, low_open=True)
-
-
 def perturbation_sizes(gamma_l: float, eps: Sequence[float] | None = None) -> NDArray:
     """Perturbations ``(ε_y, ε_z, ε_Γ)`` of (2.15), checked; default ``(1e-3, 1e-3, 1e-3 Γ_L)``.
 
@@ -112,7 +111,7 @@ def perturbation_sizes(gamma_l: float, eps: Sequence[float] | None = None) -> ND
         ``gamma_l`` not > 0 (the perturbed wakes must keep the leader's sign of lift), an
         ``eps`` entry not > 0, or ``ε_Γ >= Γ_L``.
     """
-    g = _positive(gamma_l, "gamma_l")
+    g = positive_float(gamma_l, "gamma_l")
     if eps is None:
         return np.array([DEFAULT_POSITION_EPS, DEFAULT_POSITION_EPS, DEFAULT_GAMMA_EPS_FRACTION * g])
     e = np.asarray(eps, dtype=float)
@@ -131,7 +130,7 @@ def _noise_weights(noise_std: ArrayLike, n_sensors: int) -> NDArray:
 
 
 # ---------------------------------------------------------------------------- compiled table
-@numba.njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True)
 def _response_kernel(t: NDArray, z2: NDArray, yc: NDArray, ht: NDArray, a2: float, out: NDArray) -> None:  # pragma: no cover - compiled
     """``out[k, s] = Σ_i ht[i, s] g(yc[i] − t[k], z2[k])`` with ``g = s f(s² + z²)``, ``f`` of :func:`trajopt.flows.wake.vortex_profile`."""
     n_sensors = ht.shape[1]
@@ -286,7 +285,7 @@ def map_jacobians(
 def _weights(line: LiftingLine, noise_std: ArrayLike, sign_noise_std: float, sign_sensor: bool) -> NDArray:
     w = _noise_weights(noise_std, line.n_sensors)
     if sign_sensor:
-        sz = _positive(sign_noise_std, "sign_noise_std")
+        sz = positive_float(sign_noise_std, "sign_noise_std")
         w = np.append(w, 1.0 / (sz * sz))
     return w
 
@@ -461,6 +460,8 @@ def gramian_metrics(w: NDArray, rtol: float = DEFAULT_RTOL) -> dict[str, NDArray
 
 # ---------------------------------------------------------------------------- the map
 def _dataset(y: NDArray, z: NDArray, m: dict[str, NDArray], attrs: dict[str, Any]) -> xr.Dataset:
+    import xarray as xr
+
     dims = ("y_L", "z_L")
     state_meaning = "0: y_L, 1: z_L, 2: Gamma_L"
     return xr.Dataset(

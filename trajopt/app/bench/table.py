@@ -1,4 +1,4 @@
-"""The benchmark table of the README, generated from one saved ``trajopt bench --json`` document.
+"""The benchmark table of docs/benchmarks.md, generated from one saved ``trajopt bench --json`` document.
 
 ``trajopt bench --table FILE`` prints it: one row per entry with its time, CPU time, baseline
 (what it is and its time, measured in the same run), ratio, peak RSS and the load average before

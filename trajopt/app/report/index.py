@@ -7,7 +7,6 @@ so the whole folder is self-contained: every link is relative and stays inside i
 from __future__ import annotations
 
 import html
-import json
 import shutil
 import tempfile
 from collections.abc import Sequence

@@ -8,10 +8,26 @@ tables by their dotted path, as a problem file spells them) the reference gives
 * the **accepted** values: what the field's own validation refuses, found by building the
   field's table with probe values and reading the one-line errors (so the range is the one the
   code enforces, not a copy of it; cross-field rules appear in the note of the field's message
-  when a probe triggers them),
-* the **unit / note**: the comment written beside the field in the dataclass source, else the
-  comment beside the key in a shipped problem file.
+  when a probe triggers them); a choice accepts ``the listed values``, a flag ``true``/``false``,
+  and strings, lists and grids are ``not probed`` (their checks run when the file is built),
+* the **unit** and the one-line **meaning**, from the comment beside the field in the dataclass
+  source, written in one convention::
 
+      r_max: float = 30.0  # [m] radius of maximum wind
+
+  The bracket holds the unit as the science uses it: SI (``m``, ``m/s``, ``s``, ``rad``, ``deg``,
+  ``1/s``, ...) or the model's own (``L`` and ``T``, the length and time units of the planar
+  vortex models; ``wingspans`` and ``cruise speed`` of the wake model), ``count`` for a number of
+  things; ``[-]`` is a dimensionless number or a value without a unit (a string, a choice, a
+  flag, a seed) and is shown as ``—``. A list field may give one unit per element, in order. The rest of the comment is the
+  meaning. The comment starts on the field's first line; a field written over several lines
+  may carry it on any of them (the first one found counts).
+
+  A nested table's row takes its meaning from the comment beside the field that holds it, else
+  from the first sentence of the nested dataclass's docstring; its unit is ``—``.
+
+A field without such a comment gets empty unit and meaning cells; the reference test refuses
+any empty cell, so every field of every study carries its unit and meaning.
 ``docs/problem-files.md`` is this output; a test keeps it up to date.
 """
 
@@ -26,7 +42,6 @@ import tokenize
 import types
 import typing
 from collections.abc import Iterator
-from pathlib import Path
 from typing import Any
 
 from trajopt.errors import TrajoptError
@@ -46,7 +61,8 @@ class FieldRow:
     type: str
     default: str
     accepted: str
-    note: str
+    unit: str
+    meaning: str
 
 
 def _type_name(tp: Any) -> str:
@@ -84,8 +100,12 @@ def _show(value: Any) -> str:
     return f"`{text}`" if len(text) <= 60 else f"`{text[:57]}...`"
 
 
+#: ``# [unit] meaning`` beside a field
+_CONVENTION = re.compile(r"^\[([^\]]*)\]\s*(.*)$")
+
+
 def _comments(cls: type) -> dict[str, str]:
-    """``field -> trailing comment`` from the class's source."""
+    """``field -> trailing comment`` from the class's source (any line of the field's statement)."""
     try:
         source = inspect.getsource(cls)
     except (OSError, TypeError):
@@ -96,33 +116,39 @@ def _comments(cls: type) -> dict[str, str]:
         m = re.match(r"^\s{4}(\w+)\s*:", line)
         if m:
             line_field[i] = m.group(1)
+    current: str | None = None  # the field whose statement the tokens belong to
     try:
         for tok in tokenize.generate_tokens(io.StringIO(source).readline):
-            if tok.type == tokenize.COMMENT and tok.start[0] in line_field:
-                out.setdefault(line_field[tok.start[0]], tok.string.lstrip("# ").strip())
+            if tok.start[0] in line_field and current is None and tok.type == tokenize.NAME:
+                current = line_field[tok.start[0]]
+            if tok.type == tokenize.COMMENT:
+                name = current if current is not None else line_field.get(tok.start[0])
+                if name is not None:
+                    out.setdefault(name, tok.string.lstrip("#").strip())
+            if tok.type == tokenize.NEWLINE:
+                current = None
     except (tokenize.TokenError, IndentationError):
         pass
     return out
 
 
-def _file_comments(study: str, problem_dir: Path) -> dict[str, str]:
-    """``dotted key -> comment`` beside the key in the shipped problem files of ``study``."""
-    out: dict[str, str] = {}
-    for path in sorted(problem_dir.glob("*.toml")):
-        text = path.read_text(encoding="utf-8", errors="replace")
-        if not re.search(rf'^study\s*=\s*"{re.escape(study)}"', text, re.M):
-            continue
-        table = ""
-        for line in text.splitlines():
-            head = re.match(r"^\s*\[([^\]]+)\]", line)
-            if head:
-                table = head.group(1).strip()
-                continue
-            m = re.match(r"^\s*([\w-]+)\s*=.*?#\s*(.+)$", line)
-            if m and '"' not in line.split("#")[0].split("=", 1)[1][-1:]:
-                key = f"{table}.{m.group(1)}" if table else m.group(1)
-                out.setdefault(key, m.group(2).strip())
-    return out
+def _unit_meaning(comment: str) -> tuple[str, str]:
+    """``(unit, meaning)`` of a ``[unit] meaning`` comment; ``("", "")`` when it is not one."""
+    m = _CONVENTION.match(comment)
+    if not m or not m.group(2).strip():
+        return "", ""
+    unit = m.group(1).strip()
+    return ("—" if unit in ("-", "—") else unit), m.group(2).strip()
+
+
+def _summary(cls: type) -> str:
+    """The first sentence of ``cls``'s docstring, on one line."""
+    doc = cls.__doc__ or ""
+    if doc.startswith(cls.__name__ + "("):  # the signature dataclasses writes for a class without a docstring
+        return ""
+    para = (inspect.getdoc(cls) or "").split("\n\n")[0].replace("\n", " ").strip()
+    m = re.match(r"^(.*?\.)(\s|$)", para)
+    return (m.group(1) if m else para).rstrip(".").strip()
 
 
 def _accepted(cls: type, name: str, tp: Any) -> str:
@@ -132,8 +158,12 @@ def _accepted(cls: type, name: str, tp: Any) -> str:
         probes: tuple = _FLOAT_PROBES
     elif int in base and bool not in base:
         probes = _INT_PROBES
-    else:
-        return ""
+    elif typing.get_origin(tp) is typing.Literal:
+        return "the listed values"
+    elif bool in base:
+        return "`true`, `false`"
+    else:  # strings, lists, grids: not probed, checked when the file is built
+        return "not probed"
     refused: list[str] = []
     accepted: list[str] = []
     for value in probes:
@@ -156,9 +186,8 @@ def _accepted(cls: type, name: str, tp: Any) -> str:
     return "; ".join(refused) + (f" (accepts e.g. {', '.join(accepted[:3])})" if accepted else "")
 
 
-def field_rows(cls: type, prefix: str = "", notes: dict[str, str] | None = None) -> Iterator[FieldRow]:
+def field_rows(cls: type, prefix: str = "") -> Iterator[FieldRow]:
     """Every field of ``cls`` and of its nested tables, in declaration order."""
-    notes = notes or {}
     hints = typing.get_type_hints(cls)
     comments = _comments(cls)
     for f in dataclasses.fields(cls):
@@ -167,13 +196,13 @@ def field_rows(cls: type, prefix: str = "", notes: dict[str, str] | None = None)
         path = f"{prefix}.{f.name}" if prefix else f.name
         tp = hints[f.name]
         has_default, default = _default(f)
-        note = comments.get(f.name) or notes.get(path, "")
+        unit, meaning = _unit_meaning(comments.get(f.name, ""))
         if dataclasses.is_dataclass(tp) and tp.__name__ != "GridSpec":
-            yield FieldRow(path, "table", "", "", (inspect.getdoc(tp) or "").split("\n")[0])
-            yield from field_rows(tp, path, notes)
+            yield FieldRow(path, "table", "", "", "—", meaning or _summary(tp))
+            yield from field_rows(tp, path)
             continue
         accepted = _accepted(cls, f.name, tp) if has_default else ""
-        yield FieldRow(path, _type_name(tp), _show(default) if has_default else "required", accepted, note)
+        yield FieldRow(path, _type_name(tp), _show(default) if has_default else "required", accepted, unit, meaning)
 
 
 def _cell(text: str) -> str:
@@ -182,7 +211,7 @@ def _cell(text: str) -> str:
 
 def problem_file_reference() -> str:
     """The whole reference as markdown."""
-    from trajopt.problems import PROBLEM_DIR, STUDIES, problem_files
+    from trajopt.problems import STUDIES, problem_files
     from trajopt.app.report.targets import figures_of
 
     lines = ["# Problem-file reference", "",
@@ -199,8 +228,18 @@ def problem_file_reference() -> str:
              "(`# Comparison (§6.5.2): ...`).", "",
              "Columns: **accepted** is what the field's own validation refuses, read from its one-line errors",
              "for probe values (−1, 0, 0.5, 10⁶, inf, nan; integers −1, 0, 1, 10⁶), with values it accepts;",
-             "rules that tie several fields together are checked when the whole file is built.",
-             "**unit / note** is the comment beside the field in the dataclass or in a shipped file.", ""]
+             "rules that tie several fields together are checked when the whole file is built; strings, lists",
+             "and grids are not probed.",
+             "**unit** is the unit of the value as the science uses it: SI (m, m/s, s, rad, deg, 1/s, ...)",
+             "or the model's own units — `L` and `T` are the length and time units of the planar vortex",
+             "models of Chapters 3 and 5 (a vehicle flies at 1 L/T through the flow), `wingspans` and",
+             "`cruise speed` those of the wake model of Chapter 6; `count` is a number of things, `cells`",
+             "a number of filter-grid cells, and `—` a dimensionless number or a value without a unit (a",
+             "string, a choice, a flag, a seed). A list of several units gives the unit of each element in",
+             "order; \"a or b\" depends on the scenario or the measurement the meaning names.",
+             "**meaning** says what the field is, in one line. Both come from the comment beside the field",
+             "in the study's dataclass, written `name: type = default  # [unit] meaning` (`[-]` is shown as",
+             "`—`); a nested table's row gives the table's meaning.", ""]
     files = problem_files()
     for study in STUDIES.values():
         shipped = [n for n, p in files.items() if re.search(rf'^study\s*=\s*"{study.name}"', p.read_text(encoding="utf-8",
@@ -211,12 +250,12 @@ def problem_file_reference() -> str:
         if shipped:
             lines += ["Shipped files: " + ", ".join(
                 f"`{n}`" + (f" (Fig {', '.join(figures_of(files[n]))})" if figures_of(files[n]) else "") for n in shipped) + ".", ""]
-        lines += ["| field | type | default | accepted | unit / note |", "|---|---|---|---|---|"]
-        notes = _file_comments(study.name, PROBLEM_DIR)
-        for row in field_rows(study.problem, "", notes):
+        lines += ["| field | type | default | accepted | unit | meaning |", "|---|---|---|---|---|---|"]
+        for row in field_rows(study.problem):
             if row.type == "table":
-                lines.append(f"| **[{row.path}]** | table | | | {_cell(row.note)} |")
+                lines.append(f"| **[{row.path}]** | table | — | — | {_cell(row.unit)} | {_cell(row.meaning)} |")
             else:
-                lines.append(f"| `{row.path}` | {_cell(row.type)} | {_cell(row.default)} | {_cell(row.accepted)} | {_cell(row.note)} |")
+                lines.append(f"| `{row.path}` | {_cell(row.type)} | {_cell(row.default)} | {_cell(row.accepted)} "
+                             f"| {_cell(row.unit)} | {_cell(row.meaning)} |")
         lines.append("")
     return "\n".join(lines)

@@ -26,6 +26,7 @@ from trajopt.parallel import BACKENDS, available_cores, cap_workers, imap_unorde
 from trajopt.app.sweep.plan import Axis, SweepPlan, axis_values, choose_seed_field, make_plan, parse_grid, parse_seeds
 from trajopt.app.sweep.store import CheckpointStore
 from trajopt.app.sweep.task import TaskInput, apply_to_problem, run_task
+from trajopt import checks
 
 __all__ = ["sweep", "run_sweep", "SweepOutcome", "default_paths"]
 
@@ -174,14 +175,12 @@ def run_sweep(problem_or_path: Any, grid: Mapping[str, Any] | Sequence[str] | No
     workers' own setting). Returns a :class:`SweepOutcome`.
     """
     t0 = time.perf_counter()
-    if backend not in BACKENDS:
-        raise ProblemValueError("--backend", f"unknown back-end {backend!r}; accepted: {', '.join(BACKENDS)}")
+    checks.one_of(backend, "--backend", BACKENDS)
     if scheduler is not None and backend != "dask":
         raise ProblemValueError("--scheduler", "goes with --backend dask")
-    if isinstance(n_jobs, bool) or not isinstance(n_jobs, int) or (n_jobs < 1 and n_jobs != -1):
-        raise ProblemValueError("--n-jobs", f"must be an integer >= 1, or -1 (every core), got {n_jobs!r}")
-    if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int) or threads < 1):
-        raise ProblemValueError("threads", f"must be an integer >= 1, got {threads!r}")
+    checks.n_jobs(n_jobs, "--n-jobs")
+    if threads is not None:
+        checks.count(threads, "threads")
     source = _source(problem_or_path)
     axes = _axes(grid)
     named_field, seed_values = parse_seeds(seeds) if seeds is not None else (None, ())
@@ -324,10 +323,13 @@ def sweep(problem_or_path: Any, grid: Mapping[str, Any] | Sequence[str] | None =
 
     Examples
     --------
+    Two variants in this process (``n_jobs=2`` would use two workers; ``out=`` writes the
+    dataset, its report and checkpoints):
+
     >>> import trajopt
-    >>> ds = trajopt.sweep("rankine_circle_center", grid={"flow.v_max": "0.4:1.4:11"},
-    ...                    n_jobs=2)                                   # doctest: +SKIP
-    >>> ds["x_center_distance"].to_series()                            # doctest: +SKIP
+    >>> ds = trajopt.sweep("rankine_circle_center", grid={"flow.v_max": [0.5, 0.6]})
+    >>> ds["x_center_distance"].values.tolist(), ds["status"].values.tolist()
+    ([26.0, 28.0], ['optimal', 'optimal'])
     """
     return run_sweep(problem_or_path, grid, seeds=seeds, n_jobs=n_jobs, backend=backend, scheduler=scheduler,
                      out=out, cache_dir=cache_dir, report=report, progress=progress).dataset

@@ -1,7 +1,28 @@
-"""Input validation shared by the estimation modules.
+"""Input checks: the one copy of each rule trajopt uses to refuse a bad value.
 
-Every check raises the typed errors of :mod:`trajopt.errors`, naming the argument and the
-accepted range, so that bad input is reported the same way everywhere in trajopt.
+Every check raises the typed errors of :mod:`trajopt.errors` (a ``ValueError`` or
+``TypeError`` subclass), naming the field and the accepted range, so that bad input is
+reported the same way everywhere in trajopt:
+
+* :func:`finite_float`, :func:`positive_float`, :func:`fraction`, :func:`positive_array` —
+  real numbers;
+* :func:`count` — whole numbers with a lower bound;
+* :func:`n_jobs` — a worker count: an integer >= 1, or -1 for every core;
+* :func:`one_of` (:func:`choice` for strings) — one of a listed set, e.g. the parallel
+  back-ends :data:`trajopt.parallel.BACKENDS`;
+* :func:`as_rng`, :func:`per_axis` — seeds and per-parameter options.
+
+Examples
+--------
+>>> from trajopt.checks import positive_float, n_jobs
+>>> positive_float(2, "flow.r_max")
+2.0
+>>> n_jobs(-1, "solver.n_jobs")
+-1
+>>> positive_float(-1.0, "flow.r_max", unit="m")
+Traceback (most recent call last):
+...
+trajopt.errors.ProblemValueError: flow.r_max: must be finite and > 0 m, got -1.0
 """
 
 from __future__ import annotations
@@ -27,16 +48,56 @@ def as_rng(rng: object, field: str = "rng") -> np.random.Generator:
     )
 
 
-def positive_float(value: object, field: str, *, allow_zero: bool = False) -> float:
-    """Return ``value`` as a finite float > 0 (or >= 0 with ``allow_zero``)."""
+def finite_float(value: object, field: str) -> float:
+    """Return ``value`` as a finite float (a real number, not a bool)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise ProblemTypeError(field, f"expected a real number, got {type(value).__name__}")
+    v = float(value)
+    if not np.isfinite(v):
+        raise ProblemValueError(field, f"must be finite, got {value!r}")
+    return v
+
+
+def positive_float(value: object, field: str, *, allow_zero: bool = False, unit: str = "") -> float:
+    """Return ``value`` as a finite float > 0 (or >= 0 with ``allow_zero``).
+
+    ``unit`` is named in the refusal (``"must be finite and > 0 s"``).
+    """
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise ProblemTypeError(field, f"expected a real number, got {type(value).__name__}")
     v = float(value)
     ok = np.isfinite(v) and (v >= 0.0 if allow_zero else v > 0.0)
     if not ok:
-        rng = "[0, inf)" if allow_zero else "(0, inf)"
-        raise ProblemValueError(field, f"must be finite and in {rng}, got {value!r}")
+        bound = ">= 0" if allow_zero else "> 0"
+        raise ProblemValueError(field, f"must be finite and {bound}{' ' + unit if unit else ''}, got {value!r}")
     return v
+
+
+def count(value: object, field: str, *, minimum: int = 1) -> int:
+    """Return ``value`` as an int >= ``minimum`` (an integer, not a bool)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < minimum:
+        raise ProblemValueError(field, f"must be an integer >= {minimum}, got {value!r}")
+    return int(value)
+
+
+def n_jobs(value: object, field: str = "n_jobs") -> int:
+    """Return a worker count: an integer >= 1, or -1 for every core.
+
+    More workers than cores or tasks are accepted here and capped where the work is dealt
+    (:func:`trajopt.parallel.cap_workers`).
+    """
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise ProblemTypeError(field, f"expected an integer >= 1 or -1 (every core), got {value!r}")
+    if value != -1 and value < 1:
+        raise ProblemValueError(field, f"must be an integer >= 1, or -1 (every core), got {value}")
+    return int(value)
+
+
+def one_of(value: object, field: str, accepted: tuple) -> object:
+    """Return ``value`` if it is one of ``accepted``."""
+    if isinstance(value, bool) != any(isinstance(a, bool) for a in accepted) or value not in accepted:
+        raise ProblemValueError(field, f"must be one of {', '.join(map(repr, accepted))}, got {value!r}")
+    return value
 
 
 def fraction(value: object, field: str, *, low_open: bool = False, high_open: bool = False) -> float:
@@ -68,9 +129,9 @@ def positive_array(value: object, field: str, *, allow_zero: bool = False) -> np
 
 def choice(value: object, field: str, accepted: tuple[str, ...]) -> str:
     """Return ``value`` if it is one of the ``accepted`` strings."""
-    if not isinstance(value, str) or value not in accepted:
+    if not isinstance(value, str):
         raise ProblemValueError(field, f"must be one of {', '.join(map(repr, accepted))}, got {value!r}")
-    return value
+    return one_of(value, field, accepted)
 
 
 def per_axis(value: object, names: tuple[str, ...], field: str, *, default: float = 0.0) -> np.ndarray:

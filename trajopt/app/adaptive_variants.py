@@ -16,7 +16,7 @@ the fraction of missions whose last ``k`` choices are identical.
 
 Run as::
 
-    python -m trajopt.problems.adaptive.variants --missions 100 --n-jobs 2 --out reports/adaptive_variants
+    python -m trajopt.app.adaptive_variants --missions 100 --n-jobs 2 --out reports/adaptive_variants
 
 which writes ``variants.md`` (the table) and ``variants.nc`` (every mission's χ* and the
 statistics) to ``--out``. The results depend on the seeds only, not on ``--n-jobs``.
@@ -186,7 +186,7 @@ def markdown_table(stats: dict[str, xr.Dataset], *, fraction: float = 0.8, comma
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m trajopt.problems.adaptive.variants", description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m trajopt.app.adaptive_variants", description=__doc__.split("\n")[0])
     parser.add_argument("--missions", type=int, default=100)
     parser.add_argument("--n-jobs", type=int, default=1)
     parser.add_argument("--out", default="reports/adaptive_variants")
@@ -217,8 +217,8 @@ def main(argv: Sequence[str] | None = None) -> int:
               f"{float(ds['mean'][-1, 0]):.2f} ± {float(ds['std'][-1, 0]):.2f}, radius/r_max "
               f"{float(ds['mean'][-1, 1]):.2f} ± {float(ds['std'][-1, 1]):.2f}; settled {100 * float(ds['settled'].mean()):.0f} %",
               flush=True)
-    command = " ".join(["python -m trajopt.problems.adaptive.variants", *sys.argv[1:]]) if argv is None else \
-        " ".join(["python -m trajopt.problems.adaptive.variants", *argv])
+    command = " ".join(["python -m trajopt.app.adaptive_variants", *sys.argv[1:]]) if argv is None else \
+        " ".join(["python -m trajopt.app.adaptive_variants", *argv])
     text = f"# Readings of Table 1, Fig {args.figure}\n\n" + markdown_table(stats, fraction=args.settle_fraction,
                                                                                command=command)
     (out / "variants.md").write_text(text)

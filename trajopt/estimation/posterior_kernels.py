@@ -13,8 +13,9 @@ gives bit for bit what the dense passes of :func:`log_normalise_mode_dense` give
 
 from __future__ import annotations
 
-import numba
 import numpy as np
+
+from trajopt.jit import njit
 
 # exp(-700) ~ 1e-304 is still a normal float; below it masses are set to exactly zero
 EXP_CUTOFF = -700.0
@@ -24,7 +25,7 @@ EXP_CUTOFF = -700.0
 DENSE_FRACTION = 0.25
 
 
-@numba.njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True)
 def log_normalise_mode(
     buf: np.ndarray, prob: np.ndarray, shape: np.ndarray, marginals: np.ndarray, active: np.ndarray
 ) -> tuple[float, int, int]:  # pragma: no cover - compiled
@@ -40,7 +41,7 @@ def log_normalise_mode(
     return log_normalise_mode_after_max(buf, top, nans, prob, shape, marginals, active)
 
 
-@numba.njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True)
 def log_normalise_mode_after_max(
     buf: np.ndarray, top: float, nans: int, prob: np.ndarray, shape: np.ndarray, marginals: np.ndarray,
     active: np.ndarray
@@ -101,7 +102,7 @@ def log_normalise_mode_after_max(
     return top, nans, mode
 
 
-@numba.njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True)
 def _finish_dense(buf: np.ndarray, prob: np.ndarray, shape: np.ndarray,
                   marginals: np.ndarray) -> int:  # pragma: no cover - compiled
     """The passes of :func:`log_normalise_mode_dense` after ``buf -= max``: the masses, the marginals, the mode."""
@@ -126,7 +127,7 @@ def _finish_dense(buf: np.ndarray, prob: np.ndarray, shape: np.ndarray,
     return mode
 
 
-@numba.njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True)
 def log_normalise_mode_dense(
     buf: np.ndarray, prob: np.ndarray, shape: np.ndarray, marginals: np.ndarray
 ) -> tuple[float, int, int]:  # pragma: no cover - compiled
@@ -157,7 +158,7 @@ def log_normalise_mode_dense(
     return top, nans, _finish_dense(buf, prob, shape, marginals)
 
 
-@numba.njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True)
 def _max_and_nans(buf: np.ndarray) -> tuple[float, int]:  # pragma: no cover - compiled
     """The largest value of ``buf`` that is not NaN (``-inf`` if none) and the number of NaNs."""
     top = -np.inf
@@ -171,7 +172,7 @@ def _max_and_nans(buf: np.ndarray) -> tuple[float, int]:  # pragma: no cover - c
     return top, nans
 
 
-@numba.njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True)
 def _offsets_cleared(shape: np.ndarray, marginals: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
     """Where each axis's marginal starts in ``marginals`` (which is zeroed)."""
     offsets = np.zeros(shape.size, dtype=np.int64)
@@ -182,7 +183,7 @@ def _offsets_cleared(shape: np.ndarray, marginals: np.ndarray) -> np.ndarray:  #
     return offsets
 
 
-@numba.njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True)
 def _scale_and_marginalise(
     prob: np.ndarray, scale: float, shape: np.ndarray, out: np.ndarray
 ) -> None:  # pragma: no cover - compiled

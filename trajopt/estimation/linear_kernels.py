@@ -15,11 +15,12 @@ log-posterior in one pass.
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 
+from trajopt.jit import njit
 
-@numba.njit(cache=True, nogil=True)
+
+@njit(cache=True, nogil=True)
 def statistics_complex(
     h: np.ndarray, meas: np.ndarray, half_wr: np.ndarray, half_wi: np.ndarray, a_out: np.ndarray, b_out: np.ndarray
 ) -> float:  # pragma: no cover - compiled
@@ -44,7 +45,7 @@ def statistics_complex(
     return c
 
 
-@numba.njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True)
 def statistics_real(
     h: np.ndarray, meas: np.ndarray, half_w: np.ndarray, a_out: np.ndarray, b_out: np.ndarray
 ) -> float:  # pragma: no cover - compiled
@@ -65,7 +66,7 @@ def statistics_real(
     return c
 
 
-@numba.njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True)
 def subtract_quadratic(
     out: np.ndarray, theta: np.ndarray, a: np.ndarray, b: np.ndarray, c: float
 ) -> None:  # pragma: no cover - compiled
@@ -73,7 +74,7 @@ def subtract_quadratic(
     subtract_quadratic_max(out, out, theta, a, b, c)
 
 
-@numba.njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True)
 def subtract_quadratic_max(
     src: np.ndarray, out: np.ndarray, theta: np.ndarray, a: np.ndarray, b: np.ndarray, c: float
 ) -> tuple[float, int]:  # pragma: no cover - compiled
