@@ -41,10 +41,15 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from trajopt.solvers.protocols import (
+    GridProblem,
+    GuidanceProblem,
+    LevelSetProblem,
+    SubsetProblem,
+)
+from trajopt.solvers.result import Result, Status
 
 from trajopt.errors import ProblemValueError, TrajoptError
-from trajopt.solvers.protocols import GridProblem, GuidanceProblem, LevelSetProblem, SubsetProblem
-from trajopt.solvers.result import Result, Status
 
 __all__ = [
     "InstanceMismatch",
@@ -253,9 +258,9 @@ def _subset_problems(result: Result, expected_x: dict, objective: float, sense: 
         wrong = bound < objective - slack if sense == "max" else bound > objective + slack
         if wrong:
             out.append(f"certified bound {bound:.12g} is on the wrong side of the optimum {objective:.12g}")
-    if result.status is Status.OPTIMAL and "certified_gap" in result.stats:
-        if not result.stats["certified_gap"] <= max(1e-5, rtol) * max(1.0, abs(objective)):
-            out.append(f"status optimal with certified gap {result.stats['certified_gap']:.3g}")
+    gap = result.stats.get("certified_gap")
+    if result.status is Status.OPTIMAL and gap is not None and not gap <= max(1e-5, rtol) * max(1.0, abs(objective)):
+        out.append(f"status optimal with certified gap {result.stats['certified_gap']:.3g}")
     return out
 
 
@@ -442,7 +447,7 @@ class PairSubsetInstance:
 
 @dataclass(frozen=True)
 class FrameSubsetInstance:
-    """Sensors along directions in the plane, with a greedy trap (a :class:`SubsetProblem`).
+    r"""Sensors along directions in the plane, with a greedy trap (a :class:`SubsetProblem`).
 
     Parameters
     ----------
@@ -821,8 +826,8 @@ _S = 0.37  # measurement noise σ of the subset instances
 #: (worked out in the comments of each instance): N = 4 must cover every direction once
 #: (else a zero eigenvalue) and add one more — doubling direction 0 gives d = (7.8, 3, 4),
 #: direction 1 gives (5, 5.5, 4), direction 2 gives (5, 3, 4.5); any other choice is dominated.
-_AXES = dict(labels=(10.0, 20.0, 30.0, 40.0, 50.0, 60.0), axis=(0, 0, 1, 1, 2, 2),
-             weight=(5.0, 2.8, 3.0, 2.5, 4.0, 0.5), n_select=4, sigma=_S)
+_AXES = {"labels": (10.0, 20.0, 30.0, 40.0, 50.0, 60.0), "axis": (0, 0, 1, 1, 2, 2),
+         "weight": (5.0, 2.8, 3.0, 2.5, 4.0, 0.5), "n_select": 4, "sigma": _S}
 _BALANCED = {"flow_deg": (10.0, 30.0, 40.0, 50.0)}  # d = (5, 5.5, 4)
 
 _GRID_INSTANCES = (

@@ -15,10 +15,26 @@ import math
 
 import numpy as np
 import pytest
-
-from trajopt.solvers import METHODS, GridProblem, GuidanceProblem, LevelSetProblem, Status, SubsetProblem
-from trajopt.solvers.testing import (INSTANCES, AxisSubsetInstance, FrameSubsetInstance, InstanceMismatch,
-                                     PairSubsetInstance, QuadraticGridInstance, cases, check, methods_for, run)
+from trajopt.solvers import (
+    METHODS,
+    GridProblem,
+    GuidanceProblem,
+    LevelSetProblem,
+    Status,
+    SubsetProblem,
+)
+from trajopt.solvers.testing import (
+    INSTANCES,
+    AxisSubsetInstance,
+    FrameSubsetInstance,
+    InstanceMismatch,
+    PairSubsetInstance,
+    QuadraticGridInstance,
+    cases,
+    check,
+    methods_for,
+    run,
+)
 
 #: Options some back-ends get here: uneven chunks for the parallel search, on threads (the process
 #: backends cost seconds to start and are exercised in tests/test_formation_selection.py).
