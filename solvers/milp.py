@@ -26,6 +26,7 @@ state (:class:`LoopState`), the status table and the result.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
@@ -208,6 +209,10 @@ def _result(problem, design: DesignGramians, scale: float, cut_metric: Metric, s
     stats = {"method": "MILP cutting planes (Pyomo appsi + HiGHS)", "rounds": state.rounds, "cuts": n_cuts,
              "highs_status": state.highs_status, "scale": scale, "candidates": [grp.size for grp in design.groups],
              "indices": [i.tolist() for i in state.best_indices]}
+    if not math.isfinite(obj):  # every configuration is singular: the cut surrogate's ties say nothing
+        stats["wall_time"] = time.perf_counter() - t0
+        return Result(Status.INFEASIBLE, f"milp found no configuration with a finite {design.metric}",
+                      x=design.decision(state.best_indices), stats=stats, problem=problem)
     cert, _ = certificate_stats(design, obj, state.bound, scale, opts.gap_tol, on=cut_metric)
     stats.update(cert)
     stats["wall_time"] = time.perf_counter() - t0

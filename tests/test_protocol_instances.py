@@ -41,11 +41,7 @@ from trajopt.solvers.testing import (
 OPTIONS = {"parallel": {"n_jobs": 2, "chunks": 7, "backend": "threading"}}
 
 #: (method, instance) pairs that fail for a reported back-end defect; strict, so a fix shows up.
-KNOWN_DEFECTS = {
-    ("milp", "rank_deficient"): "solvers/milp.py _result keeps the cutting-plane loop's 'optimal' although "
-                                "every configuration has xi = inf (the surrogate lambda_min = 0 ties); "
-                                "the grid, greedy and convex back-ends report 'infeasible'",
-}
+KNOWN_DEFECTS: dict[tuple[str, str], str] = {}
 
 
 def _id(case) -> str:
