@@ -10,7 +10,6 @@ to draw (its validation and figures).
 
 from __future__ import annotations
 
-import multiprocessing
 import time
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -59,6 +58,8 @@ class MissionOptions(Options):
 
 def mission_summary(args: tuple[Mission, int]) -> MissionSummary:
     """One mission of a Monte Carlo, reduced to its summary (picklable, small)."""
+    import multiprocessing
+
     mission, seed = args
     if multiprocessing.parent_process() is not None:
         import numba

@@ -116,3 +116,29 @@ def test_other_errors_are_not_taken_for_interrupts(monkeypatch, tmp_path):
     monkeypatch.setattr(cli, "run_study", broken)
     with pytest.raises(SystemError, match="a real bug"):
         main(["run", "rankine_circle_center", "--out", str(tmp_path / "r")])
+
+
+def test_workers_started_under_the_ctrl_c_watcher_keep_sigint_blocked(tmp_path):
+    """Loky workers inherit the blocked SIGINT of the command's main thread, so a Ctrl-C sent
+    to the process group never meets a worker still importing (no traceback): Python 3.11's
+    resource tracker would unblock it (see :func:`trajopt.parallel.start_resource_tracker`).
+    Deterministic: the masks are read, nothing is timed."""
+    code = """
+import json, pathlib, signal, threading
+from trajopt.app.cli import _sigint_to_main
+from trajopt.parallel import parallel_map
+
+def blocked(status):
+    return int(next(l.split()[1] for l in status.splitlines() if l.startswith("SigBlk")), 16) >> (signal.SIGINT - 1) & 1
+
+with _sigint_to_main():
+    status = parallel_map(pathlib.Path.read_text, [pathlib.Path("/proc/self/status")] * 4, n_jobs=2, backend="loky")
+    main = pathlib.Path(f"/proc/self/task/{threading.get_native_id()}/status").read_text()
+    print(json.dumps({"workers": [blocked(s) for s in status], "main": blocked(main)}))
+"""
+    if not Path("/proc/self/status").exists():
+        pytest.skip("reads signal masks from /proc")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    got = json.loads(done.stdout.strip().splitlines()[-1])
+    assert got == {"workers": [1, 1, 1, 1], "main": 1}

@@ -6,7 +6,8 @@
   is a comment naming a path (``# problems/mine.toml: ...``) is written there first. A block
   whose first line is ``# readme: not run`` is skipped (for a long solve; none is today).
 * Every ``trajopt ...`` line of a ```bash/```sh block parses with the command's own argument
-  parser, and names problem files, fields, run folders and benchmark entries that exist.
+  parser, and names problem files, fields, run folders and benchmark entries that exist (the
+  shell blocks of ``docs/`` are held to parsing).
 * Every relative link of the README and of ``docs/`` resolves, anchors included.
 * The studies table lists every study of the registry with its shipped files.
 * Every module, object and file the README and ``docs/`` name (``trajopt.x.y``,
@@ -61,14 +62,18 @@ def toml_files() -> dict[str, str]:
     return files
 
 
-def shell_commands() -> list[tuple[list[str], int]]:
-    """Every ``trajopt ...`` command of the README's shell blocks, split as a shell would."""
+def shell_commands(path: Path = README) -> list[tuple[list[str], int]]:
+    """Every ``trajopt ...`` command of a page's shell blocks, split as a shell would."""
     commands = []
-    for lang, text, start in blocks():
-        if lang not in ("bash", "sh", "shell"):
+    for lang, text, start in blocks(path):
+        if lang not in ("bash", "sh", "shell", "console"):
             continue
         joined = text.replace("\\\n", " ")
         for offset, line in enumerate(joined.splitlines()):
+            if lang == "console":  # a prompt line is a command, the rest is its output
+                if not line.lstrip().startswith("$ "):
+                    continue
+                line = line.lstrip()[2:]
             for part in re.split(r"\s*(?:&&|;|\|\|)\s*", line):
                 argv = shlex.split(part, comments=True)
                 if argv and argv[0] == "trajopt":
@@ -160,6 +165,17 @@ def test_a_shell_command_parses_and_names_what_exists(argv, line, tmp_path, monk
     elif args.command == "bench":
         unknown = [n for n in args.names if n not in bench.available()]
         assert not unknown, f"README.md line {line}: no benchmark entries {unknown}"
+
+
+def test_the_shell_commands_of_the_docs_parse():
+    bad = []
+    for page in _markdown_files()[1:]:
+        for argv, line in shell_commands(page):
+            try:
+                build_parser().parse_args(argv[1:])
+            except SystemExit:
+                bad.append(f"{page.relative_to(ROOT)}:{line}: {' '.join(argv)}")
+    assert not bad, "commands that do not parse: " + "; ".join(bad)
 
 
 def _slug(heading: str) -> str:

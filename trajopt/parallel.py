@@ -23,8 +23,8 @@ names with ``from trajopt.parallel import parallel_map``.
 
 from __future__ import annotations
 
-import logging
 import os
+import signal
 import sys
 import threading
 from collections.abc import Callable, Iterable, Iterator, Sequence
@@ -36,7 +36,7 @@ from trajopt import checks
 from trajopt.errors import ProblemValueError
 
 __all__ = ["parallel_map", "progress_bar", "set_progress", "suspended_progress", "imap_unordered", "available_cores", "cap_workers",
-           "dask_client", "BACKENDS"]
+           "dask_client", "start_resource_tracker", "BACKENDS"]
 
 #: the joblib back-ends trajopt runs parallel work on: loky processes (the default), threads,
 #: multiprocessing, in-process one after the other, and Dask (through joblib's dask backend)
@@ -91,6 +91,29 @@ def suspended_progress() -> Iterator[None]:
 def _indexed(func: Callable[[Any], Any], index: int, item: Any) -> tuple[int, Any]:
     """``(index, func(item))``: results arriving out of order find their place."""
     return index, func(item)
+
+
+def start_resource_tracker() -> None:
+    """Start the standard library's resource tracker, keeping this thread's signal mask.
+
+    Worker processes inherit the signal mask of the thread that starts them. The command line
+    blocks SIGINT in its main thread (its watcher thread takes Ctrl-C), so workers started from it
+    ignore the Ctrl-C that a terminal sends to the whole process group, and stop when the run
+    stops. Python 3.11's ``multiprocessing.resource_tracker.ensure_running`` unblocks SIGINT and
+    SIGTERM in the calling thread after starting the tracker, whatever the mask was; joblib starts
+    the tracker just before its first workers, which then start with SIGINT unblocked and print
+    ``KeyboardInterrupt`` tracebacks when Ctrl-C meets them still importing. Starting the tracker
+    here first, and putting the mask back, keeps the block. It is started once per process.
+    """
+    if not hasattr(signal, "pthread_sigmask"):
+        return
+    from multiprocessing import resource_tracker
+
+    mask = signal.pthread_sigmask(signal.SIG_BLOCK, set())
+    try:
+        resource_tracker.ensure_running()
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)
 
 
 def parallel_map(
@@ -152,6 +175,8 @@ def parallel_map(
                     results[i] = r
                     bar.update()
             return results
+        if backend in (None, "loky", "multiprocessing"):
+            start_resource_tracker()
         stream = joblib.Parallel(n_jobs=n_jobs, backend=backend, verbose=verbose, return_as="generator_unordered")(tasks)
         for i, r in stream:
             results[i] = r
@@ -212,6 +237,8 @@ def dask_client(scheduler: str | None, n_workers: int) -> Iterator[Any]:
         finally:
             client.close()
         return
+    import logging
+
     cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address=None,
                            silence_logs=logging.ERROR)
     try:
@@ -259,6 +286,8 @@ def imap_unordered(func: Callable[[Any], Any], items: Sequence[Any], *, n_jobs: 
             for i, it in enumerate(items):
                 yield i, func(it)
             return
+        if backend in ("loky", "multiprocessing"):
+            start_resource_tracker()
         yield from joblib.Parallel(n_jobs=n_jobs, backend=backend, return_as="generator_unordered")(tasks)
         return
     with dask_client(scheduler, n_jobs) as client:

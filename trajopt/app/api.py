@@ -117,6 +117,13 @@ def sweep(problem_or_path: Any, grid: Any = None, **kwargs):
     -------
     xarray.Dataset
         One row per variant: status, objective, decisions, verdict and each check's value.
+
+    Examples
+    --------
+    >>> import trajopt
+    >>> ds = trajopt.sweep("rankine_circle_center", grid={"flow.v_max": [0.5, 0.6]})
+    >>> ds["x_center_distance"].values.tolist(), ds["passed"].values.tolist()
+    ([26.0, 28.0], [1.0, 1.0])
     """
     from trajopt.app.sweep.run import sweep as _sweep
 
@@ -134,6 +141,16 @@ def write_report(result, out: str | Path, **kwargs) -> dict[str, Any]:
     -------
     dict
         Paths written, by kind (``result``, ``figures``, ``html``, ...).
+
+    Examples
+    --------
+    >>> import trajopt
+    >>> result = trajopt.run(trajopt.load("rankine_circle_center"))
+    >>> written = trajopt.write_report(result, "reports/rankine_circle_center")
+    >>> str(written["html"])
+    'reports/rankine_circle_center/index.html'
+    >>> sorted(p.name for p in written["figures"])
+    ['trajectory.png', 'unobservability_index.png']
     """
     from trajopt.app.report.writer import write_report as _write
     from trajopt.problems import study_of

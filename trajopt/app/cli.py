@@ -333,6 +333,14 @@ def _sigint_to_main() -> Iterator[None]:
         signal.pthread_sigmask(signal.SIG_SETMASK, before)
 
 
+def _ignore_further_interrupts(as_command: bool) -> None:
+    """Once interrupted, the command is ending: a second Ctrl-C (or one still pending in another
+    thread) must not turn exit 130 into a traceback or a death by SIGINT. Only for the command
+    itself (``argv`` read from the command line), never for a caller of :func:`main`."""
+    if as_command and threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point; bad input exits 2 with a one-line error naming the field, Ctrl-C exits 130."""
     args = build_parser().parse_args(argv)
@@ -340,6 +348,7 @@ def main(argv: list[str] | None = None) -> int:
         with _sigint_to_main():
             return args.func(args)
     except KeyboardInterrupt:
+        _ignore_further_interrupts(argv is None)
         print("trajopt: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     except BrokenPipeError:  # the reader went away (`trajopt list | head`): stop quietly
@@ -352,6 +361,7 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as exc:
         if not caused_by_interrupt(exc):
             raise
+        _ignore_further_interrupts(argv is None)
         print("trajopt: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
 
