@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from trajopt.problems import load_problem
-from trajopt.problems.adaptive import validate
+from trajopt.problems.adaptive.validate import validate
 from trajopt.problems.adaptive.summary import montecarlo_statistics, settling_iteration
 from trajopt.solvers import solve
 from trajopt.solvers.mission import mission_summary

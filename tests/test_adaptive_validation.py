@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from trajopt.problems import load_problem
-from trajopt.problems.adaptive import validate
+from trajopt.problems.adaptive.validate import validate
 from trajopt.problems.adaptive.validate import ESTIMATE_CELLS, settle_by
 from trajopt.solvers import Status, solve
 

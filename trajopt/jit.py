@@ -53,8 +53,8 @@ class LazyDispatcher:
     func : callable
         The Python function to compile.
     build : callable
-        ``build(func) -> dispatcher``: the numba decorator to apply (``numba.njit(**options)``,
-        ``numba.vectorize(signatures, **options)``), called with ``numba`` imported.
+        ``build(numba, func) -> dispatcher``: applies the numba decorator
+        (``numba.njit(**options)``, ``numba.vectorize(signatures, **options)``) to ``func``.
     """
 
     def __init__(self, func: Callable[..., Any], build: Callable[[Any, Callable[..., Any]], Any]) -> None:

@@ -17,7 +17,7 @@ from trajopt.verdict import Validation
 __all__ = ["AdaptiveSampling", "STUDY"]
 
 
-def validate(result: Any) -> Validation:
+def _validate(result: Any) -> Validation:
     """The study's verdict, :func:`trajopt.problems.adaptive.validate.validate`.
 
     That module (and the closed loop it runs) is imported on the first call, so building a
@@ -25,20 +25,18 @@ def validate(result: Any) -> Validation:
     """
     from trajopt.problems.adaptive.validate import validate as verdict
 
-    globals()["validate"] = STUDY.validate  # the import bound the submodule to this name
     return verdict(result)
 
 
-def figures(result: Any, out_dir: Path) -> list[tuple[str, Path]]:
+def _figures(result: Any, out_dir: Path) -> list[tuple[str, Path]]:
     """The study's report figures, :func:`trajopt.problems.adaptive.figures.figures`.
 
     That module (and matplotlib) is imported on the first call.
     """
     from trajopt.problems.adaptive.figures import figures as draw
 
-    globals()["figures"] = STUDY.figures  # the import bound the submodule to this name
     return draw(result, out_dir)
 
 
-STUDY = Study(name="adaptive_sampling", problem=AdaptiveSampling, validate=validate, figures=figures,
+STUDY = Study(name="adaptive_sampling", problem=AdaptiveSampling, validate=_validate, figures=_figures,
               methods=("mission",), summary="adaptive sampling with a grid Bayes filter in the loop (Table 1)")

@@ -12,7 +12,7 @@ from trajopt.verdict import Validation
 __all__ = ["FormationSelection", "pattern_subset", "STUDY"]
 
 
-def validate(result: Any) -> Validation:
+def _validate(result: Any) -> Validation:
     """The study's verdict, :func:`trajopt.problems.formation.validate.validate`.
 
     That module (and the closed loop it runs) is imported on the first call, so building a
@@ -20,21 +20,19 @@ def validate(result: Any) -> Validation:
     """
     from trajopt.problems.formation.validate import validate as verdict
 
-    globals()["validate"] = STUDY.validate  # the import bound the submodule to this name
     return verdict(result)
 
 
-def figures(result: Any, out_dir: Path) -> list[tuple[str, Path]]:
+def _figures(result: Any, out_dir: Path) -> list[tuple[str, Path]]:
     """The study's report figures, :func:`trajopt.problems.formation.figures.figures`.
 
     That module (and matplotlib) is imported on the first call.
     """
     from trajopt.problems.formation.figures import figures as draw
 
-    globals()["figures"] = STUDY.figures  # the import bound the submodule to this name
     return draw(result, out_dir)
 
 
-STUDY = Study(name="formation_selection", problem=FormationSelection, validate=validate, figures=figures,
+STUDY = Study(name="formation_selection", problem=FormationSelection, validate=_validate, figures=_figures,
               methods=("grid", "parallel", "ipopt"),
               summary="which circle or spirograph makes the flow most observable (Figs 5.4, 5.6)")

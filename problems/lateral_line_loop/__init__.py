@@ -20,7 +20,7 @@ from trajopt.verdict import Validation
 __all__ = ["LateralLineLoop", "STUDY"]
 
 
-def validate(result: Any) -> Validation:
+def _validate(result: Any) -> Validation:
     """The study's verdict, :func:`trajopt.problems.lateral_line_loop.validate.validate`.
 
     That module (and the closed loop it runs) is imported on the first call, so building a
@@ -28,21 +28,19 @@ def validate(result: Any) -> Validation:
     """
     from trajopt.problems.lateral_line_loop.validate import validate as verdict
 
-    globals()["validate"] = STUDY.validate  # the import bound the submodule to this name
     return verdict(result)
 
 
-def figures(result: Any, out_dir: Path) -> list[tuple[str, Path]]:
+def _figures(result: Any, out_dir: Path) -> list[tuple[str, Path]]:
     """The study's report figures, :func:`trajopt.problems.lateral_line_loop.figures.figures`.
 
     That module (and matplotlib) is imported on the first call.
     """
     from trajopt.problems.lateral_line_loop.figures import figures as draw
 
-    globals()["figures"] = STUDY.figures  # the import bound the submodule to this name
     return draw(result, out_dir)
 
 
-STUDY = Study(name="lateral_line_closed_loop", problem=LateralLineLoop, validate=validate, figures=figures,
+STUDY = Study(name="lateral_line_closed_loop", problem=LateralLineLoop, validate=_validate, figures=_figures,
               methods=("simulate", "grid"),
               summary="rheotaxis and station-holding closed through the lateral line's grid Bayes filter; one vortex's observability map (Figs 7.9-7.11)")

@@ -19,7 +19,7 @@ from trajopt.verdict import Validation
 __all__ = ["LevelSetGuidance", "STUDY"]
 
 
-def validate(result: Any) -> Validation:
+def _validate(result: Any) -> Validation:
     """The study's verdict, :func:`trajopt.problems.levelset_guidance.validate.validate`.
 
     That module (and the closed loop it runs) is imported on the first call, so building a
@@ -27,22 +27,20 @@ def validate(result: Any) -> Validation:
     """
     from trajopt.problems.levelset_guidance.validate import validate as verdict
 
-    globals()["validate"] = STUDY.validate  # the import bound the submodule to this name
     return verdict(result)
 
 
-def figures(result: Any, out_dir: Path) -> list[tuple[str, Path]]:
+def _figures(result: Any, out_dir: Path) -> list[tuple[str, Path]]:
     """The study's report figures, :func:`trajopt.problems.levelset_guidance.figures.figures`.
 
     That module (and matplotlib) is imported on the first call.
     """
     from trajopt.problems.levelset_guidance.figures import figures as draw
 
-    globals()["figures"] = STUDY.figures  # the import bound the submodule to this name
     return draw(result, out_dir)
 
 
-STUDY = Study(name="levelset_guidance", problem=LevelSetGuidance, validate=validate, figures=figures,
+STUDY = Study(name="levelset_guidance", problem=LevelSetGuidance, validate=_validate, figures=_figures,
               methods=("levelset",),
               summary="level-set cost-to-go guidance on the wake's xi with the grid filter in the loop, and its "
                       "seeded comparison with receding-horizon guidance (Figs 6.3(c), 6.4(d-f), 6.5(d-f))")

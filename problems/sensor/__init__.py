@@ -19,7 +19,7 @@ from trajopt.problems.sensor.problem import SensorPlacement
 __all__ = ["SensorPlacement", "STUDY"]
 
 
-def validate(result: Any) -> Validation:
+def _validate(result: Any) -> Validation:
     """The study's verdict, :func:`trajopt.problems.sensor.validate.validate`.
 
     That module (and the closed loop it runs) is imported on the first call, so building a
@@ -27,21 +27,19 @@ def validate(result: Any) -> Validation:
     """
     from trajopt.problems.sensor.validate import validate as verdict
 
-    globals()["validate"] = STUDY.validate  # the import bound the submodule to this name
     return verdict(result)
 
 
-def figures(result: Any, out_dir: Path) -> list[tuple[str, Path]]:
+def _figures(result: Any, out_dir: Path) -> list[tuple[str, Path]]:
     """The study's report figures, :func:`trajopt.problems.sensor.figures.figures`.
 
     That module (and matplotlib) is imported on the first call.
     """
     from trajopt.problems.sensor.figures import figures as draw
 
-    globals()["figures"] = STUDY.figures  # the import bound the submodule to this name
     return draw(result, out_dir)
 
 
-STUDY = Study(name="sensor_placement", problem=SensorPlacement, validate=validate, figures=figures,
+STUDY = Study(name="sensor_placement", problem=SensorPlacement, validate=_validate, figures=_figures,
               methods=("grid", "convex", "greedy", "milp"),
               summary="where flow and pressure sensors on a foil make the flow most observable (Figs 7.3-7.9)")

@@ -12,7 +12,7 @@ from trajopt.problems.shear.problem import ShearStudy
 __all__ = ["ShearStudy", "STUDY"]
 
 
-def validate(result: Any) -> Validation:
+def _validate(result: Any) -> Validation:
     """The study's verdict, :func:`trajopt.problems.shear.validate.validate`.
 
     That module (and the closed loop it runs) is imported on the first call, so building a
@@ -20,21 +20,19 @@ def validate(result: Any) -> Validation:
     """
     from trajopt.problems.shear.validate import validate as verdict
 
-    globals()["validate"] = STUDY.validate  # the import bound the submodule to this name
     return verdict(result)
 
 
-def figures(result: Any, out_dir: Path) -> list[tuple[str, Path]]:
+def _figures(result: Any, out_dir: Path) -> list[tuple[str, Path]]:
     """The study's report figures, :func:`trajopt.problems.shear.figures.figures`.
 
     That module (and matplotlib) is imported on the first call.
     """
     from trajopt.problems.shear.figures import figures as draw
 
-    globals()["figures"] = STUDY.figures  # the import bound the submodule to this name
     return draw(result, out_dir)
 
 
-STUDY = Study(name="shear_speed_regulation", problem=ShearStudy, validate=validate, figures=figures,
+STUDY = Study(name="shear_speed_regulation", problem=ShearStudy, validate=_validate, figures=_figures,
               methods=("simulate", "grid"),
               summary="speed regulation by altitude in shear flow: feasibility, parallel, splay, estimated (Figs 4.3-4.6)")

@@ -18,7 +18,7 @@ from trajopt.problems.wake_guidance.problem import WakeGuidance
 __all__ = ["WakeGuidance", "STUDY"]
 
 
-def validate(result: Any) -> Validation:
+def _validate(result: Any) -> Validation:
     """The study's verdict, :func:`trajopt.problems.wake_guidance.validate.validate`.
 
     That module (and the closed loop it runs) is imported on the first call, so building a
@@ -26,21 +26,19 @@ def validate(result: Any) -> Validation:
     """
     from trajopt.problems.wake_guidance.validate import validate as verdict
 
-    globals()["validate"] = STUDY.validate  # the import bound the submodule to this name
     return verdict(result)
 
 
-def figures(result: Any, out_dir: Path) -> list[tuple[str, Path]]:
+def _figures(result: Any, out_dir: Path) -> list[tuple[str, Path]]:
     """The study's report figures, :func:`trajopt.problems.wake_guidance.figures.figures`.
 
     That module (and matplotlib) is imported on the first call.
     """
     from trajopt.problems.wake_guidance.figures import figures as draw
 
-    globals()["figures"] = STUDY.figures  # the import bound the submodule to this name
     return draw(result, out_dir)
 
 
-STUDY = Study(name="wake_guidance", problem=WakeGuidance, validate=validate, figures=figures, methods=("ipopt",),
+STUDY = Study(name="wake_guidance", problem=WakeGuidance, validate=_validate, figures=_figures, methods=("ipopt",),
               summary="receding-horizon follower guidance on the wake's log xi with the grid filter in the loop "
                       "(Figs 6.3-6.5)")

@@ -17,7 +17,7 @@ from trajopt.problems.wake_observability.problem import Observability, WakeModel
 __all__ = ["WakeObservability", "WakeModel", "Observability", "STUDY"]
 
 
-def validate(result: Any) -> Validation:
+def _validate(result: Any) -> Validation:
     """The study's verdict, :func:`trajopt.problems.wake_observability.validate.validate`.
 
     That module (and the closed loop it runs) is imported on the first call, so building a
@@ -25,21 +25,19 @@ def validate(result: Any) -> Validation:
     """
     from trajopt.problems.wake_observability.validate import validate as verdict
 
-    globals()["validate"] = STUDY.validate  # the import bound the submodule to this name
     return verdict(result)
 
 
-def figures(result: Any, out_dir: Path) -> list[tuple[str, Path]]:
+def _figures(result: Any, out_dir: Path) -> list[tuple[str, Path]]:
     """The study's report figures, :func:`trajopt.problems.wake_observability.figures.figures`.
 
     That module (and matplotlib) is imported on the first call.
     """
     from trajopt.problems.wake_observability.figures import figures as draw
 
-    globals()["figures"] = STUDY.figures  # the import bound the submodule to this name
     return draw(result, out_dir)
 
 
-STUDY = Study(name="wake_observability", problem=WakeObservability, validate=validate, figures=figures,
+STUDY = Study(name="wake_observability", problem=WakeObservability, validate=_validate, figures=_figures,
               methods=("grid", "parallel"),
               summary="how observable the leader's wake is from the follower's pressure sensors (Fig 6.2)")
