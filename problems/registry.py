@@ -40,6 +40,9 @@ class Study:
         The solver methods that apply (names in :data:`trajopt.solvers.METHODS`); the first is the default.
     summary : str
         One line for ``trajopt list``.
+    objective : str
+        What the run's ``objective`` number is, for a reader: its name, unit and sense
+        (``"ξ of the chosen circle, dimensionless (lower is better)"``); empty when undeclared.
     """
 
     name: str
@@ -48,3 +51,4 @@ class Study:
     figures: Figures
     methods: tuple[str, ...]
     summary: str = ""
+    objective: str = ""

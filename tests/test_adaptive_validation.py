@@ -37,6 +37,7 @@ def test_solved_mission_passes(mission):
     assert v.passed, v.verdict.reasons()
     names = {c.name for c in v.verdict.checks}
     assert names == {"estimate_error_cells", "objective_recomputed", "infeasible_under_truth_fraction", "chi_settled"}
+    assert [(c.figure, c.holds) for c in v.reproduction] == [("5.8", True), ("5.8", True)]
     assert v.summary["objective_engine"] == "numpy"
     assert mission.with_validation(v).status is Status.FEASIBLE
 
@@ -87,8 +88,13 @@ def test_transient_score_is_not_held_to_settling():
 def test_montecarlo_passes(montecarlo):
     v = validate(montecarlo)
     assert v.passed, v.verdict.reasons()
-    assert {c.name for c in v.verdict.checks} == {"estimate_within_cells_fraction", "mean_center_distance_near_r_max",
-                                                   "spread_shrinks", "radius_below_r_max"}
+    # where the missions settle is the reference's claim: the record, not the design verdict
+    assert {c.name for c in v.verdict.checks} == {"estimate_within_cells_fraction"}
+    assert [c.figure for c in v.reproduction] == ["5.11"] * 3
+    claims = {c.claim.split(" (")[0]: c for c in v.reproduction}
+    assert claims["mean optimal |c0| → r_max"].holds
+    radius = claims["radius → r_max, biased below r_max"]
+    assert not radius.holds and radius.measured < 0.75  # the shipped steady score settles at 0.27 r_max
     assert v.summary["missions"] == 3 and len(v.summary["iterations"]) == 2
 
 
@@ -101,4 +107,5 @@ def test_montecarlo_with_wrong_estimates_fails(montecarlo):
 def test_montecarlo_away_from_r_max_fails(montecarlo):
     rows = [dataclasses.replace(r, chi=r.chi * np.array([3.0, 1.0])) for r in montecarlo.details]
     v = validate(dataclasses.replace(montecarlo, details=rows))
-    assert "mean_center_distance_near_r_max" in _failed(v)
+    assert not [c for c in v.reproduction if "|c0| → r_max" in c.claim][0].holds
+    assert v.passed  # a claim that does not hold is "not reproduced", not a design failure

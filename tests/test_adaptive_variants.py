@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from trajopt.problems import load_problem
-from trajopt.problems.adaptive import variants
+from trajopt.app import adaptive_variants as variants
 from trajopt.adaptive import mission as adaptive
 from trajopt.errors import ProblemTypeError, ProblemValueError
 from trajopt.estimation import Grid, GridFilter

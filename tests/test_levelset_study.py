@@ -95,8 +95,14 @@ def test_fig6_3c_verdict_fails_on_a_reversed_path(c2g):
 @pytest.mark.parametrize("name", ["formation_flight_levelset", "refuelling_levelset"])
 def test_fig6_4_6_5_closed_loop_reaches_the_slot_with_the_estimate(loops, name):
     r = loops[name]
-    assert r.status is Status.FEASIBLE, r.message
-    assert r.validation.passed, r.validation.verdict.reasons()
+    if name == "refuelling_levelset":
+        assert r.status is Status.FEASIBLE, r.message
+        assert r.validation.passed, r.validation.verdict.reasons()
+    else:  # the filter never converges: test_fig6_4_levelset_filter_never_converges_and_the_design_fails
+        assert r.status is Status.VALIDATION_FAILED and _failed(r.validation) == {"filter_converged"}
+    claim = r.validation.reproduction[0]
+    assert claim.holds and "reaches r_des with the estimate" in claim.claim
+    assert claim.figure == ("6.5" if name == "refuelling_levelset" else "6.4")
     _, target = r.problem.endpoints()
     h = r.details.history
     assert np.linalg.norm(h.truth[-1, :2] - target) <= EXPECTED["slot_tolerance"]
@@ -110,6 +116,31 @@ def test_fig6_4_6_5_closed_loop_reaches_the_slot_with_the_estimate(loops, name):
     doc = json.loads(r.to_json())
     for key in EXPECTED["closed_loop_keys"]:
         assert key in doc, key
+
+
+def test_fig6_4_levelset_filter_never_converges_and_the_design_fails(loops):
+    """Fig 6.4(d-f), a finding: the follower reaches the slot (miss 0.007 wingspans) and its final
+    estimate is within two cells (1.13), but the filter never stays within one cell of the truth
+    (``convergence_cells``) to the end: its convergence time is inf, against the file's
+    ``convergence_time_max`` of 10 s. The page used to say "passed" beside that inf; the design
+    verdict now fails (exit 3) on ``filter_converged`` alone. Refuelling (Fig 6.5(d-f))
+    converges at 2.6 s and passes."""
+    r = loops["formation_flight_levelset"]
+    check = {c.name: c for c in r.validation.verdict.checks}["filter_converged"]
+    assert check.value == np.inf and check.tolerance == 10.0 and not check.passed
+    assert r.validation.summary["final_estimate_error_cells"] == pytest.approx(1.129, abs=1e-3)
+    assert r.validation.summary["slot_miss"] == pytest.approx(0.00698, abs=1e-4)
+    good = {c.name: c for c in loops["refuelling_levelset"].validation.verdict.checks}["filter_converged"]
+    assert good.passed and good.value == pytest.approx(2.6)
+
+
+def test_filter_converged_fails_on_an_infinite_convergence_time(loops, monkeypatch):
+    """The check fails when the filter never converges (inf), fed to the refuelling run that passes."""
+    r = loops["refuelling_levelset"]
+    monkeypatch.setattr(type(r.details), "filter_convergence_time", lambda self, cells=1.0: float("inf"))
+    v = validate(r)
+    assert _failed(v) == {"filter_converged"}
+    assert not [c for c in v.reproduction if "converges" in c.claim][0].holds
 
 
 def _moved_truth(result, offset):
@@ -152,6 +183,9 @@ def test_comparison_reports_the_table_and_the_claim(comparison, tmp_path):
     assert table["levelset"]["median_cycle_seconds"] < table["receding_horizon"]["median_cycle_seconds"]
     s = comparison.validation.summary
     assert "twice as fast" in s["claim"] and isinstance(s["claim_holds"], bool)
+    (claim,) = comparison.validation.reproduction  # the claim is the record's, never a check of the design verdict
+    assert claim.figure == "§6.5.2" and claim.holds == s["claim_holds"]
+    assert not any("claim" in c.name for c in comparison.validation.verdict.checks)
     from trajopt.problems.levelset_guidance.figures import figures
 
     drawn = figures(comparison, tmp_path)
@@ -180,6 +214,10 @@ def test_comparison_twenty_seeds():
     assert r.validation.passed, r.validation.verdict.reasons()
     assert r.extra["comparison_table"]["levelset"]["runs"] == 20
     assert isinstance(r.validation.summary["claim_holds"], bool)
+    # measured: median ratio 1.67, level set faster on 10 of 17 seeds that converged under both:
+    # the design passes and the claim does not hold (the page showed "passed" beside it)
+    (claim,) = r.validation.reproduction
+    assert not claim.holds and claim.measured["median_rhc_over_levelset"] == pytest.approx(5 / 3)
 
 
 # ----------------------------------------------------------------------------- bad input

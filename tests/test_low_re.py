@@ -147,9 +147,30 @@ def test_result_holds_the_fields_and_the_bias_follows_from_the_traces(short_run)
     assert short_run.extra["diameter_bias"] == pytest.approx(np.mean(d_med) - p.truth.d, rel=1e-12)
     v = validate(short_run)
     assert {c.name for c in v.verdict.checks} == {"within_ultimate_bound", "final_within_bound", "steady_state_error",
-                                                   "filter_error", "diameter_estimate", "diameter_over_estimate",
-                                                   "seeded_runs"}
+                                                   "filter_error", "diameter_estimate", "seeded_runs"}
     assert not v.passed and "seeded_runs" in {c.name for c in v.verdict.failed}  # 2 seeded runs are not 20
+    # the text's over-estimate is the reproduction record's claim, measured on the same bias
+    over = [c for c in v.reproduction if "over-estimated" in c.claim]
+    assert len(over) == 1 and over[0].figure == "7.12" and over[0].measured == pytest.approx(v.summary["diameter_bias"])
+    assert over[0].tolerance.startswith(f"in [{p.validation.bias_min:g}, ")
+
+
+def test_over_estimate_claim_fails_on_a_wrong_diameter_bias(short_run):
+    """Fed a run whose median d̂ is the truth (no bias) or 6 cm above it (beyond the deflected
+    street's width), the over-estimate claim does not hold; the old check (bias >= 0) passed both."""
+    import dataclasses
+
+    def shifted(to):
+        traces = []
+        for t in short_run.details["traces"]:
+            est = dict(t.loop.estimate, d=np.full_like(t.loop.estimate["d"], short_run.problem.truth.d + to))
+            traces.append(dataclasses.replace(t, loop=dataclasses.replace(t.loop, estimate=est)))
+        return dataclasses.replace(short_run, details={**short_run.details, "traces": traces})
+
+    for to in (0.0, 6.0):
+        over = [c for c in validate(shifted(to)).reproduction if "over-estimated" in c.claim][0]
+        assert over.measured == pytest.approx(to) and not over.holds, to
+    assert [c for c in validate(shifted(2.0)).reproduction if "over-estimated" in c.claim][0].holds
 
 
 @pytest.mark.parametrize("override, field", [
@@ -181,4 +202,5 @@ def test_station_holding_holds_from_21_starts_with_model_error():
     v = validate(r)
     assert v.passed, v.verdict.reasons()
     assert v.summary["diameter_bias"] > 0
+    assert all(c.holds for c in v.reproduction) and len(v.reproduction) == 2
     assert len(v.summary["steady_state_error"]) == 21

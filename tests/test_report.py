@@ -44,8 +44,8 @@ def test_run_folder_holds_everything_the_page_shows(run_dir):
     problem = tomllib.loads((run_dir / "problem.toml").read_text())
     assert problem["decision"]["center_distance"] == {"start": 25.0, "stop": 30.0, "num": 2}  # overrides applied
     page = (run_dir / "index.html").read_text()
-    assert _sections(page) == ["Result", "Validation verdict", "Figures", "Details", "Solver statistics", "Problem",
-                               "Provenance", "Files"]
+    assert _sections(page) == ["Result", "Validation verdict", "Reproduction record", "Figures", "Details",
+                               "Solver statistics", "Problem", "Provenance", "Files"]
     doc = json.loads((run_dir / "result.json").read_text())
     for check in doc["validation"]["checks"]:  # every check of the verdict is on the page
         assert f"<th>{check['name']}</th>" in page

@@ -35,6 +35,8 @@ def site(tmp_path_factory) -> Path:
     (problems / "fig54_small.toml").write_text(
         re.sub(r"center_distance = \{[^}]*\}", "center_distance = { start = 25.0, stop = 30.0, num = 2 }", text))
     assert main(["report", "--reproductions", "--quiet", "--problems", str(problems), "--out", str(base / "repro")]) == EXIT_OK
+    assert main(["run", "wake_observability", "--quiet", "--out", str(base / "wake"), "--set",
+                 "decision.y_L={start=-2.0, stop=2.0, num=7}", "--set", "decision.z_L={start=-2.0, stop=2.0, num=7}"]) == EXIT_OK
     return base
 
 
@@ -44,7 +46,8 @@ def browser():
         yield b
 
 
-@pytest.mark.parametrize("start, pages", [("combined/index.html", 3), ("repro/index.html", 2), ("a/index.html", 1)])
+@pytest.mark.parametrize("start, pages", [("combined/index.html", 3), ("repro/index.html", 2), ("a/index.html", 1),
+                                         ("wake/index.html", 1)])
 def test_pages_load_cleanly(site, browser, start, pages):
     checks = check_site(site / start, browser=browser)
     assert len(checks) == pages, [c.path for c in checks]
@@ -73,3 +76,21 @@ def test_the_checker_sees_a_broken_image_a_dead_link_an_absolute_link_and_a_cons
     assert "link target missing: run.json" in text
     assert "link is not relative: https://example.org/x" in text
     assert "console error: boom" in text
+
+
+def test_no_page_shows_a_raw_json_dump_and_the_checker_sees_one(site, browser, tmp_path):
+    """Records are tables on the page (the full record is details.json); a long JSON <pre> is a problem."""
+    import json
+    import shutil
+
+    for start in ("a/index.html", "wake/index.html", "combined/index.html"):
+        html = (site / start).read_text()
+        assert "<pre>{" not in html and "<pre>[" not in html, start
+    assert (site / "wake" / "details.json").is_file() and "href='details.json'" in (site / "wake" / "index.html").read_text()
+    page_dir = tmp_path / "dump"
+    shutil.copytree(site / "a", page_dir)
+    dump = json.dumps(json.loads((page_dir / "result.json").read_text()), indent=2)
+    html = (page_dir / "index.html").read_text().replace("</body>", f"<pre>{dump}</pre></body>")
+    (page_dir / "index.html").write_text(html)
+    (c,) = check_site(page_dir / "index.html", browser=browser)
+    assert any(p.startswith("raw JSON on the page") for p in c.problems), c.problems

@@ -24,7 +24,8 @@ EXPECTED = {
     "fig44_speed_tol": 0.05,
     "fig44_altitude_spread_min": 10.0,
     # Figs 4.5/4.6: speed consensus of the Aerosonde-like vehicles within 1 m/s, climb-rate error
-    # after settling within z2_max/K_λ = 2/1.5 m/s, estimates of W_ref, r_max, μ within 10 %
+    # after settling within z2_max/K_λ = 2/1.5 m/s, estimates of W_ref, r_max, h0, μ within 10 %
+    # (h0 and μ are not: see test_fig46_h0_and_mu_estimates_fail_the_design_verdict)
     "fig45_speed_tol": 1.0,
     # Figs 4.5/4.6 and Theorem 7: sorted phase gaps within 0.1 rad of 2π/n after the 3 h
     "splay_phase_tol": 0.1,
@@ -117,10 +118,57 @@ def test_fig46_estimated_flow(fig46):
 
 
 @pytest.mark.slow
-def test_fig46_splay_spacing_and_full_verdict(fig46):
-    """Fig 4.6 (slow): the splay spacing is reached on the estimated flow (measured 0.025 rad)."""
+def test_fig46_splay_spacing_reached(fig46):
+    """Fig 4.6 (slow): the splay spacing is reached on the estimated flow (measured 0.025 rad),
+    and the record's splay claim holds."""
     assert fig46.extra["final_phase_spacing_error"] <= EXPECTED["splay_phase_tol"]
-    assert fig46.validation.passed
+    checks = {c.name: c for c in fig46.validation.verdict.checks}
+    assert all(checks[k].passed for k in ("speed_consensus", "phase_spacing", "centres", "climb_rate_bound"))
+    splay = [c for c in fig46.validation.reproduction if "splay" in c.claim]
+    assert len(splay) == 1 and splay[0].holds and splay[0].figure == "4.6"
+
+
+@pytest.mark.slow
+def test_fig46_h0_and_mu_estimates_fail_the_design_verdict(fig46):
+    """Fig 4.6 (slow), a finding: the formation is reached, but on an estimate that has not
+    converged to the truth in h0 and μ. The MAP h0 is 7.83 against 12 (34.7 % off) and μ 0.467
+    against 0.6 (22.2 % off), both beyond the file's 10 % (``validation.h0_rtol``, ``mu_rtol``);
+    their 95 % intervals (5.96, 22.0) m and (0.39, 0.93) hold the truth only by being wide. The
+    shipped file's design verdict fails (exit 3) on exactly these two checks, and the record's
+    "estimates converge to the truth" claims for h0 and μ do not hold."""
+    checks = {c.name: c for c in fig46.validation.verdict.checks}
+    assert {c.name for c in fig46.validation.verdict.failed} == {"h0_estimate", "mu_estimate"}
+    assert checks["h0_estimate"].value == pytest.approx(abs(7.8333 - 12.0) / 12.0, abs=1e-3)
+    assert checks["mu_estimate"].value == pytest.approx(abs(0.46667 - 0.6) / 0.6, abs=1e-3)
+    assert checks["h0_estimate"].tolerance == 0.1 and checks["mu_estimate"].tolerance == 0.1
+    assert not fig46.validation.passed
+    held = {c.claim.split()[3]: c.holds for c in fig46.validation.reproduction if "estimate of" in c.claim}
+    assert held == {"W_ref": True, "r_max": True, "h0": False, "mu": False}
+
+
+def _with_estimates(result, **final):
+    """``result`` with the final MAP estimate of each named parameter replaced."""
+    import dataclasses
+
+    tr = result.details
+    est = {k: np.array(v, dtype=float) for k, v in tr.estimates.items()}
+    for k, v in final.items():
+        est[k][-1] = v
+    return dataclasses.replace(result, details=dataclasses.replace(tr, estimates=est))
+
+
+@pytest.mark.slow
+def test_fig46_estimate_checks_pass_on_the_truth_and_fail_on_a_wrong_estimate(fig46):
+    """The h0 and μ checks pass when the final estimate is the truth and fail on a wrong one
+    (h0 = 20 against 12, μ = 0.9 against 0.6: inside the prior and inside the wide credible
+    intervals, which therefore cannot tell them apart)."""
+    from trajopt.problems.shear.validate import validate
+
+    right = validate(_with_estimates(fig46, h0=12.0, mu=0.6))
+    assert right.passed, right.verdict.reasons()
+    wrong = validate(_with_estimates(fig46, h0=20.0, mu=0.9))
+    assert {c.name for c in wrong.verdict.failed} == {"h0_estimate", "mu_estimate"}
+    assert all(c.passed for c in wrong.verdict.checks if c.name.endswith("_credible"))
 
 
 def test_fig45_with_the_reference_gain_in_si_units_fails_its_verdict():

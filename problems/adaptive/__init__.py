@@ -39,4 +39,5 @@ def _figures(result: Any, out_dir: Path) -> list[tuple[str, Path]]:
 
 
 STUDY = Study(name="adaptive_sampling", problem=AdaptiveSampling, validate=_validate, figures=_figures,
-              methods=("mission",), summary="adaptive sampling with a grid Bayes filter in the loop (Table 1)")
+              methods=("mission",), summary="adaptive sampling with a grid Bayes filter in the loop (Table 1)",
+              objective="ξ of the formation chosen at the mission's last iteration, dimensionless (lower is better); a Monte Carlo has none of its own")

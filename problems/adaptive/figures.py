@@ -41,13 +41,18 @@ def _trajectories(plt: Any, res: MissionResult, r_max: float, out: Path) -> Figu
     """Fig 5.8(a): the vehicles' paths and the radius of maximum wind."""
     fig, ax = plt.subplots(figsize=(5, 5), dpi=110)
     for k in range(res.trajectory.shape[1]):
-        ax.plot(res.trajectory[:, k].real, res.trajectory[:, k].imag, lw=0.7)
+        ax.plot(res.trajectory[:, k].real, res.trajectory[:, k].imag, lw=0.7, label="vehicle paths" if k == 0 else None)
+    start = res.trajectory[0]
+    ax.plot(start.real, start.imag, "o", mfc="white", mec="k", ms=5, label="start")
     t = np.linspace(0, 2 * np.pi, 200)
-    ax.plot(r_max * np.cos(t), r_max * np.sin(t), "k--", lw=0.8, label="r_max")
+    ax.plot(r_max * np.cos(t), r_max * np.sin(t), "k--", lw=0.8, label="r_max (radius of maximum wind)")
     ax.set_aspect("equal")
-    ax.legend(fontsize=8)
+    ax.set_xlabel("x (length units)")
+    ax.set_ylabel("y (length units)")
+    ax.legend(fontsize=7, loc="upper right")
     ax.set_title("vehicle trajectories", fontsize=9)
-    return _save(plt, fig, out / "trajectories.png", "vehicle trajectories")
+    return _save(plt, fig, out / "trajectories.png", "paths of the vehicles over the whole mission (open circles: "
+                 "starts) and the true radius of maximum wind")
 
 
 def _chi_per_iteration(plt: Any, res: MissionResult, centre_distances: np.ndarray, r_max: float, out: Path) -> Figure:
@@ -65,24 +70,29 @@ def _chi_per_iteration(plt: Any, res: MissionResult, centre_distances: np.ndarra
         ax.plot(k, res.chi[:, 1] / r_max, "C1-s", ms=4, label="radius*/r_max")
     ax.axhline(1.0, color="k", ls="--", lw=0.8)
     ax.set_xlabel("iteration")
-    ax.set_ylabel("χ* / r_max")
+    ax.set_ylabel("χ* / r_max (dimensionless)")
     ax.legend(fontsize=8)
-    return _save(plt, fig, out / "chi_per_iteration.png", "optimal formation per iteration")
+    return _save(plt, fig, out / "chi_per_iteration.png", "optimal formation χ* per iteration, relative to the true "
+                 "r_max, over log10 ξ of the candidates scored at that iteration")
 
 
 def _marginals(plt: Any, res: MissionResult, truth: np.ndarray, out: Path) -> Figure:
     """Fig 5.8(c)–(e): posterior marginals against time, the truth and the MAP estimate."""
     hist = res.history
     fig, axes = plt.subplots(3, 1, figsize=(6, 7), dpi=110, sharex=True)
+    units = {"r_max": "length units", "v_max": "speed units", "mu": "dimensionless"}
     for ax, name, value in zip(axes, PARAMS, truth):
-        ax.pcolormesh(hist["time"].values, hist[name].values, np.asarray(hist[f"marginal_{name}"].values).T,
-                      shading="nearest", cmap="magma")
-        ax.axhline(value, color="w", lw=1)
-        ax.plot(hist["time"].values, hist[f"map_{name}"].values, "m--", lw=0.8)
-        ax.set_ylabel(name)
-    axes[-1].set_xlabel("time")
+        mesh = ax.pcolormesh(hist["time"].values, hist[name].values, np.asarray(hist[f"marginal_{name}"].values).T,
+                             shading="nearest", cmap="magma")
+        fig.colorbar(mesh, ax=ax, label="posterior mass")
+        ax.axhline(value, color="w", lw=1, label="truth")
+        ax.plot(hist["time"].values, hist[f"map_{name}"].values, "m--", lw=0.8, label="MAP estimate")
+        ax.set_ylabel(f"{name} ({units.get(name, 'model units')})")
+    axes[0].legend(fontsize=7, loc="upper right")
+    axes[-1].set_xlabel("time (time units)")
     fig.suptitle("posterior marginals (white: truth, magenta dashed: MAP estimate)", fontsize=9)
-    return _save(plt, fig, out / "marginals.png", "posterior marginals against time")
+    return _save(plt, fig, out / "marginals.png", "posterior marginal of each flow parameter against time, with "
+                 "the truth (white) and the MAP estimate (magenta dashed)")
 
 
 def _mission_figures(result: Any, out: Path) -> list[Figure]:
@@ -105,13 +115,15 @@ def _montecarlo_chi(plt: Any, stats: dict, out: Path) -> Figure:
     for ax, key, label in zip(axes, ("center_distance_over_r_max", "radius_over_r_max"), ("|c0|*/r_max", "radius*/r_max")):
         m = np.array([i[key]["mean"] for i in its])
         s = np.array([i[key]["std"] for i in its])
-        ax.fill_between(k, m - s, m + s, color="0.8")
-        ax.plot(k, m, "C0-o", ms=4)
+        ax.fill_between(k, m - s, m + s, color="0.8", label="± one standard deviation")
+        ax.plot(k, m, "C0-o", ms=4, label="mean over missions")
         ax.axhline(1.0, color="k", ls="--", lw=0.8)
         ax.set_xlabel("iteration")
-        ax.set_ylabel(label)
+        ax.set_ylabel(f"{label} (dimensionless)")
+        ax.legend(fontsize=7)
     fig.suptitle(f"{stats['missions']} missions: mean ± one standard deviation", fontsize=9)
-    return _save(plt, fig, out / "montecarlo_chi.png", "mean optimal formation per iteration")
+    return _save(plt, fig, out / "montecarlo_chi.png", "mean and spread over the missions of the optimal "
+                 "circle-centre distance and radius per iteration, relative to the true r_max")
 
 
 def _montecarlo_histogram(plt: Any, stats: dict, out: Path) -> Figure:
@@ -120,11 +132,12 @@ def _montecarlo_histogram(plt: Any, stats: dict, out: Path) -> Figure:
     fig, ax = plt.subplots(figsize=(5, 4), dpi=110)
     mesh = ax.pcolormesh(h["center_distance_over_r_max_edges"], h["radius_over_r_max_edges"],
                          np.asarray(h["counts"]).T, cmap="Blues")
-    fig.colorbar(mesh, ax=ax, label="iterations")
-    ax.set_xlabel("|c0|*/r_max")
-    ax.set_ylabel("radius*/r_max")
+    fig.colorbar(mesh, ax=ax, label="number of iterations")
+    ax.set_xlabel("|c0|*/r_max (dimensionless)")
+    ax.set_ylabel("radius*/r_max (dimensionless)")
     ax.set_title("histogram of χ* over all iterations and missions", fontsize=9)
-    return _save(plt, fig, out / "montecarlo_histogram.png", "histogram of optimal formations")
+    return _save(plt, fig, out / "montecarlo_histogram.png", "how often each optimal formation was chosen, "
+                 "counted over all iterations of all missions")
 
 
 def _montecarlo_figures(result: Any, out: Path) -> list[Figure]:

@@ -33,15 +33,27 @@ A Monte Carlo is held to what the reference reports and the shipped files reprod
   estimate ends on the truth, with either score);
 * ``infeasible_under_truth_fraction`` — with the feasibility constraint (strong flow, Fig 5.13):
   fewer than 5 % of all iterations infeasible under the true flow;
-* with a steady score (Figs 5.9, 5.11): ``mean_center_distance_near_r_max`` — the mean final
-  ``|c0|*/r_max`` within ``CENTER_BAND = 0.25`` of 1 (the reference's "|c0| → r_max"; the
+Where the missions settle is the reference's claim, not the design's: with a steady score
+(Figs 5.9, 5.11) the reproduction record (:class:`trajopt.verdict.Claim`) holds, apart from the
+verdict:
+
+* "|c0| → r_max" — the mean final ``|c0|*/r_max`` within ``CENTER_BAND = 0.25`` of 1 (the
   optimum's basin in Fig 5.4 runs from ``r_max − radius``, below which ξ = ∞, to about
-  ``1.33 r_max``, beyond which ξ grows; the shipped file settles at 0.93); ``spread_shrinks`` —
-  the standard deviation of ``|c0|*/r_max`` over missions at the last iteration at most the one
-  at the first; and, when the radius is free and every candidate may be chosen (Fig 5.11's
-  moderate flow), ``radius_below_r_max`` — the mean final ``radius*/r_max`` at most 1 (biased
-  below ``r_max``; the shipped code settles near 0.27, so the reference's "radius → r_max" is
-  not claimed). Under the feasibility constraint the radius grows instead (Fig 5.13).
+  ``1.33 r_max``, beyond which ξ grows; the shipped file settles at 0.93);
+* "spread shrinks with iteration" — the standard deviation of ``|c0|*/r_max`` over missions at
+  the last iteration at most the one at the first;
+* when the radius is free and every candidate may be chosen (Fig 5.11's moderate flow),
+  "radius → r_max, biased below r_max" — the mean final ``radius*/r_max`` in
+  ``[1 − CENTER_BAND, 1)``: near ``r_max`` by the same band as the centre, and below it. (The
+  bound was "at most 1", which the candidates' radii, 0.07–1.33 r_max, meet over three
+  quarters of their range and a radius stuck at the smallest candidate meets too.) The shipped
+  code settles at 0.27: the claim does not hold, as docs/studies/adaptive_sampling.md reports.
+  Under the feasibility constraint the radius grows instead (Fig 5.13).
+
+A single mission's record: Fig 5.8, the posterior concentrates on the truth
+(``estimate_error_cells``) and, with a steady score, ``χ*`` settles (``chi_settled``); Figs
+5.12–5.13 (feasibility constraint), fewer than 5 % of the iterations infeasible under the true
+flow.
 """
 
 from __future__ import annotations
@@ -53,9 +65,9 @@ import numpy as np
 from trajopt.problems.adaptive.summary import (estimate_error_cells, iteration_table, montecarlo_statistics,
                                        normalised_formations, settling_iteration)
 from trajopt.adaptive.mission import PARAMS, Mission, MissionResult, score_candidates
-from trajopt.verdict import Check, Validation, Verdict, at_least, at_most, relative_difference
+from trajopt.verdict import Check, Claim, Validation, Verdict, at_least, at_most, claim_from, relative_difference
 
-__all__ = ["validate", "ESTIMATE_CELLS", "OBJECTIVE_TOLERANCE", "SAME_ENGINE_TOLERANCE", "INFEASIBLE_FRACTION", "SETTLE_BAND",
+__all__ = ["validate", "radius_claim", "ESTIMATE_CELLS", "OBJECTIVE_TOLERANCE", "SAME_ENGINE_TOLERANCE", "INFEASIBLE_FRACTION", "SETTLE_BAND",
            "MONTECARLO_ESTIMATE_FRACTION", "CENTER_BAND", "settle_by"]
 
 ESTIMATE_CELLS = 2.0
@@ -125,12 +137,27 @@ def _validate_mission(result) -> Validation:
                "estimate_error_cells": errors, "objective_recomputed": recomputed,
                "objective_engine": engine, "objective_relative_difference": rel,
                "infeasible_under_truth_after_first": infeasible}
+    if mission.candidates.feasible_only:
+        claims = [claim_from("5.13", "< 5 % of iterations infeasible under the true flow (after the first)", checks[2])]
+    else:
+        claims = [claim_from("5.8", "the posterior concentrates on the truth (final MAP error, grid cells)", estimate)]
     if _steady(mission):
         settled, summary["settled_from_iteration"] = _settling_check(mission, res.chi)
         checks.append(settled)
+        if not mission.candidates.feasible_only:
+            claims.append(claim_from("5.8", "χ* settles after about four iterations (iteration from which χ*/r_max "
+                                     f"stays within ±{SETTLE_BAND:g} of its final value)", settled))
     else:
         summary["settled_from_iteration"] = _settling_check(mission, res.chi)[1]
-    return Validation(Verdict(tuple(checks)), summary)
+    return Validation(Verdict(tuple(checks)), summary, reproduction=tuple(claims))
+
+
+def radius_claim(mean_radius_over_r_max: float) -> Claim:
+    """Fig 5.11's "radius → r_max, biased below r_max": the mean final ``radius*/r_max`` in
+    ``[1 − CENTER_BAND, 1)`` (module notes)."""
+    a = float(mean_radius_over_r_max)
+    return Claim("5.11", "radius → r_max, biased below r_max (mean radius*/r_max at the last iteration)",
+                 bool(1.0 - CENTER_BAND <= a < 1.0), a, f"in [{1.0 - CENTER_BAND:g}, 1)")
 
 
 def _validate_montecarlo(result) -> Validation:
@@ -143,16 +170,21 @@ def _validate_montecarlo(result) -> Validation:
     if mission.candidates.feasible_only:
         checks.append(at_most("infeasible_under_truth_fraction", stats["infeasible_under_truth_fraction"],
                               INFEASIBLE_FRACTION, "iterations infeasible under the true flow (Fig 5.13: < 5 %)"))
+    claims: list[Claim] = []
+    if mission.candidates.feasible_only:
+        claims.append(claim_from("5.13", "< 5 % of iterations infeasible under the true flow", checks[-1]))
     if _steady(mission):
         d, a = its[-1]["center_distance_over_r_max"], its[-1]["radius_over_r_max"]
-        checks.append(at_most("mean_center_distance_near_r_max", abs(d["mean"] - 1.0), CENTER_BAND,
-                              "|mean |c0|*/r_max − 1| at the last iteration (Figs 5.9, 5.11: |c0| → r_max)"))
-        checks.append(at_most("spread_shrinks", d["std"], its[0]["center_distance_over_r_max"]["std"],
-                              "std of |c0|*/r_max over missions, last iteration against the first (Fig 5.9)"))
+        figure = "5.11" if mission.candidates.radii.size > 1 else "5.9"
+        near = abs(d["mean"] - 1.0)
+        claims.append(Claim(figure, "mean optimal |c0| → r_max (|mean |c0|*/r_max − 1| at the last iteration)",
+                            near <= CENTER_BAND, near, CENTER_BAND))
+        first = its[0]["center_distance_over_r_max"]["std"]
+        claims.append(Claim(figure, "the spread of |c0|*/r_max over missions shrinks with iteration (std at the last "
+                            "iteration, at most the first's)", d["std"] <= first, d["std"], first))
         if mission.candidates.radii.size > 1 and not mission.candidates.feasible_only:
-            checks.append(at_most("radius_below_r_max", a["mean"], 1.0,
-                                  "mean radius*/r_max at the last iteration (Fig 5.11: biased below r_max)"))
-    return Validation(Verdict(tuple(checks)), stats)
+            claims.append(radius_claim(a["mean"]))
+    return Validation(Verdict(tuple(checks)), stats, reproduction=tuple(claims))
 
 
 def validate(result) -> Validation:

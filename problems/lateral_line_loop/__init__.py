@@ -43,4 +43,5 @@ def _figures(result: Any, out_dir: Path) -> list[tuple[str, Path]]:
 
 STUDY = Study(name="lateral_line_closed_loop", problem=LateralLineLoop, validate=_validate, figures=_figures,
               methods=("simulate", "grid"),
-              summary="rheotaxis and station-holding closed through the lateral line's grid Bayes filter; one vortex's observability map (Figs 7.9-7.11)")
+              summary="rheotaxis and station-holding closed through the lateral line's grid Bayes filter; one vortex's observability map (Figs 7.9-7.11)",
+              objective="the nominal run's steady-state error of the controlled coordinate (deg or cm); for the calibration, the worst relative gain error; for the map, ξ of the best vortex position (lower is better)")

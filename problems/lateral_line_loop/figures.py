@@ -6,6 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
+from trajopt.plotting.figures import axis_label
+
 __all__ = ["figures"]
 
 
@@ -32,26 +34,27 @@ def figures(result, out_dir: Path) -> list[tuple[str, Path]]:
     truth = {p.q_axis: tr.q, p.aux_axis: np.full(tr.t.size, p.truth_values()[p.aux_axis])}
     for ax, name in zip(axes, (p.q_axis, p.aux_axis)):
         vals = grid.axes[grid.axis_index(name)]
-        ax.pcolormesh(tr.t, vals, tr.marginals[name].T, shading="auto", cmap="viridis")
+        mesh = ax.pcolormesh(tr.t, vals, tr.marginals[name].T, shading="auto", cmap="viridis")
+        fig.colorbar(mesh, ax=ax, label="posterior mass")
         ax.plot(tr.t, truth[name], "w-", lw=1.5, label="truth")
         ax.plot(tr.t, tr.estimate[name], "m--", lw=1.0, label="estimate (mode)")
         if name == p.q_axis:
             ax.axhline(p.loop.target, color="w", ls=":", lw=1.0, label="set point")
         ax.set_xlabel("t (s)")
-        ax.set_ylabel(name)
+        ax.set_ylabel(axis_label(name))
         ax.legend(loc="upper right", fontsize=7)
     path = out_dir / "marginals.png"
     fig.savefig(path, dpi=110)
     plt.close(fig)
     out.append((f"{p.scenario}: marginal posteriors of the nominal run over time, truth (white) and mode (magenta)", path))
     fig, ax = plt.subplots(figsize=(6, 4), constrained_layout=True)
-    for t in result.validation.traces["all"]:
-        ax.plot(t.t, t.q - p.loop.target, lw=0.7)
+    for k, t in enumerate(result.validation.traces["all"]):
+        ax.plot(t.t, t.q - p.loop.target, lw=0.7, label="each run (nominal and seeded)" if k == 0 else None)
     zeta = max(result.validation.summary["zeta"])
     ax.axhline(zeta, color="k", ls="--", lw=0.8, label=f"worst ζ = {zeta:.2g}")
     ax.axhline(-zeta, color="k", ls="--", lw=0.8)
     ax.set_xlabel("t (s)")
-    ax.set_ylabel(f"{p.q_axis} − target")
+    ax.set_ylabel(f"{axis_label(p.q_axis)} − target")
     ax.legend(fontsize=7)
     path = out_dir / "runs.png"
     fig.savefig(path, dpi=110)
@@ -79,7 +82,9 @@ def _map_figure(result, out_dir: Path, plt) -> list[tuple[str, Path]]:
     for a, b in zip(base, tips):
         ax.plot([a.real, b.real], [a.imag, b.imag], "w-", lw=1.5)
     pp = line.pressure_positions()
-    ax.plot(pp.real, pp.imag, "o", color="r", ms=4)
+    ax.plot(pp.real, pp.imag, "o", color="r", ms=4, label="pressure sensors")
+    ax.plot([], [], "w-", lw=1.5, label="flow sensors")
+    ax.legend(fontsize=7, loc="upper right", facecolor="0.6")
     ax.set_aspect("equal")
     ax.set_xlabel("x (cm)")
     ax.set_ylabel("y (cm)")
@@ -92,18 +97,20 @@ def _map_figure(result, out_dir: Path, plt) -> list[tuple[str, Path]]:
 def _calibration_figure(result, out_dir: Path, plt) -> list[tuple[str, Path]]:
     """§7.5.4: the held angles under (7.35) and the fitted against the true coefficients."""
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True)
-    for tr in result.validation.traces["all"]:
-        ax.plot(tr["t"], tr["alpha_deg"], lw=0.7)
-    for a in result.extra["zero_difference_angles_deg"]:
-        ax.axhline(a, color="k", ls="--", lw=0.8)
+    for k, tr in enumerate(result.validation.traces["all"]):
+        ax.plot(tr["t"], tr["alpha_deg"], lw=0.7, label="each speed and sensor pair" if k == 0 else None)
+    for k, a in enumerate(result.extra["zero_difference_angles_deg"]):
+        ax.axhline(a, color="k", ls="--", lw=0.8, label="analytic zero-difference angle" if k == 0 else None)
     ax.set_xlabel("t (s)")
-    ax.set_ylabel("α (degrees)")
+    ax.set_ylabel("angle of attack α (deg)")
+    ax.legend(fontsize=7)
     co = result.validation.summary["coefficients"]
     at = [f["a_true"] for f in co]
-    bx.plot(at, [f["a_fit"] for f in co], "o")
-    bx.plot([min(at), max(at)], [min(at), max(at)], "k-", lw=0.8)
-    bx.set_xlabel("true a_k")
-    bx.set_ylabel("fitted a_k (7.34)")
+    bx.plot(at, [f["a_fit"] for f in co], "o", label="fitted (7.34)")
+    bx.plot([min(at), max(at)], [min(at), max(at)], "k-", lw=0.8, label="fitted = true")
+    bx.set_xlabel("true gain a_k (sensor units)")
+    bx.set_ylabel("fitted gain a_k (sensor units)")
+    bx.legend(fontsize=7)
     path = out_dir / "calibration.png"
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -148,13 +155,14 @@ def _low_re_figures(result, out_dir: Path, plt) -> list[tuple[str, Path]]:
     a.plot(L.t, L.estimate["y_obs"], "m--", label="ŷ_obs")
     b.axhline(p.truth.d, color="k", label="d (truth)")
     b.plot(L.t, L.estimate["d"], "m--", label="d̂")
-    for t in result.validation.traces["all"]:
-        c.plot(t.loop.t, t.loop.q, lw=0.7)
+    for k, t in enumerate(result.validation.traces["all"]):
+        c.plot(t.loop.t, t.loop.q, lw=0.7, label="each run" if k == 0 else None)
     for ax_, yl in ((a, "y_obs (cm)"), (b, "d (cm)"), (c, "y_obs of every run (cm)")):
         ax_.set_xlabel("t (s)")
         ax_.set_ylabel(yl)
     a.legend(fontsize=7)
     b.legend(fontsize=7)
+    c.legend(fontsize=7)
     path = out_dir / "low_re_estimates.png"
     fig.savefig(path, dpi=110)
     plt.close(fig)

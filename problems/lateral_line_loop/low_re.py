@@ -22,8 +22,15 @@ wider is a property of the truth alone: :func:`deflected_width` holds the true s
 with the foil on station and measures twice the mean ``|y_v − y_obs|`` of its vortices while they
 pass the array's streamwise span. ``diameter_estimate`` asks every run's median ``d̂`` (after the
 transient) to lie in ``[d − estimate_tol, w + estimate_tol]``, between the true diameter and that
-deflected width, ``estimate_tol`` either side; the diameter bias — the mean over runs of
-``median d̂ − d`` — is reported, and ``diameter_over_estimate`` checks its sign.
+deflected width, ``estimate_tol`` either side. The text's "slightly over-estimated" is the
+reference's claim, not the design's, and sits in the reproduction record
+(:class:`trajopt.verdict.Claim`, :func:`over_estimate_claim`): the diameter bias — the mean over
+runs of ``median d̂ − d`` — in ``[bias_min, w − d]``, at least the file's ``validation.bias_min``
+(an over-estimate told from none) and at most the deflected street's excess width (slight:
+what the model error explains). It was ``diameter_over_estimate``, a check of the verdict that
+the bias is at least 0, which neither a filter without bias nor one biased far beyond the
+street's width failed. Measured on the shipped file: +2.45 cm in [0.5, 3.57] cm; it holds. The
+record also holds "station-holding achieved" (``steady_state_error``).
 
 The filter's particles renew from the prior at ``particles.renewal_rate`` per second (default :data:`RENEWAL_RATE`)
 (:class:`~trajopt.lateral_line.single_vortex.RenewingModel`); without it a filter that has
@@ -44,9 +51,9 @@ from trajopt.lateral_line import LateralLine
 from trajopt.lateral_line.station_holding import bound_ratio
 from trajopt.lateral_line.single_vortex import (RENEWAL_RATE, PARTICLE_NAMES, LineGeometry, ObstaclePrior, RenewingModel,
                                                 SingleVortexModel)
-from trajopt.verdict import Validation, Verdict, at_least, at_most
+from trajopt.verdict import Claim, Validation, Verdict, at_least, at_most, claim_from
 
-__all__ = ["fly_low_re", "fly_one_low_re", "validate_low_re", "low_re_parts", "deflected_width", "RENEWAL_RATE"]
+__all__ = ["fly_low_re", "fly_one_low_re", "validate_low_re", "over_estimate_claim", "low_re_parts", "deflected_width", "RENEWAL_RATE"]
 
 #: Renewals of a particle's obstacle hypothesis per second (module notes): about one per two
 #: shedding periods of one edge (ω = 0.75 Hz), so a wrong settled hypothesis is re-examined every
@@ -198,11 +205,31 @@ def validate_low_re(result) -> Validation:
         at_most("diameter_estimate", d_out, 0.0,
                 f"cm outside [d − tol, w + tol] = [{lo:.3g}, {hi:.3g}] of the worst run's median d̂ (true d = {p.truth.d} cm, "
                 f"deflected street width at the array w = {width:.3g} cm, tol = {val.estimate_tol} cm)"),
-        at_least("diameter_over_estimate", bias, 0.0, f"mean bias median d̂ − d over the runs, cm ({bias:+.3g}; the text: "
-                 "a slight over-estimate)"),
         at_least("seeded_runs", len(traces) - 1, 20, "seeded initial conditions besides the nominal run"),
     ]
+    claims = (claim_from("7.12", "station-holding achieved (worst run's mean |y_obs| after the transient, cm)", checks[2]),
+              over_estimate_claim(bias, p.truth.d, width, val.bias_min))
     summary = {"runs": len(traces), "zeta": zetas, "bound_ratio": ratios, "steady_state_error": steady,
                "diameter_error": d_err, "diameter_bias": bias, "deflected_width": width, "worst_steady_state_error": max(steady),
                "worst_zeta": max(zetas), "error_p90": p90, "settling_time": [r["settling_time"] for r in result.details["runs"]]}
-    return Validation(Verdict(tuple(checks)), summary=summary, traces={"nominal": traces[0], "all": traces})
+    return Validation(Verdict(tuple(checks)), summary=summary, traces={"nominal": traces[0], "all": traces},
+                      reproduction=claims)
+
+
+def over_estimate_claim(bias: float, d: float, width: float, bias_min: float) -> Claim:
+    """Fig 7.12's "diameter slightly over-estimated": the mean bias in ``[bias_min, width − d]``.
+
+    Parameters
+    ----------
+    bias : float
+        Mean over the runs of ``median d̂ − d``, cm.
+    d : float
+        The true diameter, cm.
+    width : float
+        The deflected street's width at the array on station (:func:`deflected_width`), cm.
+    bias_min : float
+        The file's ``validation.bias_min``, cm.
+    """
+    hi = float(width) - float(d)
+    return Claim("7.12", "the diameter is slightly over-estimated (mean median d̂ − d over the runs, cm)",
+                 bool(bias_min <= bias <= hi), float(bias), f"in [{bias_min:g}, {hi:.3g}] (w − d)")

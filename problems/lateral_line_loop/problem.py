@@ -251,9 +251,10 @@ class LoopValidation:
     estimate_tol: float = 0.05  # [m/s or cm] largest accepted median error of the auxiliary estimate (Û or d̂), besides the model-error bias
     estimate_sigmas: float = 0.0  # [-] estimate_tol grows by this many of the filter's posterior std of the auxiliary axis
     zeta_max: float = 12.0  # [deg or cm] largest accepted filter error ζ = max |q̂ − q| over the steady state
+    bias_min: float = 0.5  # [cm] smallest mean diameter bias (median d̂ − d over the runs) that counts as the text's over-estimate (station_holding_low_re)
 
     def __post_init__(self) -> None:
-        for name in ("transient", "steady_tol", "estimate_tol", "zeta_max"):
+        for name in ("transient", "steady_tol", "estimate_tol", "zeta_max", "bias_min"):
             _positive(name, getattr(self, name))
         if not (np.isfinite(self.estimate_sigmas) and self.estimate_sigmas >= 0):
             raise ProblemValueError("estimate_sigmas", f"must be >= 0, got {self.estimate_sigmas}")

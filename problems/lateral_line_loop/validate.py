@@ -27,7 +27,7 @@ import numpy as np
 from trajopt.problems.lateral_line_loop.scenarios import setup
 from trajopt.problems.lateral_line_loop.validate_map import validate_map
 from trajopt.lateral_line.station_holding import bound_ratio
-from trajopt.verdict import Validation, Verdict, at_least, at_most
+from trajopt.verdict import Validation, Verdict, at_least, at_most, claim_from
 
 __all__ = ["validate", "model_error_diameter"]
 
@@ -100,4 +100,10 @@ def validate(result) -> Validation:
                "settling_time": [r["settling_time"] for r in result.details["runs"]]}
     if d_star is not None:
         summary["model_error_diameter"] = d_star
-    return Validation(Verdict(tuple(checks)), summary=summary, traces={"nominal": traces[0], "all": traces})
+    if p.scenario == "rheotaxis":
+        claims = (claim_from("7.9", "α → 0 within the bound ζ/K_α (worst |e_k| over the bound)", checks[0]),)
+    else:
+        claims = (claim_from("7.10", "y_obs → 0 (worst run's mean |y_obs| after the transient, cm)", checks[2]),
+                  claim_from("7.10", "d estimated accurately (worst |median d̂ − d|, cm)", checks[4]))
+    return Validation(Verdict(tuple(checks)), summary=summary, traces={"nominal": traces[0], "all": traces},
+                      reproduction=claims)

@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from trajopt.lateral_line.vortex_observability import vortex_observability
-from trajopt.verdict import Validation, Verdict, at_least, at_most
+from trajopt.verdict import Validation, Verdict, at_least, at_most, claim_from
 
 __all__ = ["validate_map", "ring_profile", "SECTORS"]
 
@@ -75,4 +75,7 @@ def validate_map(result) -> Validation:
     summary = {"growth": growth, "rear_minus_flanks": rear, "front_minus_nose": front,
                "rings": {str(c): {"polar_deg": a.tolist(), "log10_xi": l.tolist()} for c, (a, l) in profiles.items()},
                "final_state": None, "min_xi_position": result.x}
-    return Validation(Verdict(tuple(checks)), summary=summary, traces={"profiles": profiles})
+    claims = (claim_from("7.11", f"ξ grows away from the foil (median ξ at {v.far_ring} cm over {near} cm)", checks[1]),
+              claim_from("7.11", "higher-ξ lobes toward the rear shoulders (decades over the flanks)", checks[2]),
+              claim_from("7.11", "higher-ξ lobes toward the front shoulders (decades over the nose)", checks[3]))
+    return Validation(Verdict(tuple(checks)), summary=summary, traces={"profiles": profiles}, reproduction=claims)

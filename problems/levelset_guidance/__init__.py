@@ -43,4 +43,5 @@ def _figures(result: Any, out_dir: Path) -> list[tuple[str, Path]]:
 STUDY = Study(name="levelset_guidance", problem=LevelSetGuidance, validate=_validate, figures=_figures,
               methods=("levelset",),
               summary="level-set cost-to-go guidance on the wake's xi with the grid filter in the loop, and its "
-                      "seeded comparison with receding-horizon guidance (Figs 6.3(c), 6.4(d-f), 6.5(d-f))")
+                      "seeded comparison with receding-horizon guidance (Figs 6.3(c), 6.4(d-f), 6.5(d-f))",
+              objective="the cost-to-go J at the start (cost-to-go runs), the control effort of the closed loop (closed loops), or the median ratio of receding-horizon to level-set convergence time (comparisons, higher favours the level set); J and the effort are dimensionless (lower is better)")

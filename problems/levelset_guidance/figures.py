@@ -40,7 +40,8 @@ def _cost_to_go(plt, trace, out: Path) -> list[tuple[str, Path]]:
     file = out / "fig6_3c_cost_to_go.png"
     fig.savefig(file)
     plt.close(fig)
-    return [("Fig 6.3(c): contours of the cost-to-go over log xi and the path descending it", file)]
+    return [("Fig 6.3(c): contours of the cost-to-go J (white) over log10 ξ of the wake, and the path that "
+             "descends its gradient from the start (open circle) to the target (star)", file)]
 
 
 def _closed_loop(plt, trace, out: Path) -> list[tuple[str, Path]]:
@@ -60,7 +61,9 @@ def _closed_loop(plt, trace, out: Path) -> list[tuple[str, Path]]:
     file = out / "closed_loop_levelset.png"
     fig.savefig(file)
     plt.close(fig)
-    return [("Figs 6.4/6.5(d-f): level-set trajectory over log xi and the posterior marginals against time", file)]
+    return [("Figs 6.4/6.5(d–f): (d) the leader's true and estimated path under level-set guidance over log10 ξ "
+             "and the contours of J; (e)–(f) and Γ_L: the posterior marginals against time, with the truth (white) "
+             "and the MAP estimate (cyan dashed)", file)]
 
 
 def _fmt(v) -> str:
@@ -96,14 +99,16 @@ def _comparison(plt, trace, result, out: Path) -> list[tuple[str, Path]]:
         shown = [min(v, cap) if math.isfinite(v) else cap for v in t]
         axes[0].bar(np.arange(len(seeds)) + shift, shown, width=0.3, color=colour, label=law)
         for r in (by[(s, law)] for s in seeds):
-            axes[1].plot(r["truth"][:, 0], r["truth"][:, 1], color=colour, lw=0.7, alpha=0.6)
+            axes[1].plot(r["truth"][:, 0], r["truth"][:, 1], color=colour, lw=0.7, alpha=0.6,
+                         label=law.replace("_", " ") if r["seed"] == seeds[0] else None)
     axes[0].set_xticks(np.arange(len(seeds)), [str(s) for s in seeds], fontsize=6)
-    axes[0].set_xlabel("seed")
+    axes[0].set_xlabel("seed of the paired runs")
     axes[0].set_ylabel(f"filter convergence time (s; {cap:g} = never)")
     axes[0].legend(fontsize=8)
     axes[0].set_title("filter convergence time per seed", fontsize=10)
     _map(axes[1], trace, fig, contours=False)
     axes[1].set_title("true paths (blue: level set, red: receding horizon)", fontsize=10)
+    axes[1].legend(fontsize=7, loc="upper right")
     fig.tight_layout()
     fig_file = out / "comparison.png"
     fig.savefig(fig_file)

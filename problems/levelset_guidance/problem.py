@@ -144,9 +144,10 @@ class LevelSetValidation:
     estimate_cells: float = 2.0  # [cells] the final estimate must be within this many filter cells of the truth
     convergence_cells: float = 1.0  # [cells] the filter counts as converged when within this many cells of the truth
     reach_fraction: float = 1.0  # [-] fraction of comparison seeds that must reach the slot with the estimate
+    convergence_time_max: float = 10.0  # [s] a closed loop's filter must have converged (within convergence_cells to the end) by this time
 
     def __post_init__(self) -> None:
-        for name in ("slot_tolerance", "estimate_cells", "convergence_cells"):
+        for name in ("slot_tolerance", "estimate_cells", "convergence_cells", "convergence_time_max"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ProblemValueError(name, f"must be a finite number > 0, got {v}")

@@ -23,15 +23,24 @@ A closed loop (Figs 6.4(d–f), 6.5(d–f)), as the receding-horizon study's:
   the issue's number) of the slot;
 * ``estimate_at_truth`` — the reported final estimate within ``estimate_cells`` filter cells of
   the re-flown truth in y_L and z_L; ``estimate_recorded`` — it is the filter's last MAP;
-* ``within_bounds`` — every ``|u| <= u_max`` (the law saturates the norm), ``finite``.
+* ``within_bounds`` — every ``|u| <= u_max`` (the law saturates the norm), ``finite``;
+* ``filter_converged`` — the filter's convergence time (the first sensor instant from which the
+  estimate stays within ``convergence_cells`` of the truth in y_L and z_L to the end; inf when
+  it never does) at most the file's ``convergence_time_max`` (10 s of T = 15 s). The final
+  estimate alone (``estimate_at_truth``, two cells at the last instant) passes a filter that
+  wanders in and out of the truth's cell. Measured: Fig 6.5(d–f) converges at 2.6 s; Fig
+  6.4(d–f) never stays within one cell (inf, final error 1.13 cells), so that file's design
+  verdict fails (docs/studies/levelset_guidance.md).
 
 A comparison. The reference's claim — "the wavefront propagation technique produced a trajectory
 causing the recursive Bayesian filter to converge twice as fast as the receding horizon method,
-which was common in most simulations" (§6.5.2) — is reported (``claim_holds``: the median
-paired ratio is at least 2 and the level-set filter is faster on more than half the seeds) but
-is not a check: the reference gives it as an observation over unstated runs, with no
-definition of convergence, no filter tolerance and no count; a first-passage time of a 5 Hz
-MAP estimate is a noisy statistic, so a verdict on it would test the sample, not the method.
+which was common in most simulations" (§6.5.2) — is the reproduction record's
+(:class:`trajopt.verdict.Claim`: it holds when the median paired ratio is at least 2 and the
+level-set filter is faster on more than half the seeds), not a check of the design verdict: the
+reference gives it as an observation over unstated runs, with no definition of convergence, no
+filter tolerance and no count; a first-passage time of a 5 Hz MAP estimate is a noisy
+statistic, so a design verdict on it would test the sample, not the method. (The summary's
+``claim_holds``, shown false beside a verdict that read "passed", now mirrors the record.)
 What the science does support, and is checked, per law over every seed: the run flew to the end
 (``runs_completed``), the slot is reached within ``slot_tolerance`` (targets.md, Fig 6.4: "both
 guidance laws reach r_des with the estimate") on at least ``reach_fraction`` of the seeds
@@ -48,10 +57,10 @@ from typing import Any
 import numpy as np
 from scipy.interpolate import RegularGridInterpolator
 
-from trajopt.verdict import Validation, Verdict, at_least, at_most, holds, relative_difference
+from trajopt.verdict import Claim, Validation, Verdict, at_least, at_most, claim_from, holds, relative_difference
 from trajopt.vehicles.follower import relative_position_rate
 
-__all__ = ["validate", "LevelSetTrace", "CLAIM"]
+__all__ = ["validate", "LevelSetTrace", "CLAIM", "comparison_claim"]
 
 _BOUND_SLACK = 1e-9
 #: §6.5.2, as the comparison reports it
@@ -115,11 +124,16 @@ def _validate_cost_to_go(result) -> Validation:
                 f"(J(r0) - straight) / straight; straight segment's cost {straight:.6g} under the same l"),
         holds("finite", bool(np.all(np.isfinite(path.path)) and np.all(np.isfinite(values))), "no NaN on the path"),
     )
+    descends = bool(checks[1].passed and checks[2].passed)
+    claims = (Claim("6.3", "(c) the fast-marching path between the same points descends ∇J (steps on which J rises, "
+                    "largest rise)", descends, {"J_rises": n_rises, "largest_J_rise": largest},
+                    f"rises <= {path.fallbacks} fallbacks, each <= {checks[2].tolerance:.4g}"),
+              claim_from("6.3", "(c) the path reaches the target (distance of its end, wingspans)", checks[0]))
     summary = {"path_end_miss": miss, "J_start": j0, "path_cost": path_cost, "straight_cost": straight,
                "J_rises": n_rises, "fallbacks": path.fallbacks, "path_length": path.length,
                "straight_length": float(np.linalg.norm(target - start)),
                "max_departure_from_straight_z": float(np.max(np.abs(path.path[:, 1] - start[1])))}
-    return Validation(Verdict(checks), summary, _trace(result))
+    return Validation(Verdict(checks), summary, _trace(result), claims)
 
 
 def _validate_closed_loop(result) -> Validation:
@@ -135,6 +149,7 @@ def _validate_closed_loop(result) -> Validation:
     arrays = [h.truth, h.estimate, h.piece_controls, *h.marginals.values()]
     miss = float(np.linalg.norm(reflown - r_des))
     cells = float(np.max(np.abs(estimate - reflown) / h.spacing[:2]))
+    converged_at = float(outcome.filter_convergence_time(v.convergence_cells))
     checks = (
         at_most("truth_reflown", float(np.linalg.norm(reflown - final)), 1e-9,
                 "distance between the reported final position and the commands re-flown by (6.13) from the start"),
@@ -148,15 +163,26 @@ def _validate_closed_loop(result) -> Validation:
                 "largest |u| / u_max - 1"),
         holds("finite", all(np.all(np.isfinite(a)) for a in arrays),
               "no NaN in the truth, estimates, commands or marginals"),
+        at_most("filter_converged", converged_at, v.convergence_time_max,
+                f"s from which the estimate stays within {v.convergence_cells:g} filter cells of the truth in y_L, z_L "
+                "to the end (inf: never)"),
     )
+    figure = "6.5" if float(np.linalg.norm(r_des)) < 1e-12 else "6.4"  # refuelling at (0, 0), else formation flight
+    claims = [Claim(figure, "the level-set law reaches r_des with the estimate (re-flown slot miss, wingspans; final "
+                    "estimate error, cells)", bool(checks[1].passed and checks[2].passed),
+                    {"slot_miss": miss, "final_estimate_error_cells": cells},
+                    f"miss <= {v.slot_tolerance:g}, estimate <= {v.estimate_cells:g} cells")]
+    if figure == "6.5":
+        claims.append(claim_from("6.5", "the (y_L, z_L) estimate converges, unaffected by slow Γ_L convergence "
+                                 "(filter convergence time, s)", checks[-1]))
     summary = {
         "slot_miss": miss,
         "final_estimate_error_cells": cells,
-        "filter_convergence_time": outcome.filter_convergence_time(v.convergence_cells),
+        "filter_convergence_time": converged_at,
         "convergence_cells": v.convergence_cells,
         "gamma_l_final_error_cells": float(abs(h.estimate[-1, 2] - h.truth[-1, 2]) / h.spacing[2]),
     }
-    return Validation(Verdict(checks), summary, _trace(result))
+    return Validation(Verdict(checks), summary, _trace(result), tuple(claims))
 
 
 def _validate_comparison(result) -> Validation:
@@ -180,13 +206,26 @@ def _validate_comparison(result) -> Validation:
         ]
         summary[f"worst_slot_miss[{law}]"] = float(misses.max())
     q = result.extra["comparison_table"]["paired_ratio"]
-    holds_claim = bool(math.isfinite(q["median_rhc_over_levelset"]) and q["median_rhc_over_levelset"] >= 2.0
-                       and q["fraction_levelset_faster"] > 0.5)
-    summary.update(claim=CLAIM, claim_holds=holds_claim, median_convergence_ratio=q["median_rhc_over_levelset"],
+    claim = comparison_claim(q)
+    # claim and claim_holds mirror the reproduction record for the comparison table's figure
+    summary.update(claim=CLAIM, claim_holds=claim.holds, median_convergence_ratio=q["median_rhc_over_levelset"],
                    fraction_levelset_faster=q["fraction_levelset_faster"], fraction_ratio_at_least_2=q["fraction_at_least_2"],
-                   seeds_both_converged=q["seeds_both_converged"],
-                   claim_checked="no: reported only (module notes of problems/levelset_guidance/validate.py)")
-    return Validation(Verdict(tuple(checks)), summary, _trace(result))
+                   seeds_both_converged=q["seeds_both_converged"])
+    return Validation(Verdict(tuple(checks)), summary, _trace(result), (claim,))
+
+
+def comparison_claim(q: dict) -> Claim:
+    """§6.5.2's claim (:data:`CLAIM`) from the comparison's paired convergence ratios.
+
+    It holds when the median ratio (receding horizon over level set) of the filter convergence
+    times is at least 2 and the level-set filter is faster on more than half of the seeds that
+    converged under both laws (module notes).
+    """
+    median, faster = float(q["median_rhc_over_levelset"]), float(q["fraction_levelset_faster"])
+    ok = bool(math.isfinite(median) and median >= 2.0 and faster > 0.5)
+    return Claim("§6.5.2", CLAIM, ok, {"median_rhc_over_levelset": median, "fraction_levelset_faster": faster,
+                                       "seeds_both_converged": q["seeds_both_converged"]},
+                 "median >= 2 and fraction faster > 0.5")
 
 
 def validate(result) -> Validation:

@@ -42,4 +42,5 @@ def _figures(result: Any, out_dir: Path) -> list[tuple[str, Path]]:
 
 STUDY = Study(name="sensor_placement", problem=SensorPlacement, validate=_validate, figures=_figures,
               methods=("grid", "convex", "greedy", "milp"),
-              summary="where flow and pressure sensors on a foil make the flow most observable (Figs 7.3-7.9)")
+              summary="where flow and pressure sensors on a foil make the flow most observable (Figs 7.3-7.9)",
+              objective="the metric named by objective.metric for the chosen sensor layout (for ξ, the unobservability index: dimensionless, lower is better)")

@@ -85,6 +85,7 @@ def design_figure(result, out: Path) -> Captioned:
         _draw_foil(ax, result.problem, {"flow_sensors_deg": heur}, label="(heuristic, Fig 7.5)", color="C0")
     ax.legend(fontsize=7, loc="lower right")
     ax.set_title("chosen sensor positions", fontsize=9)
+    ax.set_xlabel("x (cm)")
     return _save(fig, out / "design.png", "the design on the foil")
 
 
@@ -101,9 +102,12 @@ def metric_curves_figure(result, out: Path) -> Captioned:
         vals = np.asarray(ds[m].values, dtype=float)
         with np.errstate(divide="ignore", invalid="ignore"):
             y = vals / np.log(10.0) if m == "log_det" else np.log10(np.where(vals > 0, vals, np.nan))
-        ax.plot(ds[dim].values, y, lw=1.2, label={"diag_0": "W(1,1) speed", "diag_1": "W(2,2) angle"}.get(m, m))
+        ax.plot(ds[dim].values, y, lw=1.2, label={"diag_0": "W(1,1) speed", "diag_1": "W(2,2) angle",
+                                                   "unobservability_index": "ξ", "log_det": "log det W",
+                                                   "trace_inverse": "trace of W⁻¹", "trace": "trace W"}.get(m, m))
     ax.axvline(180.0, color="0.5", ls=":", lw=0.8)
-    _label(ax, "polar angle of the sensor (deg)", "log10 metric", "single-sensor metrics (Fig 7.3)", legend=7)
+    _label(ax, "polar angle of the sensor (deg)", "log10 of the metric (Gramian units)", "single-sensor metrics (Fig 7.3)",
+           legend=7)
     return _save(fig, out / "metric_curves.png", "single-sensor metrics against polar angle (Fig 7.3)")
 
 
@@ -180,7 +184,8 @@ def likelihood_figures(result, out: Path) -> Captioned:
         titles = _likelihood_titles(x)
         fig, axes = _plt().subplots(1, len(logs[name]), figsize=(10, 3.4), dpi=110, sharey=True)
         for ax, (key, lp) in zip(np.atleast_1d(axes), logs[name].items()):
-            ax.pcolormesh(a, u, np.exp(lp), shading="nearest", cmap="viridis")
+            mesh = ax.pcolormesh(a, u, np.exp(lp), shading="nearest", cmap="viridis")
+            fig.colorbar(mesh, ax=ax, label="likelihood (normalised)")
             ax.plot(p.operating_point.alpha_deg, p.operating_point.U, "o", mfc="none", mec="w", ms=8)
             ax.set_title(titles[key], fontsize=9)
             ax.set_xlabel("α (deg)")
@@ -214,10 +219,11 @@ def rheotaxis_figure(result, out: Path) -> Captioned:
     fig, ax = _plt().subplots(figsize=(6.4, 3.6), dpi=110)
     ax.plot(tr.t, tr.alpha_deg, label="α")
     ax.plot(tr.t, tr.alpha_hat_deg, "--", label="α̂ (grid filter mode)")
-    ax.axhline(tr.alpha_des_deg, color="0.5", lw=0.8)
+    ax.axhline(tr.alpha_des_deg, color="0.5", lw=0.8, label="set point")
     t_half = tr.t[tr.t.size // 2]
     for sign in (1, -1):
-        ax.hlines(tr.alpha_des_deg + sign * rh["bound_deg"], t_half, tr.t[-1], colors="C3", lw=0.8, linestyles=":")
+        ax.hlines(tr.alpha_des_deg + sign * rh["bound_deg"], t_half, tr.t[-1], colors="C3", lw=0.8, linestyles=":",
+                  label="ultimate bound" if sign == 1 else None)
     _label(ax, "t (s)", "angle of attack (deg)", "rheotaxis with the design's sensors (Fig 7.9); dotted: the ultimate bound",
            legend=8)
     return _save(fig, out / "rheotaxis.png", "closed-loop rheotaxis (Fig 7.9)")
@@ -232,10 +238,12 @@ def rheotaxis_marginals_figure(result, out: Path) -> Captioned:
     fig, axes = _plt().subplots(2, 1, figsize=(6.4, 5.6), dpi=110, sharex=True)
     for ax, marg, axis, truth, est, label in ((axes[0], tr.alpha_marginals, a, tr.alpha_deg, tr.alpha_hat_deg, "α (deg)"),
                                               (axes[1], tr.U_marginals, u, np.full(tr.t.size, tr.U), tr.U_hat, "U (m/s)")):
-        ax.pcolormesh(tr.t, axis, marg.T, shading="nearest", cmap="viridis")
-        ax.plot(tr.t, truth, "w-", lw=1)
-        ax.plot(tr.t, est, "m--", lw=1)
+        mesh = ax.pcolormesh(tr.t, axis, marg.T, shading="nearest", cmap="viridis")
+        fig.colorbar(mesh, ax=ax, label="posterior mass")
+        ax.plot(tr.t, truth, "w-", lw=1, label="truth")
+        ax.plot(tr.t, est, "m--", lw=1, label="estimate")
         ax.set_ylabel(label)
+    axes[0].legend(fontsize=7, loc="upper right")
     axes[1].set_xlabel("t (s)")
     fig.suptitle("marginal posteriors of the grid filter (Fig 7.9c–d); white: truth, magenta: estimate", fontsize=9)
     return _save(fig, out / "rheotaxis_marginals.png", "grid-filter marginals during rheotaxis (Fig 7.9c–d)")
@@ -270,7 +278,7 @@ def closed_loop_figure(result, out: Path) -> Captioned:
         bx.bar(xs + 0.2, np.where(np.isfinite(pr), pr, np.nan), 0.4, color="C1", label="prototype")
         bx.plot(xs - 0.2, tol, "k_", ms=18, mew=2, label="tolerance on the design")
         bx.set_xticks(xs, ["settling (s)", f"steady error ({unit})", f"estimate error ({unit})"], fontsize=8)
-        _label(bx, "", "", f"{scenario}: design against prototype", legend=7)
+        _label(bx, "figure of merit", "value (unit under each bar)", f"{scenario}: design against prototype", legend=7)
     return _save(fig, out / "closed_loop_comparison.png",
                  "the design against the prototype layout in closed loop (rheotaxis, Fig 7.9; station-holding, Fig 7.10)")
 

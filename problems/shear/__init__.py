@@ -35,4 +35,5 @@ def _figures(result: Any, out_dir: Path) -> list[tuple[str, Path]]:
 
 STUDY = Study(name="shear_speed_regulation", problem=ShearStudy, validate=_validate, figures=_figures,
               methods=("simulate", "grid"),
-              summary="speed regulation by altitude in shear flow: feasibility, parallel, splay, estimated (Figs 4.3-4.6)")
+              summary="speed regulation by altitude in shear flow: feasibility, parallel, splay, estimated (Figs 4.3-4.6)",
+              objective="the largest final horizontal-speed error of the closed loop (m/s, lower is better); for a feasibility map, its objective metric")

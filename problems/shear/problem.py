@@ -230,6 +230,8 @@ class ValidationSpec:
     phase_tol: float = 0.1  # [rad] bound on the sorted phase gaps' deviation from 2π/n (splay)
     center_tol: float = 1000.0  # [m] bound on each circle centre's distance from c0 (splay)
     estimate_rtol: float = 0.1  # [-] relative error allowed in the MAP estimates of W_ref and r_max
+    h0_rtol: float = 0.1  # [-] relative error allowed in the MAP estimate of h0 against the truth (with estimation)
+    mu_rtol: float = 0.1  # [-] relative error allowed in the MAP estimate of μ against the truth (with estimation)
     settle_fraction: float = 0.5  # [-] fraction of the run after which the climb-rate bound is checked
 
 

@@ -28,13 +28,23 @@ Closed-loop scenarios (``parallel``, ``splay``) are held to, at the end of the r
   model changes at every filter update, so ``z2^d`` jumps there (measured 3.8 m/s²); the bound
   held (|λ| ≤ 1.10 m/s) but is not guaranteed;
 * ``estimate`` (with estimation) — the MAP estimates of ``W_ref`` and ``r_max`` within
-  ``estimate_rtol`` (10 %) of the truth, and ``<name>_credible`` — each true parameter inside
-  its final 95 % credible interval (Fig 4.6: the marginals converge to the truth). ``h0`` enters
-  (4.4) only through ``ln(z/h0)/ln(h_ref/h0)`` and trades off against ``W_ref``, and ``μ`` only
-  shapes the flow outside ``r_max``, which the 20.1 km circle about 6.7 km barely leaves; with
-  σ = 2 m/s their posteriors stay wide (measured on ``splay_estimated_flow.toml``: h0 in
-  (5.7, 13.8) m, μ in (0.37, 0.78)), so a relative-error check on their MAP would test the
-  grid and the orbit, not the filter.
+  ``estimate_rtol`` (10 %) of the truth; ``h0_estimate`` and ``mu_estimate`` — the MAP ``h0``
+  and ``μ`` within ``h0_rtol`` and ``mu_rtol`` of the truth (the file states them, 10 % each);
+  and ``<name>_credible`` — each true parameter inside its final 95 % credible interval. The
+  credible intervals alone cannot fail a filter that has learnt nothing: an interval as wide as
+  the prior holds the truth. ``h0`` enters (4.4) only through ``ln(z/h0)/ln(h_ref/h0)`` and
+  trades off against ``W_ref``, and ``μ`` only shapes the flow outside ``r_max``, which the
+  20.1 km circle about 6.7 km barely leaves; with σ = 2 m/s their posteriors stay wide.
+  Measured on ``splay_estimated_flow.toml``: MAP h0 = 7.83 against 12 (34.7 %, interval
+  (5.96, 22.0) m), μ = 0.467 against 0.6 (22.2 %, interval (0.39, 0.93)), so the file fails
+  ``h0_estimate`` and ``mu_estimate``: the formation is reached on an estimate that has not
+  converged to the truth in h0 and μ (docs/studies/shear_speed_regulation.md).
+
+Apart from the design verdict, the reproduction record (:class:`trajopt.verdict.Claim`) holds
+the reference's claims, by figure: Fig 4.3 (the closed loop agrees with Theorem 5's maps),
+Fig 4.4 (the speeds reach consensus at different steady altitudes), Fig 4.5 (the splay
+formation is reached), Fig 4.6 (the splay formation is reached; the estimates converge to the
+truth, each parameter within its tolerance).
 
 The feasibility map (Fig 4.3) is held to Theorem 5 by simulation: the straight trajectory at
 ``map.check_feasible`` (γ0, s0) is flown by one vehicle under the closed loop and reaches
@@ -51,7 +61,7 @@ import numpy as np
 from trajopt.control.splay import phase_spacing_error
 from trajopt.shear.feasibility import straight_feasibility
 from trajopt.shear.estimation import SHEAR_PARAMETERS
-from trajopt.verdict import Validation, Verdict, at_least, at_most, holds
+from trajopt.verdict import Claim, Validation, Verdict, at_least, at_most, claim_from, holds
 
 __all__ = ["validate", "FeasibilityTrace"]
 
@@ -94,7 +104,13 @@ def _validate_map(result) -> Validation:
                         f"Fig 4.3(c): circle of radius {p.control.radius:g} m about c0 at {p.map.circle_speed:g} m/s"))
     summary = {"feasible_fraction": float(feas.mean()) if feas.size else None,
                "circle_feasible_fraction": float(ok.mean())}
-    return Validation(Verdict(tuple(checks)), summary, FeasibilityTrace(xs, ys, ok, runs[0], runs[1]))
+    by_name = {c.name: c for c in checks}
+    claims = (claim_from("4.3", "Theorem 5's straight-trajectory map: the closed loop reaches s0 where it says feasible "
+                         "(m/s from s0)", by_name["reached_feasible"]),
+              claim_from("4.3", "Theorem 5's straight-trajectory map: the closed loop misses s0 where it says infeasible "
+                         "(m/s from s0)", by_name["not_reached_infeasible"]),
+              claim_from("4.3", "Theorem 5's circle map (c): the circle about c0 is feasible", by_name["circle_about_c0_feasible"]))
+    return Validation(Verdict(tuple(checks)), summary, FeasibilityTrace(xs, ys, ok, runs[0], runs[1]), claims)
 
 
 def _validate_loop(result) -> Validation:
@@ -126,6 +142,9 @@ def _validate_loop(result) -> Validation:
         rel = float(np.max(np.abs(tr.z1[-1] - expect) / expect))
         checks.append(at_most("altitudes_theorem5", rel, 0.02, "final altitudes vs the Theorem 5 altitudes (relative)"))
         summary.update(course_error=course_err, theorem5_altitudes=expect.tolist(), altitude_rel_error=rel)
+        claims = [claim_from("4.4", "the speeds reach consensus s0 (max_k |s_k − s0| at the end, m/s)", checks[0]),
+                  claim_from("4.4", "different steady altitudes, each Theorem 5's for its flow-relative speed "
+                             "(largest relative error)", checks[-1])]
     else:
         spacing = float(phase_spacing_error(tr.course[-1]))
         checks.append(at_most("phase_spacing", spacing, tol.phase_tol, "sorted phase gaps vs 2π/n (rad)"))
@@ -133,19 +152,32 @@ def _validate_loop(result) -> Validation:
         cerr = float(np.max(np.abs(cen - p.control.center)))
         checks.append(at_most("centres", cerr, tol.center_tol, "max_k |c_k - c0| (m)"))
         summary.update(final_phase_spacing_error=spacing, center_error=cerr)
+        figure = "4.6" if tr.estimates else "4.5"
+        splay = bool(checks[0].passed and checks[-2].passed and checks[-1].passed)
+        claims = [Claim(figure, "equally spaced (splay) circular formation about c0 at the common speed s0", splay,
+                        {"speed_error": speed_err, "phase_spacing_error": spacing, "center_error": cerr},
+                        f"speed <= {tol.speed_tol:g} m/s, phase gaps <= {tol.phase_tol:g} rad, "
+                        f"centres <= {tol.center_tol:g} m")]
     if tr.estimates:
         truth = p.flow.truth()
         rel = {k: abs(float(tr.estimates[k][-1]) - truth[k]) / abs(truth[k]) for k in SHEAR_PARAMETERS}
         worst = max(("W_ref", "r_max"), key=rel.get)
         checks.append(at_most("estimate", rel[worst], tol.estimate_rtol,
                               f"largest relative MAP error of W_ref, r_max ({worst}) against the truth"))
+        for k, rtol in (("h0", tol.h0_rtol), ("mu", tol.mu_rtol)):
+            checks.append(at_most(f"{k}_estimate", rel[k], rtol,
+                                  f"relative MAP error of {k} = {float(tr.estimates[k][-1]):.4g} against the truth "
+                                  f"{truth[k]:g}"))
+        rtols = {"W_ref": tol.estimate_rtol, "r_max": tol.estimate_rtol, "h0": tol.h0_rtol, "mu": tol.mu_rtol}
+        claims += [Claim("4.6", f"the estimate of {k} converges to the truth {truth[k]:g} (relative MAP error)",
+                         rel[k] <= rtols[k], rel[k], rtols[k]) for k in SHEAR_PARAMETERS]
         for k in SHEAR_PARAMETERS:
             lo, hi = tr.intervals[k]
             checks.append(holds(f"{k}_credible", lo <= truth[k] <= hi,
                                 f"true {k} = {truth[k]:g} in the final 95 % credible interval ({lo:.4g}, {hi:.4g})"))
         summary.update(final_estimate={k: float(tr.estimates[k][-1]) for k in SHEAR_PARAMETERS}, truth=truth,
                        estimate_rel_error=rel, credible_intervals=tr.intervals)
-    return Validation(Verdict(tuple(checks)), summary, tr)
+    return Validation(Verdict(tuple(checks)), summary, tr, tuple(claims))
 
 
 def validate(result) -> Validation:

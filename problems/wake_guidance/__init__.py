@@ -41,4 +41,5 @@ def _figures(result: Any, out_dir: Path) -> list[tuple[str, Path]]:
 
 STUDY = Study(name="wake_guidance", problem=WakeGuidance, validate=_validate, figures=_figures, methods=("ipopt",),
               summary="receding-horizon follower guidance on the wake's log xi with the grid filter in the loop "
-                      "(Figs 6.3-6.5)")
+                      "(Figs 6.3-6.5)",
+              objective="the guidance cost J of (2.6): the last plan's (plan runs) or the one realised along the closed loop, dimensionless (lower is better)")

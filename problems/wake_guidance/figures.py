@@ -18,7 +18,7 @@ __all__ = ["figures"]
 def _map(ax, trace, fig):
     from trajopt.plotting.follower import draw_cost_map
 
-    draw_cost_map(ax, fig, trace, label="log10 xi (cost map)", wing="w-")
+    draw_cost_map(ax, fig, trace, label="log10 ξ, the cost map (dimensionless)", wing="w-")
 
 
 def _plans(plt, trace, out: Path) -> list[tuple[str, Path]]:
@@ -29,19 +29,20 @@ def _plans(plt, trace, out: Path) -> list[tuple[str, Path]]:
         axes[0].plot(plan.positions[:, 0], plan.positions[:, 1], color=f"C{k + 1}", lw=1.6, label=f"kappa = {kappa:g}")
         times = np.repeat(plan.times, 2)[1:-1]
         axes[1].plot(times, np.repeat(plan.controls[:, 1], 2), color=f"C{k + 1}", lw=1.4, label=f"kappa = {kappa:g}")
-    axes[0].plot(*run.plans[0].positions[0], "wo", mec="k")
-    axes[0].plot(*trace.target, "w*", mec="k", ms=11)
+    axes[0].plot(*run.plans[0].positions[0], "wo", mec="k", label="start")
+    axes[0].plot(*trace.target, "w*", mec="k", ms=11, label="target slot")
     axes[0].legend(fontsize=7, loc="upper right")
     axes[0].set_title("(a) optimal paths of (2.6)/(6.14)", fontsize=10)
     axes[1].set_xlabel("t (s)")
-    axes[1].set_ylabel("V_z (wingspans/s)")
+    axes[1].set_ylabel("vertical speed command V_z (wingspans/s)")
     axes[1].set_title("(b) V_z of the optimal control", fontsize=10)
     axes[1].legend(fontsize=7)
     fig.tight_layout()
     path = out / "fig6_3_plans.png"
     fig.savefig(path)
     plt.close(fig)
-    return [("Fig 6.3: optimal paths for each kappa over log xi, and V_z", path)]
+    return [("Fig 6.3: (a) the optimal path of the leader relative to the follower for each weight κ, over "
+             "log10 ξ of the wake; (b) the vertical speed command V_z of each optimal control against time", path)]
 
 
 def _closed_loop(plt, trace, out: Path) -> list[tuple[str, Path]]:
@@ -62,7 +63,9 @@ def _closed_loop(plt, trace, out: Path) -> list[tuple[str, Path]]:
     path = out / "closed_loop.png"
     fig.savefig(path)
     plt.close(fig)
-    return [("Figs 6.4/6.5: trajectory over log xi and the posterior marginals against time", path)]
+    return [("Figs 6.4/6.5: (a) the leader's true and estimated path relative to the follower over log10 ξ; "
+             "(b)–(d) the posterior marginal of y_L, z_L and Γ_L against time, with the truth (white) and the MAP "
+             "estimate (cyan dashed)", path)]
 
 
 def figures(result, out: Path) -> list[tuple[str, Path]]:

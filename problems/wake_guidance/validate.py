@@ -40,7 +40,7 @@ from typing import Any
 
 import numpy as np
 
-from trajopt.verdict import Validation, Verdict, at_most, holds, relative_difference
+from trajopt.verdict import Claim, Validation, Verdict, at_most, holds, relative_difference
 from trajopt.vehicles.follower import relative_position_rate, relative_trajectory
 
 __all__ = ["validate", "GuidanceTrace", "exact_objective"]
@@ -180,7 +180,12 @@ def _validate_closed_loop(result) -> Validation:
         "gamma_l_final_error_cells": float(abs(h.estimate[-1, 2] - h.truth[-1, 2]) / h.spacing[2]),
     }
     cm = p.cost_map()
-    return Validation(Verdict(checks), summary, GuidanceTrace(cm.y, cm.z, cm.values, r_des, outcome))
+    figure = "6.5" if float(np.linalg.norm(r_des)) < 1e-12 else "6.4"  # refuelling at (0, 0), else formation flight
+    claims = (Claim(figure, "the receding-horizon law reaches r_des with the estimate (slot miss, wingspans; final "
+                    "estimate error, cells)", bool(checks[1].passed and checks[2].passed),
+                    {"slot_miss": miss, "final_estimate_error_cells": cells},
+                    f"miss <= {v.slot_tolerance:g}, estimate <= {v.estimate_cells:g} cells"),)
+    return Validation(Verdict(checks), summary, GuidanceTrace(cm.y, cm.z, cm.values, r_des, outcome), claims)
 
 
 def validate(result) -> Validation:

@@ -40,4 +40,5 @@ def _figures(result: Any, out_dir: Path) -> list[tuple[str, Path]]:
 
 STUDY = Study(name="wake_observability", problem=WakeObservability, validate=_validate, figures=_figures,
               methods=("grid", "parallel"),
-              summary="how observable the leader's wake is from the follower's pressure sensors (Fig 6.2)")
+              summary="how observable the leader's wake is from the follower's pressure sensors (Fig 6.2)",
+              objective="ξ, the unobservability index, at the best leader position, dimensionless (lower is better)")

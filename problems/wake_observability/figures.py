@@ -36,14 +36,16 @@ def figures(result, out: Path) -> list[tuple[str, Path]]:
     figs: list[tuple[str, Path]] = []
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 5.0), dpi=110)
-    for ax, name, label in ((axes[0], "unobservability_index", "(a) log10 unobservability index"),
-                            (axes[1], "condition_number", "(b) log10 condition number")):
+    for ax, name, label, bar in ((axes[0], "unobservability_index", "(a) log10 unobservability index",
+                                  "log10 ξ (dimensionless)"),
+                                 (axes[1], "condition_number", "(b) log10 condition number",
+                                  "log10 condition number (dimensionless)")):
         mesh = ax.pcolormesh(y, z, _log10(ds[name].values).T, shading="nearest", cmap="viridis")
-        fig.colorbar(mesh, ax=ax)
+        fig.colorbar(mesh, ax=ax, label=bar, shrink=0.8)
         ax.plot([-0.5, 0.5], [0, 0], "w-", lw=3, label="follower wing")
         ax.set_title(label, fontsize=10)
-        ax.set_xlabel("y_L (wingspans)")
-        ax.set_ylabel("z_L (wingspans)")
+        ax.set_xlabel("y_L, leader's lateral offset (wingspans)")
+        ax.set_ylabel("z_L, leader's vertical offset (wingspans)")
         ax.set_aspect("equal")
     axes[0].legend(fontsize=7, loc="upper right")
     fig.suptitle(f"Fig 6.2: observability of the leader's wake, Gamma_L = {gamma:g}", fontsize=11)
@@ -51,13 +53,14 @@ def figures(result, out: Path) -> list[tuple[str, Path]]:
     path = out / "fig6_2_observability.png"
     fig.savefig(path)
     plt.close(fig)
-    figs.append(("Fig 6.2: log10 xi and log10 condition number over the leader position", path))
+    figs.append(("Fig 6.2: (a) log10 of the unobservability index ξ and (b) log10 of the Gramian's condition "
+                 "number, over the leader's position relative to the follower (white bar: the follower's wing)", path))
 
     fig, ax = plt.subplots(figsize=(5.6, 4.8), dpi=110)
     cmap = ListedColormap(["#1b9e77", "#d95f02", "#7570b3"])
     mesh = ax.pcolormesh(y, z, np.asarray(ds.least_observable_state.values, dtype=float).T, shading="nearest",
                          cmap=cmap, vmin=-0.5, vmax=2.5)
-    bar = fig.colorbar(mesh, ax=ax, ticks=[0, 1, 2])
+    bar = fig.colorbar(mesh, ax=ax, ticks=[0, 1, 2], label="least observable state")
     bar.ax.set_yticklabels(list(STATE_NAMES))
     summary = getattr(result.validation, "summary", {}) or {}
     shares = summary.get("least_observable_fractions")
@@ -65,14 +68,15 @@ def figures(result, out: Path) -> list[tuple[str, Path]]:
     if shares:
         title += " (" + ", ".join(f"{k} {100 * v:.0f}%" for k, v in shares.items()) + ")"
     ax.set_title(title, fontsize=9)
-    ax.set_xlabel("y_L (wingspans)")
-    ax.set_ylabel("z_L (wingspans)")
+    ax.set_xlabel("y_L, leader's lateral offset (wingspans)")
+    ax.set_ylabel("z_L, leader's vertical offset (wingspans)")
     ax.set_aspect("equal")
     fig.tight_layout()
     path = out / "least_observable_state.png"
     fig.savefig(path)
     plt.close(fig)
-    figs.append(("least observable state (largest component of the sigma_min eigenvector)", path))
+    figs.append(("the least observable state at each leader position: the largest component of the Gramian's "
+                 "eigenvector of its smallest eigenvalue", path))
 
     trace = getattr(result.validation, "traces", None)
     if trace is not None:
@@ -80,12 +84,13 @@ def figures(result, out: Path) -> list[tuple[str, Path]]:
         ax.plot(np.degrees(trace.ring_angles), trace.ring_log10_xi, lw=1, label="|r| = 2 wingspans")
         ax.axhline(float(np.median(trace.disc_log10_xi)), color="C3", ls="--", label="median, |r| <= 0.1")
         ax.set_xlabel("polar angle of the leader (deg)")
-        ax.set_ylabel("log10 xi")
+        ax.set_ylabel("log10 ξ (dimensionless)")
         ax.legend(fontsize=8)
         ax.set_title("growth of xi with distance (validation samples)", fontsize=9)
         fig.tight_layout()
         path = out / "xi_growth.png"
         fig.savefig(path)
         plt.close(fig)
-        figs.append(("log10 xi on the 2-wingspan ring against the origin disc", path))
+        figs.append(("log10 ξ against the leader's polar angle on the ring 2 wingspans from the follower, against "
+                     "its median on the disc within 0.1 wingspans (dashed)", path))
     return figs

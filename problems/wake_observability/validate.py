@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from trajopt.flows.lifting_line import STATE_NAMES
-from trajopt.verdict import Validation, Verdict, at_least, at_most, holds
+from trajopt.verdict import Claim, Validation, Verdict, at_least, at_most, claim_from, holds
 from trajopt.wake.observability import observability_map_loop
 
 __all__ = ["validate", "WakeMapTrace", "RING_POINTS", "sample_indices", "relative_differences"]
@@ -136,4 +136,8 @@ def validate(result) -> Validation:
         "log10_xi_range": [float(np.log10(np.nanmin(xi))), float(np.log10(np.nanmax(xi[np.isfinite(xi)])))],
     }
     trace = WakeMapTrace(y[iy], z[iz], loop.unobservability_index.values, th, ring_log, disc_log)
-    return Validation(Verdict(checks), summary, trace)
+    claims = (Claim("6.2", "ξ grows with distance, roughly 7 orders of magnitude 2 wingspans out (orders, medians)",
+                    bool(checks[3].passed and checks[4].passed), growth, f"in [{lo:g}, {hi:g}]"),
+              claim_from("6.2", "symmetric (largest relative |ξ(y, z) − ξ(y, −z)|)", checks[2]),
+              claim_from("6.2", f"{names} is the least observable state over most of the map (fraction)", checks[5]))
+    return Validation(Verdict(checks), summary, trace, claims)

@@ -135,7 +135,8 @@ def _sweep(args: argparse.Namespace) -> int:
         out = Path(args.out) if args.out else Path("reports") / f"{Path(str(args.file)).stem}_sweep.nc"
         outcome = run_sweep(args.file, args.grid or [], seeds=args.seeds, n_jobs=args.n_jobs, backend=args.backend,
                             scheduler=args.scheduler, out=out, cache_dir=args.cache_dir or None,
-                            report=False if args.no_report else None, progress=not args.quiet, on_stage=_stage)
+                            report=False if args.no_report else None, progress=not args.quiet, on_stage=_stage,
+                            force=args.force)
     finally:
         set_progress(True)
         progress.set_enabled(True)
@@ -152,13 +153,43 @@ def _sweep(args: argparse.Namespace) -> int:
     return EXIT_OK if not outcome.failed else EXIT_SOLVER
 
 
+#: words a comment line may end on mid-sentence (the next line then continues the sentence)
+_JOINING = frozenset("a an the of in on by to with and or for from at as into over under than".split())
+
+
 def _first_comment(path: Path) -> str:
+    """The first sentence of a file's leading comment block (which may run over several lines)."""
+    import re
+
+    lines = []
     for line in path.read_text(encoding="utf-8", errors="replace").splitlines():
-        if line.startswith("#"):
-            return line.lstrip("# ").strip()
-        if line.strip():
+        if not line.startswith("#"):
             break
-    return ""
+        text = line.lstrip("# ").strip()
+        if not text:
+            if lines:
+                break  # a blank comment line ends the paragraph
+            continue
+        if lines and not re.search(r"[.!?:;,(]$", lines[-1]) and re.match(r"[A-Z][a-z]", text) \
+                and lines[-1].split()[-1].lower() not in _JOINING:
+            lines[-1] += "."  # an unpunctuated line before a capitalised one ends its sentence
+            lines.append(text)
+            break
+        lines.append(text)
+    text = " ".join(lines)
+    m = re.search(r"(?<=[^\s.][.!?])\s+(?=[A-Z0-9(])", text)
+    first = (text[:m.start()] if m else text).rstrip()
+    return first + "." if first and first[-1] not in ".!?" else first
+
+
+def _wrapped(text: str, indent: int) -> str:
+    """``text`` wrapped at whole words to the terminal's width, continuation lines indented by ``indent``."""
+    import shutil
+    import textwrap
+
+    width = max(60, shutil.get_terminal_size((100, 24)).columns)
+    lines = textwrap.wrap(text, width=max(30, width - indent), break_long_words=False, break_on_hyphens=False)
+    return ("\n" + " " * indent).join(lines)
 
 
 def _list(args: argparse.Namespace) -> int:
@@ -168,12 +199,14 @@ def _list(args: argparse.Namespace) -> int:
     methods = max(len(", ".join(s.methods)) for s in STUDIES.values())
     print("studies:")
     for s in STUDIES.values():
-        print(f"  {s.name:{width}s}  methods: {', '.join(s.methods):{methods}s}  {s.summary}")
+        lead = f"  {s.name:{width}s}  methods: {', '.join(s.methods):{methods}s}  "
+        print(lead + _wrapped(s.summary, len(lead)))
     files = problem_files()
     fwidth = max((len(name) for name in files), default=0)
     print("problem files:")
     for name, path in files.items():
-        print(f"  {name:{fwidth}s}  {_first_comment(path)}")
+        lead = f"  {name:{fwidth}s}  "
+        print(lead + _wrapped(_first_comment(path), len(lead)))
     return EXIT_OK
 
 
@@ -277,6 +310,8 @@ def build_parser() -> argparse.ArgumentParser:
                     "finished variants are not recomputed")
     sw.add_argument("--out", help="NetCDF file (default reports/<file stem>_sweep.nc; the report goes beside it)")
     sw.add_argument("--no-report", dest="no_report", action="store_true", help="write the dataset only")
+    sw.add_argument("--force", action="store_true", help="replace --out when it holds a different sweep "
+                    "(another problem, grid or seeds); the same sweep is resumed without it")
     sw.add_argument("--quiet", action="store_true", help="no progress bar")
     sw.set_defaults(func=_sweep)
     rp = sub.add_parser("report", help="rebuild run reports from their folders, combine several, or run the reproductions")
@@ -299,7 +334,28 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("names", nargs="*")
     b.add_argument("--json", action="store_true", help="print one JSON document keyed by entry name")
     b.add_argument("--table", metavar="FILE", help="print the markdown table of a saved `trajopt bench --json` run")
-    b.set_defaults(func=_bench)
+    b.add_argument("--compare", metavar="SAVED", help="run the entries of a saved `trajopt bench --json` run (or the "
+                   "named ones) and compare each with it; exit 1 when one is slower at comparable load")
+    b.add_argument("--against", metavar="OTHER", help="with --compare: compare with this second saved run instead of running")
+    b.add_argument("--tolerance", type=float, metavar="T", help="with --compare: allowed slow-down, new/saved <= 1+T (0.2)")
+    b.add_argument("--max-load", type=float, metavar="L", help="with --compare: loads both <= L are comparable (1.0)")
+    b.add_argument("--load-margin", type=float, metavar="D", help="with --compare: loads within D are comparable (0.5)")
+    b.add_argument("--normalise", action="store_true",
+                   help="with --compare: judge entries with a same-run baseline on time / baseline, whatever the load")
+    b.add_argument("--strict", action="store_true", help="with --compare: exit 1 also when an entry cannot be compared")
+
+    def _bench_or_compare(args: argparse.Namespace) -> int:
+        if args.compare is None:
+            if args.against or args.tolerance is not None or args.max_load is not None or args.load_margin is not None \
+                    or args.normalise or args.strict:
+                raise ProblemValueError("--compare", "--against, --tolerance, --max-load, --load-margin, --normalise "
+                                        "and --strict go with --compare")
+            return _bench(args)
+        from trajopt.app.bench.compare import command
+
+        return command(args)
+
+    b.set_defaults(func=_bench_or_compare)
     return p
 
 

@@ -27,7 +27,7 @@ from pathlib import Path
 from typing import Any
 from urllib.parse import unquote, urlsplit
 
-__all__ = ["find_chromium", "Browser", "PageCheck", "check_site", "BrowserError"]
+__all__ = ["find_chromium", "Browser", "PageCheck", "check_site", "BrowserError", "raw_json_blocks", "JSON_PRE_LINES"]
 
 #: executable names tried in order
 CANDIDATES = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable")
@@ -35,8 +35,23 @@ CANDIDATES = ("chromium", "chromium-browser", "google-chrome", "google-chrome-st
 _PAGE_FACTS = """JSON.stringify({
   images: Array.from(document.images).map(i => ({src: i.getAttribute('src'), loaded: i.complete && i.naturalWidth > 0})),
   links: Array.from(document.querySelectorAll('a[href]')).map(a => ({href: a.getAttribute('href'), url: a.href})),
-  title: document.title
+  title: document.title,
+  pre: Array.from(document.querySelectorAll('pre')).map(p => p.innerText)
 })"""
+
+#: a ``<pre>`` block of JSON longer than this many lines is a raw dump, not something to read
+JSON_PRE_LINES = 10
+
+
+def raw_json_blocks(blocks: list[str], limit: int = JSON_PRE_LINES) -> list[str]:
+    """One line per ``<pre>`` block of ``blocks`` that holds JSON (starts with ``{`` or ``[``)
+    over ``limit`` lines long."""
+    out = []
+    for text in blocks:
+        lines = text.strip().splitlines()
+        if lines and lines[0].lstrip()[:1] in ("{", "[") and len(lines) > limit:
+            out.append(f"raw JSON on the page: a <pre> block of {len(lines)} lines (at most {limit})")
+    return out
 
 
 class BrowserError(RuntimeError):
@@ -252,6 +267,7 @@ def check_site(start: str | Path, *, browser: Browser | None = None, follow: boo
             facts, errors = b.load(page)
             check = PageCheck(page, facts.get("title", ""), len(facts["images"]))
             check.problems.extend(errors)
+            check.problems.extend(raw_json_blocks(facts.get("pre", [])))
             for img in facts["images"]:
                 src = img["src"] or ""
                 if _relative_target(page, src) is None:

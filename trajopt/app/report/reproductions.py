@@ -5,6 +5,12 @@ A problem file is a reproduction when its opening comment names the figures it r
 written to ``OUT/<file stem>/`` like ``trajopt run``; ``OUT/index.html`` puts every figure's
 target from the reference beside the run's measured checks and its verdict.
 
+Two outcomes are counted apart (:func:`reproduction_word`): the *design verdict* (the run's
+``result.json["validation"]``: the design flies as claimed) and the *reproduction record*
+(``result.json["reproduction"]``: the reference's claims, each ``holds`` or not). A run whose
+design passes but one of whose claims does not hold is "not reproduced", not a pass; the index
+lists, per file, every claim and whether it holds.
+
 The work is long (the Monte Carlo alone is hundreds of missions), so it resumes: a run folder
 whose ``run.json`` records the same problem-file content (SHA-256) and the same trajopt version
 is up to date and not run again (``force=True`` reruns everything). Each run is written
@@ -29,7 +35,8 @@ from trajopt.app.report.page import number, read_run, verdict_word
 from trajopt.app.report.provenance import file_digest, software_versions
 from trajopt.app.report.targets import Target, figures_of, load_targets, targets_for
 
-__all__ = ["Reproduction", "reproduction_files", "up_to_date", "run_reproductions", "Outcome"]
+__all__ = ["Reproduction", "reproduction_files", "up_to_date", "run_reproductions", "Outcome", "reproduction_word",
+           "count_outcomes", "REPRODUCED", "NOT_REPRODUCED", "NO_CLAIM"]
 
 
 @dataclass(frozen=True)
@@ -43,6 +50,24 @@ class Reproduction:
 
 #: the state of a reproduction no pass has run yet
 NOT_RUN = "not run yet"
+#: every claim of the run's reproduction record holds
+REPRODUCED = "reproduced"
+#: at least one claim of the record does not hold
+NOT_REPRODUCED = "not reproduced"
+#: the run's record is empty or absent (the study checks no claim of the reference for it)
+NO_CLAIM = "no claim checked"
+
+
+def reproduction_word(result: dict) -> str:
+    """:data:`REPRODUCED`, :data:`NOT_REPRODUCED` or :data:`NO_CLAIM`, from a run's ``result.json``.
+
+    Only the reproduction record decides it; the design verdict is read apart
+    (:func:`trajopt.app.report.page.verdict_word`).
+    """
+    claims = result.get("reproduction") or []
+    if not claims:
+        return NO_CLAIM
+    return REPRODUCED if all(c.get("holds") is True for c in claims) else NOT_REPRODUCED
 
 
 @dataclass(frozen=True)
@@ -129,6 +154,22 @@ def _checks_cell(validation: dict | None) -> str:
     return "<ul>" + "".join(items) + "</ul>"
 
 
+def _claims_cell(claims: Sequence[dict] | None) -> str:
+    """Every claim of a reproduction record: figure, claim, holds or not, measured and tolerance."""
+    if not claims:
+        return f"<span class='muted'>{NO_CLAIM}</span>"
+    items = []
+    for c in claims:
+        ok = c.get("holds") is True
+        measured = c.get("measured")
+        shown = (", ".join(f"{k} = {number(v)}" for k, v in measured.items()) if isinstance(measured, dict)
+                 else number(measured))
+        items.append(f"<li class='{'passed' if ok else 'failed'}'>Fig {html.escape(str(c.get('figure')))}: "
+                     f"{html.escape(str(c.get('claim')))}: <b>{'holds' if ok else 'does not hold'}</b> "
+                     f"(measured {html.escape(shown)}; tolerance {html.escape(str(c.get('tolerance')))})</li>")
+    return "<ul>" + "".join(items) + "</ul>"
+
+
 def _row(outcome: Outcome, out: Path, targets: list[Target]) -> dict[str, str]:
     rep = outcome.reproduction
     rows = targets_for(list(rep.figures), targets)
@@ -144,12 +185,21 @@ def _row(outcome: Outcome, out: Path, targets: list[Target]) -> dict[str, str]:
         cells["measured (verdict's checks)"] = _checks_cell(v)
         cells["pass/fail"] = f"<b class='{'passed' if word == 'passed' else 'failed'}'>{'pass' if word == 'passed' else 'FAIL'}</b>" \
             + f" <span class='muted'>({html.escape(str(run.result.get('status')))})</span>"
+        repro = reproduction_word(run.result)
+        cells["claims (reproduction record)"] = _claims_cell(run.result.get("reproduction"))
+        cells["reproduced"] = (f"<b class='failed'>{NOT_REPRODUCED.upper()}</b>" if repro == NOT_REPRODUCED
+                               else f"<b class='passed'>{REPRODUCED}</b>" if repro == REPRODUCED
+                               else f"<span class='muted'>{NO_CLAIM}</span>")
     elif outcome.state == NOT_RUN:
         cells["measured (verdict's checks)"] = "<span class='muted'>not run yet</span>"
         cells["pass/fail"] = "<span class='muted'>—</span>"
+        cells["claims (reproduction record)"] = "<span class='muted'>not run yet</span>"
+        cells["reproduced"] = "<span class='muted'>—</span>"
     else:
         cells["measured (verdict's checks)"] = f"<span class='failed'>{html.escape(outcome.message or 'not run')}</span>"
         cells["pass/fail"] = "<b class='failed'>FAIL</b> <span class='muted'>(error)</span>"
+        cells["claims (reproduction record)"] = "<span class='muted'>—</span>"
+        cells["reproduced"] = "<span class='muted'>—</span>"
     cells["this pass"] = html.escape(outcome.state)
     prov = read_run(folder).provenance if (folder / "result.json").is_file() and outcome.state != "error" else None
     cells["run at"] = (html.escape(f"{prov.finished} ({prov.commit or 'no git checkout'})") if prov is not None
@@ -160,16 +210,40 @@ def _row(outcome: Outcome, out: Path, targets: list[Target]) -> dict[str, str]:
 def write_index(outcomes: Sequence[Outcome], out: Path, targets: list[Target]) -> Path:
     """``out/index.html``: one row per reproduction (written via a temporary file)."""
     rows = [_row(o, out, targets) for o in outcomes]
-    passed = sum(1 for r in rows if ">pass<" in r["pass/fail"])
-    waiting = sum(1 for o in outcomes if o.state == NOT_RUN)
-    intro = (f"<p>{passed} of {len(rows)} reproductions pass" + (f" ({waiting} not run yet)" if waiting else "")
-             + ". Each row: the figure's target from the reference, the run's measured checks with their tolerances, "
-             "and the verdict. A run is redone only when its problem file or the trajopt version changed "
+    counts = count_outcomes(outcomes, out)
+    waiting = counts[NOT_RUN]
+    intro = (f"<p>{counts['design passed']} of {len(rows)} reproductions pass the design verdict"
+             + (f" ({waiting} not run yet)" if waiting else "")
+             + f"; {counts[REPRODUCED]} reproduce every claim they check, {counts[NOT_REPRODUCED]} not reproduced "
+             f"(a claim of the reference does not hold), {counts[NO_CLAIM]} check no claim; "
+             f"{counts['design failed']} design failures, {counts['error']} errors. "
+             "Each row: the figure's target from the reference, the run's measured checks with their tolerances and "
+             "the design verdict, and apart from it the reproduction record: each claim, whether it holds, measured "
+             "against its tolerance. A run is redone only when its problem file or the trajopt version changed "
              "(<code>trajopt report --reproductions --force</code> redoes every one).</p>")
     staged = out / ".index.html.tmp"
     staged.write_text(index_page("trajopt reproductions", rows, intro), encoding="utf-8")
     staged.replace(out / "index.html")
     return out / "index.html"
+
+
+def count_outcomes(outcomes: Sequence[Outcome], out: Path) -> dict[str, int]:
+    """How many reproductions, of those with a run in ``out``, pass or fail the design verdict
+    (``"design passed"``, ``"design failed"``) and are :data:`REPRODUCED`, :data:`NOT_REPRODUCED`
+    or check :data:`NO_CLAIM`; and how many are ``"error"`` or :data:`NOT_RUN`. A design failure
+    and a claim that does not hold are counted apart: one run can be both."""
+    counts = dict.fromkeys(("design passed", "design failed", REPRODUCED, NOT_REPRODUCED, NO_CLAIM, "error", NOT_RUN), 0)
+    for o in outcomes:
+        folder = Path(out) / o.reproduction.name
+        if o.state == "error":
+            counts["error"] += 1
+        elif o.state == NOT_RUN or not (folder / "result.json").is_file():
+            counts[NOT_RUN] += 1
+        else:
+            result = read_run(folder).result
+            counts["design passed" if verdict_word(result.get("validation")) == "passed" else "design failed"] += 1
+            counts[reproduction_word(result)] += 1
+    return counts
 
 
 def run_reproductions(out: str | Path, *, only: Sequence[str] = (), force: bool = False,

@@ -1,5 +1,10 @@
 """Write a solved study to a folder: result.json, run.json, problem.toml, map.nc, figures, index.html.
 
+``result.json`` holds the design verdict under ``validation`` and, apart from it, the
+reproduction record under ``reproduction``: a list of ``{"figure", "claim", "holds",
+"measured", "tolerance"}``, one per claim of the reference the run measures (empty when it
+measures none; absent when the run was not validated).
+
 The folder is staged beside its target and renamed into place when complete (a failed write
 leaves the previous report as it was); the page is rendered from the saved files by
 :func:`trajopt.app.report.page.render_run`, the same code that ``trajopt report DIR`` rebuilds it with.
@@ -15,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from trajopt.plotting.figures import plot_map
-from trajopt.app.report.page import read_run, render_run
+from trajopt.app.report.page import DETAILS, details_record, read_run, render_run
 from trajopt.app.report.provenance import Provenance, file_digest, find_seeds, now, software_versions, source_commit
 from trajopt.app.report.toml_text import dumps, plain
 
@@ -66,8 +71,14 @@ def problem_text(problem: Any, problem_file: str | Path | None, overrides: Seque
 
 
 def write_page(folder: Path) -> Path:
-    """Render ``folder/index.html`` from the folder's saved files (written via a temporary file)."""
-    page = render_run(read_run(folder))
+    """Render ``folder/index.html`` from the folder's saved files (written via a temporary file), with
+    ``details.json`` beside it: the records the page shows as rounded tables, in full."""
+    run = read_run(folder)
+    details = folder / DETAILS
+    staged_details = folder / f".{DETAILS}.tmp"
+    staged_details.write_text(json.dumps(details_record(run.result), indent=2) + "\n", encoding="utf-8")
+    staged_details.replace(details)
+    page = render_run(run)
     target = folder / "index.html"
     staged = folder / ".index.html.tmp"
     staged.write_text(page, encoding="utf-8")
@@ -156,13 +167,17 @@ def _write(result, out: Path, figures: Figures | None) -> dict[str, Any]:
             path = plot_map(result.map, objective, out / f"{objective}.png", best=result.x or None,
                             title=getattr(result.problem, "title", "") or objective)
             if path is not None:
-                figs.append((f"{objective} map", path))
+                figs.append((f"log10 of the objective {objective} over the decision grid (gaps: unobservable "
+                             "candidates; dotted or circled: the best)", path))
     if figures is not None:
         figs.extend(figures(result, out))  # may add study summaries to result.extra
     doc = result.to_dict()
     title = getattr(getattr(result, "problem", None), "title", "")
     if title and "title" not in doc:
         doc = {"title": title, **doc}
+    validation = getattr(result, "validation", None)
+    if validation is not None:  # the reproduction record, apart from the design verdict under "validation"
+        doc["reproduction"] = validation.reproduction_dicts()
     (out / "result.json").write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
     written["result"] = out / "result.json"
     written["figures"] = [Path(p) for _, p in figs]

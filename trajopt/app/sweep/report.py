@@ -35,7 +35,7 @@ import numpy as np  # noqa: E402
 from trajopt.plotting.figures import plot_map  # noqa: E402
 from trajopt.app.report.writer import replace_dir  # noqa: E402
 
-__all__ = ["write_sweep_report", "sweep_figures"]
+__all__ = ["write_sweep_report", "sweep_figures", "failed_checks_table"]
 
 
 def _safe(name: str) -> str:
@@ -170,6 +170,38 @@ def _table(rows: list[tuple[str, Any]]) -> str:
     return f"<table>{body}</table>"
 
 
+#: variants listed in the table of failed checks; the rest are counted
+MAX_VARIANTS = 200
+
+
+def _fmt(value: Any) -> str:
+    return f"{value:.4g}" if isinstance(value, float) else str(value)
+
+
+def failed_checks_table(outcome: Any) -> str:
+    """A row per variant that did not pass: its overrides, status, each failed check with its value,
+    and the workers of the run that computed it."""
+    head = "<tr><th>variant</th><th>status</th><th>failed checks</th><th>workers</th></tr>"
+    rows = []
+    for task, row in zip(outcome.plan.tasks, outcome.rows):
+        if row.get("status") != "error" and row.get("passed") != 0:
+            continue
+        names = row.get("failed_checks")
+        if row.get("status") == "error":
+            what = html.escape(str(row.get("message", "")))
+        elif names is None:
+            what = "<span class='muted'>not recorded (an older checkpoint)</span>"
+        else:
+            what = ", ".join(f"{html.escape(n)} = {html.escape(_fmt(row.get('checks', {}).get(n)))}" for n in names)
+        rows.append(f"<tr><td><code>{html.escape(' '.join(task.overrides) or '(as written)')}</code></td>"
+                    f"<td>{html.escape(str(row.get('status')))}</td><td>{what}</td>"
+                    f"<td>{html.escape(str(row.get('workers', 'not recorded')))}</td></tr>")
+    if not rows:
+        return "<p>every variant passed its checks</p>"
+    more = f"<p>… and {len(rows) - MAX_VARIANTS} more variants</p>" if len(rows) > MAX_VARIANTS else ""
+    return f"<table>{head}{''.join(rows[:MAX_VARIANTS])}</table>{more}"
+
+
 def _page(outcome: Any, figs: list[tuple[str, Path]], dataset_name: str) -> str:
     ds, plan = outcome.dataset, outcome.plan
     counts = Counter(str(s) for s in np.asarray(ds["status"].values).ravel())
@@ -179,7 +211,11 @@ def _page(outcome: Any, figs: list[tuple[str, Path]], dataset_name: str) -> str:
         axes.append((f"seed ({plan.seed_field})", f"{len(plan.seeds)} seeds, {plan.seeds[0]} … {plan.seeds[-1]}"))
     seconds = [r.get("seconds", float("nan")) for r in outcome.rows]
     stats = [("tasks", len(plan.tasks)), ("from checkpoints", outcome.resumed), ("back-end", outcome.backend),
-             ("workers", outcome.workers), ("wall time (s)", f"{outcome.seconds:.3g}"),
+             ("workers of this run", outcome.workers),
+             ("workers per computed variant", ", ".join(f"{n} ({k} variants)" for n, k in
+                                                        sorted(Counter(str(r.get("workers", "not recorded"))
+                                                                       for r in outcome.rows).items()))),
+             ("wall time (s)", f"{outcome.seconds:.3g}"),
              ("median task time (s)", f"{float(np.nanmedian(seconds)):.3g}" if seconds else "-")]
     failed = outcome.failed
     failures = ("<ul>" + "".join(f"<li><code>{html.escape(' '.join(o))}</code>: {html.escape(m)}</li>" for o, m in failed[:50])
@@ -194,6 +230,7 @@ th,td{{border:1px solid #ccc;padding:.25em .6em;text-align:left;vertical-align:t
 <h2>Swept</h2>{_table(axes)}
 <h2>Status</h2>{_table(sorted(counts.items()))}
 <h2>Failed tasks</h2>{failures}
+<h2>Failed checks per variant</h2>{failed_checks_table(outcome)}
 <h2>Figures</h2>{imgs}
 <h2>Run</h2>{_table(stats)}
 <p>Data: <a href="{html.escape(dataset_name)}">{html.escape(dataset_name)}</a> (NetCDF, one coordinate per swept field) ·

@@ -21,6 +21,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from trajopt.errors import ProblemTypeError, ProblemValueError
 from trajopt.parallel import BACKENDS, available_cores, cap_workers, imap_unordered, progress_bar
 from trajopt.app.sweep.plan import Axis, SweepPlan, axis_values, choose_seed_field, make_plan, parse_grid, parse_seeds
@@ -28,7 +30,7 @@ from trajopt.app.sweep.store import CheckpointStore
 from trajopt.app.sweep.task import TaskInput, apply_to_problem, run_task
 from trajopt import checks
 
-__all__ = ["sweep", "run_sweep", "SweepOutcome", "default_paths"]
+__all__ = ["sweep", "run_sweep", "SweepOutcome", "default_paths", "sweep_identity"]
 
 
 @dataclass(frozen=True)
@@ -150,6 +152,54 @@ def _check_out(out: Path) -> None:
         raise ProblemValueError("--out", f"cannot write under {parent}")
 
 
+def sweep_identity(plan: SweepPlan) -> str:
+    """A digest naming what a sweep computes: the problem's content, every axis with its values,
+    the seed field and the seeds (not how it runs: workers, back-end, resuming)."""
+    import json
+
+    doc = {"problem": plan.problem_digest, "axes": [[a.field, [repr(v) for v in a.values]] for a in plan.axes],
+           "seed_field": plan.seed_field or "", "seeds": list(plan.seeds)}
+    return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()
+
+
+def _describe(plan: SweepPlan) -> str:
+    """A sweep in a few words, for a refusal: its axes with their lengths, and its seeds."""
+    parts = [f"{a.field} ({len(a.values)} values)" for a in plan.axes]
+    if plan.seed_field:
+        parts.append(f"{len(plan.seeds)} seeds of {plan.seed_field}")
+    return ", ".join(parts) or "the problem as written"
+
+
+def _guard_out(out: Path, plan: SweepPlan, force: bool) -> None:
+    """Refuse to write over a dataset of a different sweep (another problem, grid or seeds) unless ``force``.
+
+    Raises
+    ------
+    trajopt.errors.ProblemValueError
+        Field ``--out``: ``out`` holds a different sweep.
+    """
+    if force or not out.is_file():
+        return
+    try:
+        import xarray as xr
+
+        with xr.open_dataset(out, engine="h5netcdf") as old:
+            attrs = dict(old.attrs)
+            n_old = int(np.prod([old.sizes[d] for d in old["objective"].dims])) if "objective" in old else 0
+            dims_old = tuple(old["objective"].dims) if "objective" in old else ()
+    except Exception:  # noqa: BLE001 - an unreadable file is not a sweep to protect, but say so
+        raise ProblemValueError("--out", f"{out} exists and is not a readable sweep dataset; give another --out, "
+                                "or --force to replace it") from None
+    mine = sweep_identity(plan)
+    theirs = attrs.get("sweep_identity")
+    same = theirs == mine if theirs else (attrs.get("problem_digest") == plan.problem_digest
+                                          and dims_old == plan.dims and n_old == len(plan.tasks))
+    if not same:
+        raise ProblemValueError("--out", f"{out} holds a different sweep ({n_old} variants over "
+                                f"{attrs.get('swept') or 'no field'}; this one: {len(plan.tasks)} variants over "
+                                f"{_describe(plan)}); give another --out, or --force to replace it")
+
+
 def _write_netcdf(ds: Any, out: Path) -> Path:
     """Write ``ds`` to a temporary file beside ``out`` and rename it into place."""
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -166,7 +216,8 @@ def run_sweep(problem_or_path: Any, grid: Mapping[str, Any] | Sequence[str] | No
               seeds: Any = None, n_jobs: int = 1, backend: str = "loky", scheduler: str | None = None,
               out: str | Path | None = None, cache_dir: str | Path | None = None,
               report: str | Path | bool | None = None, progress: bool = True,
-              on_stage: Callable[[str], None] | None = None, threads: int | None = None) -> SweepOutcome:
+              on_stage: Callable[[str], None] | None = None, threads: int | None = None,
+              force: bool = False) -> SweepOutcome:
     """Run a sweep and say how it ran; :func:`sweep` is this returning the dataset only.
 
     Parameters are those of :func:`sweep`, plus ``on_stage``, called with one line per stage
@@ -197,6 +248,7 @@ def run_sweep(problem_or_path: Any, grid: Mapping[str, Any] | Sequence[str] | No
     paths = default_paths(out)
     if paths["dataset"] is not None:
         _check_out(paths["dataset"])
+        _guard_out(paths["dataset"], plan, force)
     store_dir = cache_dir if cache_dir is not None else paths["checkpoints"]
     store = CheckpointStore(store_dir) if store_dir is not None else None
 
@@ -212,6 +264,11 @@ def run_sweep(problem_or_path: Any, grid: Mapping[str, Any] | Sequence[str] | No
     where = f"on the Dask scheduler at {scheduler}" if scheduler else (
         f"on a Dask LocalCluster of {workers} worker(s)" if backend == "dask" else f"on {workers} worker(s)")
     stage = on_stage or (lambda text: None)
+    if backend == "dask" and scheduler and not pending:
+        from trajopt.parallel import dask_client
+
+        with dask_client(scheduler, 1):  # refuses an unreachable scheduler, as a run with work would
+            pass
     if not pending:
         stage(f"all {len(plan.tasks)} variants of {source.name} from checkpoints in {store.folder}")
     else:
@@ -223,6 +280,7 @@ def run_sweep(problem_or_path: Any, grid: Mapping[str, Any] | Sequence[str] | No
         with progress_bar(len(plan.tasks), "variants" if progress else None, initial=resumed) as bar:
             for j, row in imap_unordered(run_task, inputs, n_jobs=workers, backend=backend, scheduler=scheduler):
                 i = pending[j]
+                row = {**row, "workers": workers}  # how the run that computed it ran, kept on resume
                 rows[i] = row
                 if store is not None:
                     task = plan.tasks[i]
@@ -232,7 +290,7 @@ def run_sweep(problem_or_path: Any, grid: Mapping[str, Any] | Sequence[str] | No
     from trajopt.app.sweep.dataset import to_dataset
 
     done = [r for r in rows if r is not None]
-    ds = to_dataset(plan, done, {"problem": source.name})
+    ds = to_dataset(plan, done, {"problem": source.name, "sweep_identity": sweep_identity(plan)})
     written: dict[str, Path] = {}
     if store is not None:
         written["checkpoints"] = store.folder
@@ -260,7 +318,8 @@ def _report_folder(report: str | Path | bool | None, default: Path | None) -> Pa
 
 def sweep(problem_or_path: Any, grid: Mapping[str, Any] | Sequence[str] | None = None, *, seeds: Any = None,
           n_jobs: int = 1, backend: str = "loky", scheduler: str | None = None, out: str | Path | None = None,
-          cache_dir: str | Path | None = None, report: str | Path | bool | None = None, progress: bool = True):
+          cache_dir: str | Path | None = None, report: str | Path | bool | None = None, progress: bool = True,
+          force: bool = False):
     """Solve and validate a problem over every combination of swept field values (and seeds).
 
     Parameters
@@ -297,6 +356,9 @@ def sweep(problem_or_path: Any, grid: Mapping[str, Any] | Sequence[str] | None =
         ``out``: ``<out without suffix>/``; False: none).
     progress : bool
         A tqdm bar with ETA on stderr (drawn only when stderr is a terminal).
+    force : bool
+        Replace ``out`` when it holds a different sweep (another problem, grid or seeds); without
+        it such an ``out`` is refused before any work. The same sweep is always resumed.
 
     Returns
     -------
@@ -332,4 +394,4 @@ def sweep(problem_or_path: Any, grid: Mapping[str, Any] | Sequence[str] | None =
     ([26.0, 28.0], ['optimal', 'optimal'])
     """
     return run_sweep(problem_or_path, grid, seeds=seeds, n_jobs=n_jobs, backend=backend, scheduler=scheduler,
-                     out=out, cache_dir=cache_dir, report=report, progress=progress).dataset
+                     out=out, cache_dir=cache_dir, report=report, progress=progress, force=force).dataset

@@ -95,11 +95,12 @@ def _row(result: Any) -> dict[str, Any]:
     validation = result.validation
     passed = math.nan if validation is None else float(validation.passed)
     checks = {} if validation is None else {c.name: _number(c.value) for c in validation.verdict.checks}
+    failed = [] if validation is None else [c.name for c in validation.verdict.checks if not c.passed]
     x = {k: float(v) for k, v in (result.x or {}).items()
          if isinstance(v, (int, float)) and not isinstance(v, bool)}
     objective = math.nan if result.objective is None else _number(result.objective)
     return {"status": result.status.value, "message": result.message, "objective": objective, "x": x,
-            "passed": passed, "checks": checks}
+            "passed": passed, "checks": checks, "failed_checks": failed}
 
 
 def run_task(task: TaskInput) -> dict[str, Any]:
@@ -114,7 +115,8 @@ def run_task(task: TaskInput) -> dict[str, Any]:
     dict
         ``status`` (a :class:`trajopt.solvers.Status` value, or ``"error"`` when the task raised),
         ``message``, ``objective``, ``x`` (the scalar decisions), ``passed`` (1, 0, or NaN when
-        not validated), ``checks`` (each verdict check's value), ``seconds`` (wall time) and
+        not validated), ``checks`` (each verdict check's value), ``failed_checks`` (the names of
+        the checks that failed), ``seconds`` (wall time) and
         ``cpu_seconds`` (CPU time of the worker process while the task ran).
     """
     from trajopt.app.run import run_study
