@@ -38,8 +38,11 @@ def test_finite_and_count():
     with pytest.raises(ProblemValueError, match="foil.xi0: must be finite"):
         checks.finite_float(math.nan, "foil.xi0")
     assert checks.count(np.int32(3), "vehicles.n") == 3
-    for bad in (0, 2.0, True, -1):
+    for bad in (0, -1):
         with pytest.raises(ProblemValueError, match="vehicles.n: must be an integer >= 1"):
+            checks.count(bad, "vehicles.n")
+    for bad in (2.0, True, "3"):
+        with pytest.raises(ProblemTypeError, match="vehicles.n: expected an integer >= 1"):
             checks.count(bad, "vehicles.n")
     assert checks.count(0, "k", minimum=0) == 0
 

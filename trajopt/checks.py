@@ -75,7 +75,9 @@ def positive_float(value: object, field: str, *, allow_zero: bool = False, unit:
 
 def count(value: object, field: str, *, minimum: int = 1) -> int:
     """Return ``value`` as an int >= ``minimum`` (an integer, not a bool)."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < minimum:
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise ProblemTypeError(field, f"expected an integer >= {minimum}, got {value!r}")
+    if value < minimum:
         raise ProblemValueError(field, f"must be an integer >= {minimum}, got {value!r}")
     return int(value)
 

@@ -42,6 +42,7 @@ from trajopt.errors import ProblemTypeError, ProblemValueError
 from trajopt.flows.foil import FoilObstacleFlow, FoilUniformFlow, JoukowskiFoil
 from trajopt.lateral_line import LateralLine
 from trajopt.lateral_line.single_vortex import RENEWAL_RATE
+from trajopt.checks import finite_float, positive_float
 
 __all__ = ["FoilSpec", "SensorSpec", "FlowSpec", "TruthSpec", "LoopSpec", "FilterSpec", "SeedSpec",
            "LoopValidation", "VortexSpec", "CalibrationSpec", "StreetSpec", "ParticleSpec", "SolverSpec",
@@ -49,19 +50,6 @@ __all__ = ["FoilSpec", "SensorSpec", "FlowSpec", "TruthSpec", "LoopSpec", "Filte
 
 #: The scenarios this study flies.
 SCENARIOS = ("rheotaxis", "station_holding_high_re", "vortex_observability", "calibration_bootstrap", "station_holding_low_re")
-
-
-def _finite(name: str, value: float) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
-        raise ProblemValueError(name, f"must be a finite number, got {value!r}")
-    return float(value)
-
-
-def _positive(name: str, value: float) -> float:
-    v = _finite(name, value)
-    if not v > 0:
-        raise ProblemValueError(name, f"must be > 0, got {v}")
-    return v
 
 
 def _foil(R: float, xi0: float, r_name: str, xi0_name: str) -> JoukowskiFoil:
@@ -108,7 +96,7 @@ class SensorSpec:
         if len(self.pressure_deg) == 1:
             raise ProblemValueError("pressure_deg", "give zero or at least two pressure sensors (differences)")
         for name in ("length", "sigma_flow", "sigma_pressure", "rho"):
-            _positive(name, getattr(self, name))
+            positive_float(getattr(self, name), name)
 
     def line(self, foil: JoukowskiFoil, *, offset_deg: float = 0.0, length: float | None = None) -> LateralLine:
         """The lateral line on ``foil``; ``offset_deg`` rotates every flow sensor (a mounting error)."""
@@ -130,8 +118,8 @@ class FlowSpec:
     x_obs: float = -15.0  # [cm] upstream position of the obstacle in the filter's model
 
     def __post_init__(self) -> None:
-        _positive("U", self.U)
-        _finite("x_obs", self.x_obs)
+        positive_float(self.U, "U")
+        finite_float(self.x_obs, "x_obs")
 
 
 @dataclass(frozen=True)
@@ -151,12 +139,12 @@ class TruthSpec:
     d: float = 5.0  # [cm] true obstacle diameter
 
     def __post_init__(self) -> None:
-        _finite("xi0", self.xi0)
-        _positive("flow_length", self.flow_length)
-        _finite("flow_offset_deg", self.flow_offset_deg)
-        _positive("U", self.U)
-        _finite("x_obs", self.x_obs)
-        _positive("d", self.d)
+        finite_float(self.xi0, "xi0")
+        positive_float(self.flow_length, "flow_length")
+        finite_float(self.flow_offset_deg, "flow_offset_deg")
+        positive_float(self.U, "U")
+        finite_float(self.x_obs, "x_obs")
+        positive_float(self.d, "d")
 
 
 @dataclass(frozen=True)
@@ -171,15 +159,15 @@ class LoopSpec:
     q0: float = 10.0  # [deg or cm] nominal initial value of the steered coordinate (α or y_obs)
 
     def __post_init__(self) -> None:
-        dt = _positive("dt", self.dt)
-        _positive("duration", self.duration)
-        g = _positive("gain", self.gain)
+        dt = positive_float(self.dt, "dt")
+        positive_float(self.duration, "duration")
+        g = positive_float(self.gain, "gain")
         if not g * dt <= 1.0:
             raise ProblemValueError("gain", f"gain·dt must be <= 1 for the first-order loop, got {g * dt}")
         if self.duration < 10 * dt:
             raise ProblemValueError("duration", f"must be at least 10 steps ({10 * dt} s), got {self.duration}")
-        _finite("target", self.target)
-        _finite("q0", self.q0)
+        finite_float(self.target, "target")
+        finite_float(self.q0, "q0")
 
     @property
     def steps(self) -> int:
@@ -255,7 +243,7 @@ class LoopValidation:
 
     def __post_init__(self) -> None:
         for name in ("transient", "steady_tol", "estimate_tol", "zeta_max", "bias_min"):
-            _positive(name, getattr(self, name))
+            positive_float(getattr(self, name), name)
         if not (np.isfinite(self.estimate_sigmas) and self.estimate_sigmas >= 0):
             raise ProblemValueError("estimate_sigmas", f"must be >= 0, got {self.estimate_sigmas}")
 
@@ -278,14 +266,14 @@ class VortexSpec:
         for name in ("x", "y"):
             if not isinstance(getattr(self, name), GridSpec):
                 raise ProblemValueError(name, "needs a grid {start, stop, num}")
-        _positive("gamma", self.gamma)
+        positive_float(self.gamma, "gamma")
         if len(self.eps) != 3 or not all(np.isfinite(v) and v > 0 for v in self.eps):
             raise ProblemValueError("eps", f"expected three perturbations > 0, got {list(self.eps)}")
         if not self.rings or not all(np.isfinite(v) and v > 0 for v in self.rings):
             raise ProblemValueError("rings", f"expected clearances > 0 cm, got {list(self.rings)}")
         if not self.far_ring > min(self.rings):
             raise ProblemValueError("far_ring", "must be farther than the nearest ring")
-        _positive("growth_min", self.growth_min)
+        positive_float(self.growth_min, "growth_min")
 
 
 @dataclass(frozen=True)
@@ -327,7 +315,7 @@ class CalibrationSpec:
         if len(self.target_angles_deg) != len(self.pairs):
             raise ProblemValueError("target_angles_deg", "need one target angle per pair")
         for name in ("gain", "duration", "collect", "sigma_chi", "angle_tol", "hold_tol", "speed_rtol", "a_rtol", "b_tol"):
-            _positive(name, getattr(self, name))
+            positive_float(getattr(self, name), name)
         if not self.collect < self.duration:
             raise ProblemValueError("collect", "must be shorter than duration")
         for name in ("a_range", "b_range"):
@@ -359,11 +347,11 @@ class StreetSpec:
     known_frequency: float = 0.0  # [Hz] shedding frequency ω the filter knows (0: unknown, each particle's St U/d)
 
     def __post_init__(self) -> None:
-        if _finite("street.known_frequency", self.known_frequency) < 0:
+        if finite_float(self.known_frequency, "street.known_frequency") < 0:
             raise ProblemValueError("street.known_frequency", f"must be >= 0 Hz (0: unknown), got {self.known_frequency}")
         for name in ("strouhal", "circulation", "substep", "warmup"):
-            _positive(f"street.{name}", getattr(self, name))
-        _finite("street.x_end", self.x_end)
+            positive_float(getattr(self, name), f"street.{name}")
+        finite_float(self.x_end, "street.x_end")
         if self.vortices_per_cycle not in (1, 2) or isinstance(self.vortices_per_cycle, bool):
             raise ProblemValueError("street.vortices_per_cycle", f"must be 1 or 2, got {self.vortices_per_cycle!r}")
 
@@ -395,7 +383,7 @@ class ParticleSpec:
     def __post_init__(self) -> None:
         if isinstance(self.n, bool) or not isinstance(self.n, int) or not 10 <= self.n <= 100_000:
             raise ProblemValueError("particles.n", f"must be an integer in [10, 100000], got {self.n!r}")
-        _positive("particles.vortex_speed_std", self.vortex_speed_std)
+        positive_float(self.vortex_speed_std, "particles.vortex_speed_std")
         for name in ("y_obs", "d", "x_v", "gamma"):
             r = tuple(getattr(self, name))
             if len(r) != 2 or not all(isinstance(v, (int, float)) and np.isfinite(v) for v in r) or not r[0] < r[1]:

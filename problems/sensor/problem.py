@@ -35,6 +35,8 @@ from trajopt.flows.foil import FoilUniformFlow, JoukowskiFoil
 from trajopt.observability.gramian import METRICS, metric, metric_sense
 from trajopt.lateral_line.sensors import PROTOTYPE_FLOW_DEG, PROTOTYPE_PRESSURE_DEG
 from trajopt.checks import positive_float
+from trajopt.checks import finite_float
+from trajopt.checks import count
 from trajopt.lateral_line import (
     AGGREGATES,
     MEASUREMENTS,
@@ -79,22 +81,6 @@ def _named(path: str) -> Iterator[None]:
         raise ProblemValueError(path, str(exc).split(": ", 1)[-1]) from None
 
 
-def _real(path: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ProblemTypeError(path, f"expected a number, got {value!r}")
-    if not np.isfinite(value):
-        raise ProblemValueError(path, f"must be finite, got {value}")
-    return float(value)
-
-
-def _count(path: str, value: object, low: int = 0) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise ProblemTypeError(path, f"expected an integer, got {value!r}")
-    if value < low:
-        raise ProblemValueError(path, f"must be >= {low}, got {value}")
-    return int(value)
-
-
 def _choice(path: str, value: object, accepted: tuple[str, ...]) -> str:
     if value not in accepted:
         raise ProblemValueError(path, f"must be one of {', '.join(map(repr, accepted))}, got {value!r}")
@@ -127,7 +113,7 @@ class FoilSpec:
 
     def __post_init__(self) -> None:
         r = positive_float(self.R, "foil.R", unit="cm")
-        x = _real("foil.xi0", self.xi0)
+        x = finite_float(self.xi0, "foil.xi0")
         if not -r < x < 0:
             raise ProblemValueError("foil.xi0", f"must be in (−R, 0) = ({-r:g}, 0) cm for a symmetric foil, got {x}")
         with _named("foil"):
@@ -157,7 +143,7 @@ class Candidates:
                                                  "candidates.slots_deg = [...]")
         name = "arc" if self.arc is not None else "slots_deg"
         for v in self.slots_deg:
-            _real("slots_deg", v)
+            finite_float(v, "slots_deg")
         a = self.angles()
         near = np.abs(np.angle(np.exp(1j * np.deg2rad(a)), deg=True)) < _CUSP_CLEARANCE_DEG
         if near.any():
@@ -191,12 +177,12 @@ class FlowSensors:
 
     def __post_init__(self) -> None:
         _kind("flow_sensors.candidates", self.candidates, Candidates)
-        n = _count("flow_sensors.n", self.n)
+        n = count(self.n, "flow_sensors.n", minimum=0)
         size = self.candidates.angles().size
         if n > size:
             raise ProblemValueError("flow_sensors.n", f"must be <= the {size} candidates, got {n}")
         _choice("flow_sensors.measurement", self.measurement, MEASUREMENTS)
-        if _real("flow_sensors.length", self.length) < 0:
+        if finite_float(self.length, "flow_sensors.length") < 0:
             raise ProblemValueError("flow_sensors.length", f"must be >= 0 cm, got {self.length}")
         positive_float(self.sigma, "flow_sensors.sigma")
         if self.sigma_v is not None:
@@ -225,7 +211,7 @@ class PressureSensors:
 
     def __post_init__(self) -> None:
         _kind("pressure_sensors.candidates", self.candidates, Candidates)
-        n = _count("pressure_sensors.n", self.n)
+        n = count(self.n, "pressure_sensors.n", minimum=0)
         if n == 1:
             raise ProblemValueError("pressure_sensors.n", "must be 0 or >= 2 (a difference needs a pair), got 1")
         size = self.candidates.angles().size
@@ -244,7 +230,7 @@ class OperatingPoint:
 
     def __post_init__(self) -> None:
         positive_float(self.U, "operating_point.U", unit="m/s")
-        a = _real("operating_point.alpha_deg", self.alpha_deg)
+        a = finite_float(self.alpha_deg, "operating_point.alpha_deg")
         if not ALPHA_RANGE_DEG[0] <= a <= ALPHA_RANGE_DEG[1]:
             raise ProblemValueError("operating_point.alpha_deg", f"must be in [-15, 15] degrees (the potential-flow "
                                                                  f"range), got {a}")
@@ -261,7 +247,7 @@ class Envelope:
         for name in ("U", "alpha_deg"):
             v = getattr(self, name)
             if not isinstance(v, GridSpec):
-                _real(f"envelope.{name}", v)
+                finite_float(v, f"envelope.{name}")
         if np.any(decision_values(self.U) <= 0):
             raise ProblemValueError("envelope.U", "every speed must be > 0 m/s")
         _within("envelope.alpha_deg", decision_values(self.alpha_deg), *ALPHA_RANGE_DEG, "degrees")
@@ -304,7 +290,7 @@ class Objective:
             raise ProblemValueError("objective.eps", f"must be two perturbations > 0 (ln U, α rad), got {self.eps}")
         for e in self.eps:
             positive_float(e, "objective.eps")
-        if not 0 < _real("objective.rtol", self.rtol) < 1:
+        if not 0 < finite_float(self.rtol, "objective.rtol") < 1:
             raise ProblemValueError("objective.rtol", f"must be in (0, 1), got {self.rtol}")
 
 
@@ -370,14 +356,14 @@ class ValidationSpec:
 
     def __post_init__(self) -> None:
         self._check_grids()
-        _count("validation.n_random", self.n_random)
+        count(self.n_random, "validation.n_random", minimum=0)
         # each configuration holds its sensor indices (at most _MAX_CONFIG_SENSORS) and its KL value
         check_budget("validation.n_random", self.n_random, item_bytes=8 * (_MAX_CONFIG_SENSORS + 1),
                      limit=CANDIDATE_BUDGET, what="random configurations")
         lat = positive_float(self.random_lattice_deg, "validation.random_lattice_deg", unit="degrees")
         if lat > 10:
             raise ProblemValueError("validation.random_lattice_deg", f"must be in (0, 10] degrees, got {lat}")
-        _count("validation.seed", self.seed)
+        count(self.seed, "validation.seed", minimum=0)
         _flag("validation.modalities", self.modalities)
         _flag("validation.rheotaxis", self.rheotaxis)
         self._check_rheotaxis()
@@ -392,10 +378,10 @@ class ValidationSpec:
                                                                         f"({dur:g} s), got {tr:g}")
         if dur > _MAX_CLOSED_LOOP_S:
             raise ProblemValueError("validation.closed_loop_duration", f"must be <= {_MAX_CLOSED_LOOP_S:g} s, got {dur:g}")
-        if _count("validation.closed_loop_seeds", self.closed_loop_seeds) > _MAX_CLOSED_LOOP_SEEDS:
+        if count(self.closed_loop_seeds, "validation.closed_loop_seeds", minimum=0) > _MAX_CLOSED_LOOP_SEEDS:
             raise ProblemValueError("validation.closed_loop_seeds", f"must be <= {_MAX_CLOSED_LOOP_SEEDS}, "
                                                                     f"got {self.closed_loop_seeds}")
-        if _real("validation.closed_loop_margin", self.closed_loop_margin) < 0:
+        if finite_float(self.closed_loop_margin, "validation.closed_loop_margin") < 0:
             raise ProblemValueError("validation.closed_loop_margin", f"must be >= 0, got {self.closed_loop_margin}")
         _choice("validation.closed_loop_noise", self.closed_loop_noise, ("scenario", "design"))
 
@@ -413,7 +399,7 @@ class ValidationSpec:
                 self.alpha_deg.stop, "degrees (the validation grid)")
 
     def _check_rheotaxis(self) -> None:
-        _count("validation.rheotaxis_steps", self.rheotaxis_steps, low=2)
+        count(self.rheotaxis_steps, "validation.rheotaxis_steps", minimum=2)
         dt = positive_float(self.rheotaxis_dt, "validation.rheotaxis_dt", unit="s")
         gain = positive_float(self.rheotaxis_gain, "validation.rheotaxis_gain", unit="1/s")
         if not gain * dt < 2:
@@ -421,14 +407,14 @@ class ValidationSpec:
                                                                  f"got {gain} × {dt} = {gain * dt:g}")
         lo, hi = self.alpha_deg.start, self.alpha_deg.stop
         for name in ("rheotaxis_alpha0_deg", "rheotaxis_alpha_des_deg"):
-            _within(f"validation.{name}", np.array([_real(f"validation.{name}", getattr(self, name))]), lo, hi,
+            _within(f"validation.{name}", np.array([finite_float(getattr(self, name), f"validation.{name}")]), lo, hi,
                     "degrees (the validation grid)")
         positive_float(self.rheotaxis_sigma_flow, "validation.rheotaxis_sigma_flow")
         positive_float(self.rheotaxis_sigma_pressure, "validation.rheotaxis_sigma_pressure", unit="kPa")
         if len(self.rheotaxis_process_var) != 2:
             raise ProblemValueError("validation.rheotaxis_process_var", "give two variance rates >= 0 ((m/s)²/s, rad²/s)")
         for v in self.rheotaxis_process_var:
-            if _real("validation.rheotaxis_process_var", v) < 0:
+            if finite_float(v, "validation.rheotaxis_process_var") < 0:
                 raise ProblemValueError("validation.rheotaxis_process_var", f"variance rates must be >= 0, got {v}")
 
 

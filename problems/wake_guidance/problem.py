@@ -40,6 +40,7 @@ from trajopt.wake.tracking import WakeSensingLoop
 
 from trajopt.problems.spec import file_fields
 from trajopt.problems.wake_observability.problem import WakeModel
+from trajopt.checks import positive_float
 
 if TYPE_CHECKING:  # the guidance library imports CasADi: built on construction, not on import
     from trajopt.guidance import CostMap, HorizonOptions
@@ -49,12 +50,6 @@ __all__ = ["CostMapSpec", "GuidanceSpec", "TruthSpec", "SensorSpec", "EstimatorS
 
 _HORIZON_FIELDS = {"intervals": "intervals", "horizon": "horizon", "u_max": "u_max", "bound": "bound",
                    "R": "control_weight", "max_iter": "max_iter", "tol": "tol"}
-
-
-def _finite_positive(value: float, name: str, *, allow_zero: bool = False) -> None:
-    ok = math.isfinite(value) and (value >= 0 if allow_zero else value > 0)
-    if not ok:
-        raise ProblemValueError(name, f"must be a finite number {'>=' if allow_zero else '>'} 0, got {value}")
 
 
 def _point(value: tuple[float, ...], name: str) -> np.ndarray:
@@ -85,8 +80,8 @@ class CostMapSpec:
 
     def __post_init__(self) -> None:
         perturbation_sizes(self.gamma_l, self.eps)  # names gamma_l or eps
-        _finite_positive(self.noise_std, "noise_std")
-        _finite_positive(self.half_width, "half_width")
+        positive_float(self.noise_std, "noise_std")
+        positive_float(self.half_width, "half_width")
         if self.points < 4:
             raise ProblemValueError("points", f"a cubic B-spline needs >= 4 points per axis, got {self.points}")
 
@@ -129,9 +124,9 @@ class GuidanceSpec:
         if not self.kappa:
             raise ProblemValueError("kappa", "give at least one weight")
         for k in self.kappa:
-            _finite_positive(k, "kappa", allow_zero=True)
-        _finite_positive(self.t_execute, "t_execute")
-        _finite_positive(self.t_final, "t_final")
+            positive_float(k, "kappa", allow_zero=True)
+        positive_float(self.t_execute, "t_execute")
+        positive_float(self.t_final, "t_final")
         weight = np.asarray(self.control_weight, dtype=float)
         if weight.shape != (2,) or not np.all(np.isfinite(weight)) or np.any(weight <= 0):
             raise ProblemValueError("control_weight",
@@ -158,7 +153,7 @@ class TruthSpec:
     seed: int = 0  # [-] seed of the simulated sensor noise
 
     def __post_init__(self) -> None:
-        _finite_positive(self.gamma_l, "gamma_l")
+        positive_float(self.gamma_l, "gamma_l")
 
 
 @dataclass(frozen=True)
@@ -169,8 +164,8 @@ class SensorSpec:
     sign_noise_std: float = 0.1  # [-] standard deviation of the sign-of-z_L reading (6.8)
 
     def __post_init__(self) -> None:
-        _finite_positive(self.pressure_noise_std, "pressure_noise_std")
-        _finite_positive(self.sign_noise_std, "sign_noise_std", allow_zero=True)
+        positive_float(self.pressure_noise_std, "pressure_noise_std")
+        positive_float(self.sign_noise_std, "sign_noise_std", allow_zero=True)
 
 
 @dataclass(frozen=True)
@@ -193,8 +188,8 @@ class EstimatorSpec:
     _grid: Grid = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        _finite_positive(self.rate, "rate")
-        _finite_positive(self.sign_sigma, "sign_sigma")
+        positive_float(self.rate, "rate")
+        positive_float(self.sign_sigma, "sign_sigma")
         y, z = _bounds(self.y_bounds, "y_bounds"), _bounds(self.z_bounds, "z_bounds")
         g = _bounds(self.gamma_bounds, "gamma_bounds")
         if len(self.counts) != 3 or any(c < 2 for c in self.counts):
@@ -230,7 +225,7 @@ class GuidanceValidation:
 
     def __post_init__(self) -> None:
         for name in ("slot_tolerance", "estimate_cells", "reach_tolerance", "objective_rtol", "convergence_cells"):
-            _finite_positive(getattr(self, name), name)
+            positive_float(getattr(self, name), name)
         if not 0 <= self.max_fallback_fraction <= 1:
             raise ProblemValueError("max_fallback_fraction", f"must be in [0, 1], got {self.max_fallback_fraction}")
         if self.quadrature_points < 1:

@@ -38,6 +38,7 @@ from trajopt.flows.lifting_line import (
     LiftingLine,
 )
 from trajopt.flows.wake import LeaderWake
+from trajopt.checks import positive_float
 from trajopt.wake.observability import (
     MAP_RTOL,
     gramian_metrics,
@@ -53,11 +54,6 @@ METRICS = ("unobservability_index", "condition_number", "least_observable_state"
 
 _MODEL_FIELDS = {"aspect_ratio": "aspect_ratio", "n_vortices": "n_vortices", "alpha": "alpha",
                  "wake.span": "leader_span", "wake.core_radius": "core_radius"}
-
-
-def _positive(value: float, name: str) -> None:
-    if not (np.isfinite(value) and value > 0):
-        raise ProblemValueError(name, f"must be a finite number > 0, got {value}")
 
 
 @dataclass(frozen=True)
@@ -84,8 +80,8 @@ class WakeModel:
         with file_fields(_MODEL_FIELDS):
             line = LiftingLine(aspect_ratio=self.aspect_ratio, n_vortices=self.n_vortices, alpha=self.alpha,
                                wake=LeaderWake(span=self.leader_span, core_radius=self.core_radius))
-        _positive(self.span_m, "span_m")
-        _positive(self.cruise_speed, "cruise_speed")
+        positive_float(self.span_m, "span_m")
+        positive_float(self.cruise_speed, "cruise_speed")
         object.__setattr__(self, "_line", line)
 
     def line(self) -> LiftingLine:
@@ -118,8 +114,8 @@ class Observability:
 
     def __post_init__(self) -> None:
         perturbation_sizes(self.gamma_l, self.eps)  # names gamma_l or eps
-        _positive(self.noise_std, "noise_std")
-        _positive(self.sign_noise_std, "sign_noise_std")
+        positive_float(self.noise_std, "noise_std")
+        positive_float(self.sign_noise_std, "sign_noise_std")
         if not 0 <= self.rtol < 1:
             raise ProblemValueError("rtol", f"must be in [0, 1), got {self.rtol}")
 
@@ -177,7 +173,7 @@ class WakeValidation:
         if self.loop_samples < 2:
             raise ProblemValueError("loop_samples", f"must be >= 2, got {self.loop_samples}")
         for name in ("loop_rtol", "symmetry_rtol"):
-            _positive(getattr(self, name), name)
+            positive_float(getattr(self, name), name)
         lo_hi = tuple(float(v) for v in self.growth_orders)
         if len(lo_hi) != 2 or not lo_hi[0] < lo_hi[1]:
             raise ProblemValueError("growth_orders",
