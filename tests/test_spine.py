@@ -141,14 +141,14 @@ def test_importing_the_spine_does_not_import_the_heavy_back_ends():
     import subprocess
     import sys
 
-    code = ("import sys, problems, solvers, trajopt.app.cli; "
+    code = ("import sys, trajopt.problems, trajopt.solvers, trajopt.app.cli; "
             "print(','.join(m for m in ('cvxpy', 'pyomo', 'casadi', 'matplotlib') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
     assert out == "", f"imported at start-up: {out}"
 
 
 @pytest.mark.parametrize("method, options, field", [
-    ("parallel", {"n_jobs": 1000}, "n_jobs"),
+    ("parallel", {"n_jobs": -2}, "n_jobs"),
     ("parallel", {"n_jobs": 0}, "n_jobs"),
     ("parallel", {"backend": "spark"}, "backend"),
     ("ipopt", {"starts": 0}, "starts"),
@@ -184,4 +184,4 @@ def test_building_in_python_raises_the_file_path_errors(build, field, exc):
 def test_python_numbers_are_stored_as_the_annotated_type():
     assert isinstance(Decision(center_distance=28).center_distance, float)
     with pytest.raises(ProblemValueError, match="solver.n_jobs"):
-        load_problem("problems/rankine_circle_center.toml", ["solver.n_jobs=1000"])
+        load_problem("problems/rankine_circle_center.toml", ["solver.n_jobs=0"])
