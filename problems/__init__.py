@@ -22,7 +22,7 @@ from trajopt.problems.sensor import STUDY as SENSOR
 from trajopt.problems.shear import STUDY as SHEAR
 from trajopt.problems.wake_guidance import STUDY as WAKE_GUIDANCE
 from trajopt.problems.wake_observability import STUDY as WAKE_OBSERVABILITY
-from trajopt.problems.spec import apply_overrides, build, read_toml
+from trajopt.problems.spec import apply_overrides, build, read_toml, with_file_folder
 from trajopt.errors import ProblemTypeError, ProblemValueError
 
 __all__ = ["STUDIES", "Study", "study_of", "load_problem", "problem_from_table", "problem_files", "resolve_problem_file", "PROBLEM_DIR"]
@@ -56,5 +56,6 @@ def problem_from_table(table: dict):
 def load_problem(path: str | Path, overrides: list[str] | tuple[str, ...] = ()):
     """Load a problem file (a path, or the name of a problem file, see :func:`problem_files`)
     with ``key.path=value`` overrides."""
-    table = apply_overrides(read_toml(resolve_problem_file(path)), list(overrides))
-    return problem_from_table(table)
+    path = resolve_problem_file(path)
+    table = apply_overrides(read_toml(path), list(overrides))
+    return problem_from_table(with_file_folder(table, path))

@@ -11,7 +11,7 @@ import difflib
 import tomllib
 import types
 import typing
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,7 +21,7 @@ import numpy as np
 
 from trajopt.errors import CANDIDATE_BUDGET, ProblemTypeError, ProblemValueError, check_budget
 
-__all__ = ["GridSpec", "decision_values", "build", "check_field_types", "file_fields", "apply_overrides", "parse_override", "read_toml"]
+__all__ = ["GridSpec", "decision_values", "build", "build_fields", "unknown_field", "coerce", "type_hints", "check_field_types", "file_fields", "with_file_folder", "apply_overrides", "parse_override", "read_toml"]
 
 
 @dataclass(frozen=True)
@@ -89,8 +89,12 @@ def _coerce(value: Any, tp: Any, field: str) -> Any:
     if origin is tuple:
         if not isinstance(value, (list, tuple)):
             raise ProblemTypeError(field, f"expected a list, got {value!r}")
-        inner = args[0] if args else Any
-        return tuple(_coerce(v, inner, f"{field}[{i}]") for i, v in enumerate(value))
+        if len(args) == 2 and args[1] is Ellipsis or not args:
+            inner = args[0] if args else Any
+            return tuple(_coerce(v, inner, f"{field}[{i}]") for i, v in enumerate(value))
+        if len(value) != len(args):
+            raise ProblemTypeError(field, f"expected a list of {len(args)}, got {value!r}")
+        return tuple(_coerce(v, a, f"{field}[{i}]") for i, (v, a) in enumerate(zip(value, args)))
     if origin is typing.Literal:
         if value not in args:
             raise ProblemValueError(field, f"must be one of {', '.join(map(repr, args))}, got {value!r}")
@@ -120,7 +124,7 @@ def _coerce(value: Any, tp: Any, field: str) -> Any:
     return value
 
 
-def _unknown_field(prefix: str, name: str, accepted: list[str]) -> ProblemValueError:
+def unknown_field(prefix: str, name: str, accepted: list[str]) -> ProblemValueError:
     """The error for an unknown key, with the closest accepted name when one is close (a key
     holding unprintable characters is shown quoted, so the error stays on one line)."""
     shown = name if name.isprintable() else repr(name)
@@ -128,6 +132,21 @@ def _unknown_field(prefix: str, name: str, accepted: list[str]) -> ProblemValueE
     close = difflib.get_close_matches(name, accepted, n=1, cutoff=0.6)
     hint = f"did you mean {close[0]!r}? " if close else ""
     return ProblemValueError(where, f"unknown field; {hint}accepted: {', '.join(accepted)}")
+
+
+def coerce(value: Any, tp: Any, field: str) -> Any:
+    """A file's value as the annotated type ``tp`` (``int``, ``float``, ``Literal``, unions,
+    tuples, dataclasses), or a typed error naming ``field``."""
+    return _coerce(value, tp, field)
+
+
+def type_hints(cls: type) -> dict[str, Any]:
+    """The resolved annotations of ``cls``; a name that cannot be resolved (a user's class
+    annotating with a type its module does not import at run time) is taken as ``Any``."""
+    try:
+        return typing.get_type_hints(cls)
+    except Exception:
+        return {name: Any for name in getattr(cls, "__annotations__", {})}
 
 
 def check_field_types(obj: Any, prefix: str) -> None:
@@ -149,14 +168,28 @@ def check_field_types(obj: Any, prefix: str) -> None:
 
 
 def build(cls: type, table: dict, prefix: str = "") -> Any:
-    """Build dataclass ``cls`` from a (nested) table; unknown keys are rejected by name."""
+    """Build dataclass ``cls`` from a (nested) table; unknown keys are rejected by name.
+
+    A class with a ``from_table(table, prefix)`` classmethod builds itself (a flow table whose
+    keys depend on the model it names); the others are built field by field (:func:`build_fields`).
+    """
+    if not isinstance(table, dict):
+        raise ProblemTypeError(prefix or "file", f"expected a table, got {table!r}")
+    from_table = getattr(cls, "from_table", None)
+    if from_table is not None:
+        return _renamed(lambda: from_table(table, prefix), prefix)
+    return build_fields(cls, table, prefix)
+
+
+def build_fields(cls: type, table: dict, prefix: str = "") -> Any:
+    """Build dataclass ``cls`` from a table whose keys are its fields."""
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
     if not isinstance(table, dict):
         raise ProblemTypeError(prefix or "file", f"expected a table, got {table!r}")
     unknown = sorted(set(table) - set(fields), key=str)
     if unknown:
-        raise _unknown_field(prefix, str(unknown[0]), sorted(fields))
+        raise unknown_field(prefix, str(unknown[0]), sorted(fields))
     missing = [n for n, f in fields.items() if n not in table and f.default is dataclasses.MISSING
                and f.default_factory is dataclasses.MISSING]
     if missing:
@@ -166,8 +199,13 @@ def build(cls: type, table: dict, prefix: str = "") -> Any:
     for name, value in table.items():
         path = f"{prefix}.{name}" if prefix else name
         kwargs[name] = _coerce(value, hints[name], path)
+    return _renamed(lambda: cls(**kwargs), prefix)
+
+
+def _renamed(make: Callable[[], Any], prefix: str) -> Any:
+    """``make()``, with a value error's field put under ``prefix`` when it is not already."""
     try:
-        return cls(**kwargs)
+        return make()
     except ProblemValueError as exc:
         if prefix and not exc.field.startswith(prefix):
             raise ProblemValueError(f"{prefix}.{exc.field.split('.')[-1]}", str(exc).split(": ", 1)[-1]) from None
@@ -226,6 +264,16 @@ def apply_overrides(table: dict, overrides: list[str] | tuple[str, ...]) -> dict
             node = nxt
         node[path[-1]] = value
     return out
+
+
+def with_file_folder(table: dict, path: str | Path) -> dict:
+    """``table`` with ``flow.folder`` set to the problem file's folder where ``flow.model`` names a
+    user's ``"module:Class"`` and the file gives no folder: the module is imported from beside
+    the file first (:func:`trajopt.flows.user.resolve_flow_class`)."""
+    flow = table.get("flow")
+    if isinstance(flow, dict) and isinstance(flow.get("model"), str) and ":" in flow["model"] and "folder" not in flow:
+        return {**table, "flow": {**flow, "folder": str(Path(path).resolve().parent)}}
+    return table
 
 
 def read_toml(path: str | Path) -> dict:

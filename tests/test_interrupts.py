@@ -20,9 +20,17 @@ import pytest
 from trajopt.app.cli import EXIT_INTERRUPTED, main
 
 
+def _default_sigint() -> None:
+    """In the child before it starts Python: SIGINT's default action, as a terminal gives it. A
+    test run started in the background by a non-interactive shell inherits SIGINT ignored, and
+    Python keeps an ignored SIGINT ignored, so without this the child would never see Ctrl-C."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _interrupt(args: list[str], *, after: float, timeout: float = 90.0) -> subprocess.CompletedProcess:
     proc = subprocess.Popen([sys.executable, "-m", "trajopt.app.cli", *args], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+                            stderr=subprocess.PIPE, text=True, start_new_session=True,
+                            preexec_fn=_default_sigint)
     lines = []
     try:
         deadline = time.monotonic() + timeout

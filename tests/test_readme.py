@@ -108,7 +108,7 @@ def test_the_python_blocks_run(tmp_path, monkeypatch):
             continue
         began = time.perf_counter()
         try:
-            exec(compile(text, f"README.md:{start}", "exec"), namespace)
+            exec(compile(text, f"README.md:{start}", "exec", dont_inherit=True), namespace)  # as pasted: no future imports of this file
         except Exception as exc:  # the block's line numbers are in the traceback
             raise AssertionError(f"the python block at README.md line {start} failed: {exc!r}") from exc
         seconds[start] = time.perf_counter() - began

@@ -13,6 +13,7 @@ __all__ = [
     "UnknownOptionError",
     "SolverFailure",
     "BackendError",
+    "ModelError",
     "MEMORY_BUDGET",
     "CANDIDATE_BUDGET",
     "check_budget",
@@ -80,6 +81,19 @@ class BackendError(TrajoptError, RuntimeError):
     Back-ends raise it with the back-end's words; ``trajopt.solvers.solve`` turns it into a Result with
     status ``solver_error`` and the message. Programming errors are never wrapped in it.
     """
+
+
+class ModelError(BackendError):
+    """A user's own model (a :class:`trajopt.flows.Flow` subclass defined outside trajopt) raised
+    while a solve evaluated it: the solve ends with status ``solver_error`` and this message."""
+
+    def __init__(self, field: str, message: str) -> None:
+        self.field = field
+        self.detail = message
+        super().__init__(f"{field}: {message}")
+
+    def __reduce__(self):  # rebuilt from its two parts in the parent when raised in a worker
+        return (type(self), (self.field, self.detail))
 
 
 def check_budget(field: str, count: int, *, item_bytes: int = 8, limit: int | None = None,

@@ -33,7 +33,8 @@ def figures(result, out: Path) -> list[tuple[str, Path]]:
     out = Path(out)
     figs: list[tuple[str, Path]] = []
     p = result.problem
-    r_max = p.flow.r_max if p.flow.model == "rankine" else None
+    speed_radius = getattr(p.flow.build(), "max_speed_radius", None)  # Rankine's and Holland's r_max
+    r_max = float(speed_radius()) if speed_radius is not None else None
     ds = result.map
     if ds is not None and r_max is not None and all(ds.sizes.get(k, 1) > 1 for k in ("center_distance", "radius")):
         def overlay(ax, dims):

@@ -16,7 +16,7 @@ from typing import ClassVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["Flow", "split_params"]
+__all__ = ["Flow", "split_params", "central_difference_jacobian"]
 
 
 def split_params(theta: ArrayLike, z: NDArray, n_params: int, field: str = "theta") -> list[NDArray]:
@@ -48,12 +48,30 @@ def split_params(theta: ArrayLike, z: NDArray, n_params: int, field: str = "thet
     return [th[..., i].reshape(lead + (1,) * extra) for i in range(n_params)]
 
 
+def _guarded(flow: "Flow", name: str, method, *args):
+    """``method(*args)``; an exception raised by a user's own flow (a class defined outside
+    trajopt) becomes :class:`trajopt.errors.ModelError` naming the model, which a solve turns
+    into a failed status with the message (a library flow's exception is a bug and propagates)."""
+    try:
+        return method(*args)
+    except Exception as exc:
+        module = type(flow).__module__
+        if module == "trajopt" or module.startswith("trajopt."):
+            raise
+        from trajopt.errors import ModelError, TrajoptError
+
+        if isinstance(exc, TrajoptError):
+            raise
+        raise ModelError("flow.model", f"{module}:{type(flow).__qualname__}.{name} raised "
+                                       f"{type(exc).__name__}: {exc}") from exc
+
+
 @dataclass(frozen=True)
 class Flow:
     """Base class of the flow models.
 
-    Subclasses set ``param_names`` and implement :meth:`_velocity` and :meth:`_jacobian` on
-    split parameters.
+    Subclasses set ``param_names`` and implement :meth:`_velocity` (and, optionally,
+    :meth:`_jacobian`; a central difference otherwise) on split parameters.
     """
 
     param_names: ClassVar[tuple[str, ...]] = ()
@@ -81,7 +99,8 @@ class Flow:
         ndarray of complex, broadcast shape of ``z`` and ``theta[..., 0]``
         """
         z = np.asarray(z, dtype=complex)
-        return self._velocity(z, *self._split(z, theta))
+        split = self._split(z, theta)
+        return _guarded(self, "_velocity", self._velocity, z, *split)
 
     def evaluate(self, z: ArrayLike, *components: ArrayLike) -> NDArray[np.complex128]:
         """Flow velocity with the parameters given as separate broadcastable arrays.
@@ -94,7 +113,8 @@ class Flow:
             from trajopt.errors import ProblemValueError
 
             raise ProblemValueError("theta", f"expected {len(self.param_names)} parameter arrays, got {len(components)}")
-        return self._velocity(np.asarray(z, dtype=complex), *(np.asarray(c, dtype=float) for c in components))
+        return _guarded(self, "_velocity", self._velocity, np.asarray(z, dtype=complex),
+                        *(np.asarray(c, dtype=float) for c in components))
 
     def jacobian(self, z: ArrayLike, theta: ArrayLike | None = None) -> tuple[NDArray, NDArray]:
         """Analytic spatial Jacobian of the flow.
@@ -106,7 +126,8 @@ class Flow:
             along ``dz`` is ``f_x * dz.real + f_y * dz.imag``.
         """
         z = np.asarray(z, dtype=complex)
-        return self._jacobian(z, *self._split(z, theta))
+        split = self._split(z, theta)
+        return _guarded(self, "_jacobian", self._jacobian, z, *split)
 
     def directional_derivative(self, z: ArrayLike, dz: ArrayLike, theta: ArrayLike | None = None) -> NDArray:
         """``Df(z) · dz`` for complex displacement ``dz`` (the rate ``ḟ`` when ``dz = ż``)."""
@@ -121,5 +142,19 @@ class Flow:
     def _velocity(self, z: NDArray, *p: NDArray) -> NDArray:  # pragma: no cover - abstract
         raise NotImplementedError
 
-    def _jacobian(self, z: NDArray, *p: NDArray) -> tuple[NDArray, NDArray]:  # pragma: no cover
-        raise NotImplementedError
+    def _jacobian(self, z: NDArray, *p: NDArray) -> tuple[NDArray, NDArray]:
+        """Central difference of :meth:`_velocity`, for flows without an analytic Jacobian.
+
+        The step is ``h = 1e-5 · max(1, |z|)`` along each axis, so the truncation error is
+        ``O(h²)`` times the third derivative (``trajopt.flows.user.check_flow`` compares an
+        analytic Jacobian with this one before any work).
+        """
+        return central_difference_jacobian(self._velocity, z, *p)
+
+
+def central_difference_jacobian(velocity, z: NDArray, *p: NDArray) -> tuple[NDArray, NDArray]:
+    """``(∂f/∂x, ∂f/∂y)`` of ``velocity(z, *p)`` by central differences with step ``1e-5·max(1, |z|)``."""
+    h = 1e-5 * np.maximum(1.0, np.abs(z))
+    fx = (velocity(z + h, *p) - velocity(z - h, *p)) / (2 * h)
+    fy = (velocity(z + 1j * h, *p) - velocity(z - 1j * h, *p)) / (2 * h)
+    return fx, fy

@@ -81,10 +81,10 @@ class _Source:
 
     def build(self, overrides: Sequence[str]) -> Any:
         from trajopt.problems import problem_from_table
-        from trajopt.problems.spec import apply_overrides
+        from trajopt.problems.spec import apply_overrides, with_file_folder
 
         if self.table is not None:
-            return problem_from_table(apply_overrides(self.table, list(overrides)))
+            return problem_from_table(with_file_folder(apply_overrides(self.table, list(overrides)), self.name))
         return apply_to_problem(self.problem, overrides)
 
 
