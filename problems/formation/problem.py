@@ -44,7 +44,7 @@ class FlowSpec:
     first, which a problem file sets to its own folder.
     """
 
-    model: str = "rankine"  # [-] flow model: "rankine" (3.34), "uniform" (3.33), "holland" (Holland 1980), or a user's "module:Class"
+    model: str = "rankine"  # [-] flow model: "rankine" (3.34), "uniform" (3.33), "holland" (Holland 1980), "translating_rankine" / "translating_holland" (drifting centre, §8.2.1), or a user's "module:Class"
     r_max: float = 30.0  # [L] Rankine radius of maximum wind r_max
     v_max: float = 0.6  # [L/T] Rankine maximum tangential flow speed v_max, reached at r_max
     mu: float = 0.8  # [-] Rankine decay exponent μ of the flow speed outside r_max
@@ -303,7 +303,11 @@ class FormationSelection:
         if isinstance(self.flow, Flow):  # any flow object, from Python
             object.__setattr__(self, "flow", FlowSpec.of(self.flow))
         check_field_types(self, "")
-        names = self.flow.build().param_names
+        built = self.flow.build()
+        names = built.param_names
+        if built.time_varying and self.formation.family != "circle":
+            raise ProblemValueError("formation.family", f"the {self.flow.model} flow depends on time; "
+                                                        "spirograph formations take steady flows only")
         bad = [p for p in self.observability.observed if p not in names]
         if bad:
             raise ProblemValueError("observability.observed", f"unknown parameter(s) {', '.join(bad)}; the {self.flow.model} flow has {', '.join(names)}")

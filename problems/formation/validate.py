@@ -143,7 +143,10 @@ def validate(result) -> Validation:
     law = dict(distance=d) if p.steering.law == "distance" else dict(center=c0)
     steer = CircleFormation(radius=a, direction=p.formation.sign, gain=p.steering.gain, nu_max=p.steering.nu_max,
                             **law)
-    e, _ = course_speed(th, p.flow.build().velocity(r))
+    flow = p.flow.build()
+    f = (np.stack([flow.velocity(r[k], None, t[k]) for k in range(len(t))]) if flow.time_varying
+         else flow.velocity(r))
+    e, _ = course_speed(th, f)
     c = steer.centers(r, e)
     err = np.abs(np.abs(c) - d) if p.steering.law == "distance" else np.abs(c - c0)
     recomputed = float(metric(w, p.observability.metric, p.observability.rtol)[0])

@@ -8,12 +8,13 @@ from trajopt.flows.foil import FoilObstacleFlow, FoilUniformFlow, FoilVortexFlow
 from trajopt.flows.lifting_line import LiftingLine
 from trajopt.flows.random_field import RandomField
 from trajopt.flows.rankine import RankineVortex
+from trajopt.flows.translating import TranslatingHolland, TranslatingRankine
 from trajopt.flows.shear import LogShearFlow, log_profile
 from trajopt.flows.uniform import UniformFlow
 from trajopt.flows.wake import LeaderWake
 
 __all__ = ["Flow", "split_params", "central_difference_jacobian", "UniformFlow", "RankineVortex", "HollandVortex",
-           "holland_speed", "RandomField", "LogShearFlow",
+           "holland_speed", "TranslatingRankine", "TranslatingHolland", "RandomField", "LogShearFlow",
            "log_profile", "JoukowskiFoil", "FoilUniformFlow", "FoilObstacleFlow", "FoilVortexFlow",
            "LeaderWake", "LiftingLine", "FLOW_MODELS", "make_flow"]
 
@@ -21,6 +22,8 @@ FLOW_MODELS: dict[str, type[Flow]] = {
     "uniform": UniformFlow,
     "rankine": RankineVortex,
     "holland": HollandVortex,
+    "translating_rankine": TranslatingRankine,
+    "translating_holland": TranslatingHolland,
     "random": RandomField,
     "log_shear": LogShearFlow,
     "foil_uniform": FoilUniformFlow,

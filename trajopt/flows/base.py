@@ -75,6 +75,9 @@ class Flow:
     """
 
     param_names: ClassVar[tuple[str, ...]] = ()
+    #: a flow that depends on time implements ``_velocity_t(z, t, *p)`` (and optionally
+    #: ``_jacobian_t``, ``_time_derivative_t``) instead of ``_velocity``; evaluations take ``t``
+    time_varying: ClassVar[bool] = False
 
     @property
     def params(self) -> NDArray[np.float64]:
@@ -84,7 +87,7 @@ class Flow:
     def _split(self, z: NDArray, theta: ArrayLike | None) -> list[NDArray]:
         return split_params(self.params if theta is None else theta, z, len(self.param_names))
 
-    def velocity(self, z: ArrayLike, theta: ArrayLike | None = None) -> NDArray[np.complex128]:
+    def velocity(self, z: ArrayLike, theta: ArrayLike | None = None, t: float | None = None) -> NDArray[np.complex128]:
         """Flow velocity ``u + i v`` at complex positions ``z``.
 
         Parameters
@@ -93,6 +96,8 @@ class Flow:
             Positions.
         theta : array_like, shape (G,) or (*S, G), optional
             Parameters (default: the nominal ones).
+        t : float, optional
+            Time, for a time-varying flow (default 0; a steady flow ignores it).
 
         Returns
         -------
@@ -100,9 +105,11 @@ class Flow:
         """
         z = np.asarray(z, dtype=complex)
         split = self._split(z, theta)
+        if self.time_varying:
+            return _guarded(self, "_velocity_t", self._velocity_t, z, _time(t), *split)
         return _guarded(self, "_velocity", self._velocity, z, *split)
 
-    def evaluate(self, z: ArrayLike, *components: ArrayLike) -> NDArray[np.complex128]:
+    def evaluate(self, z: ArrayLike, *components: ArrayLike, t: float | None = None) -> NDArray[np.complex128]:
         """Flow velocity with the parameters given as separate broadcastable arrays.
 
         ``evaluate(z, p_1, ..., p_G)`` broadcasts ``z`` against every ``p_i`` (numpy rules), the
@@ -113,11 +120,14 @@ class Flow:
             from trajopt.errors import ProblemValueError
 
             raise ProblemValueError("theta", f"expected {len(self.param_names)} parameter arrays, got {len(components)}")
-        return _guarded(self, "_velocity", self._velocity, np.asarray(z, dtype=complex),
-                        *(np.asarray(c, dtype=float) for c in components))
+        z = np.asarray(z, dtype=complex)
+        comps = tuple(np.asarray(c, dtype=float) for c in components)
+        if self.time_varying:
+            return _guarded(self, "_velocity_t", self._velocity_t, z, _time(t), *comps)
+        return _guarded(self, "_velocity", self._velocity, z, *comps)
 
-    def jacobian(self, z: ArrayLike, theta: ArrayLike | None = None) -> tuple[NDArray, NDArray]:
-        """Analytic spatial Jacobian of the flow.
+    def jacobian(self, z: ArrayLike, theta: ArrayLike | None = None, t: float | None = None) -> tuple[NDArray, NDArray]:
+        """Spatial Jacobian of the flow (analytic where the model gives one, else a central difference).
 
         Returns
         -------
@@ -127,13 +137,29 @@ class Flow:
         """
         z = np.asarray(z, dtype=complex)
         split = self._split(z, theta)
+        if self.time_varying:
+            return _guarded(self, "_jacobian_t", self._jacobian_t, z, _time(t), *split)
         return _guarded(self, "_jacobian", self._jacobian, z, *split)
 
-    def directional_derivative(self, z: ArrayLike, dz: ArrayLike, theta: ArrayLike | None = None) -> NDArray:
-        """``Df(z) · dz`` for complex displacement ``dz`` (the rate ``ḟ`` when ``dz = ż``)."""
-        fx, fy = self.jacobian(z, theta)
+    def directional_derivative(self, z: ArrayLike, dz: ArrayLike, theta: ArrayLike | None = None,
+                               t: float | None = None) -> NDArray:
+        """``Df(z) · dz`` for complex displacement ``dz`` (spatial part only; see :meth:`rate`)."""
+        fx, fy = self.jacobian(z, theta, t)
         dz = np.asarray(dz, dtype=complex)
         return fx * dz.real + fy * dz.imag
+
+    def time_derivative(self, z: ArrayLike, theta: ArrayLike | None = None, t: float | None = None) -> NDArray:
+        """``∂f/∂t`` at fixed positions: zero for a steady flow."""
+        z = np.asarray(z, dtype=complex)
+        split = self._split(z, theta)
+        if not self.time_varying:
+            return np.zeros(np.broadcast_shapes(z.shape, *(np.shape(p) for p in split)), dtype=complex)
+        return _guarded(self, "_time_derivative_t", self._time_derivative_t, z, _time(t), *split)
+
+    def rate(self, z: ArrayLike, zdot: ArrayLike, theta: ArrayLike | None = None, t: float | None = None) -> NDArray:
+        """``ḟ = Df · ż + ∂f/∂t``: how fast the flow met by a vehicle moving at ``zdot`` changes."""
+        d = self.directional_derivative(z, zdot, theta, t)
+        return d + self.time_derivative(z, theta, t) if self.time_varying else d
 
     def contains(self, z: ArrayLike) -> NDArray[np.bool_]:
         """Whether positions lie in the flow's domain (the whole plane unless overridden)."""
@@ -150,6 +176,25 @@ class Flow:
         analytic Jacobian with this one before any work).
         """
         return central_difference_jacobian(self._velocity, z, *p)
+
+
+    # --- time-varying flows (time_varying = True) implement these instead --------------------
+    def _velocity_t(self, z: NDArray, t: float, *p: NDArray) -> NDArray:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def _jacobian_t(self, z: NDArray, t: float, *p: NDArray) -> tuple[NDArray, NDArray]:
+        """Central difference in space of :meth:`_velocity_t` at time ``t``."""
+        return central_difference_jacobian(lambda zz, *q: self._velocity_t(zz, t, *q), z, *p)
+
+    def _time_derivative_t(self, z: NDArray, t: float, *p: NDArray) -> NDArray:
+        """Central difference in time of :meth:`_velocity_t`, step ``1e-5·max(1, |t|)``."""
+        h = 1e-5 * max(1.0, abs(t))
+        return (self._velocity_t(z, t + h, *p) - self._velocity_t(z, t - h, *p)) / (2 * h)
+
+
+def _time(t: float | None) -> float:
+    """The time a time-varying flow is evaluated at (0 when not given)."""
+    return 0.0 if t is None else float(t)
 
 
 def central_difference_jacobian(velocity, z: NDArray, *p: NDArray) -> tuple[NDArray, NDArray]:

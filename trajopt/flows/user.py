@@ -28,6 +28,8 @@ __all__ = ["resolve_flow_class", "flow_fields", "check_flow", "model_name", "sen
 
 #: positions (complex) a flow is evaluated at by :func:`check_flow`: off-centre, on both axes, far out
 CHECK_POSITIONS = np.array([3.0 + 4.0j, -12.0 + 1.0j, 0.5 - 20.0j, 40.0 + 0.0j, -7.0 - 7.0j])
+#: a later time a time-varying flow is also evaluated at
+CHECK_TIME = 10.0
 #: largest accepted difference between a flow's own Jacobian and a central difference, relative to its size
 JACOBIAN_RTOL = 1e-4
 _LOCK = threading.Lock()
@@ -147,7 +149,10 @@ def check_flow_class(cls: type, field: str = "flow.model") -> None:
     if missing:
         raise ProblemValueError(field, f"{name} declares parameter(s) {', '.join(missing)} in param_names "
                                        f"that are not fields of the class (fields: {', '.join(sorted(fields))})")
-    if cls._velocity is Flow._velocity:
+    if getattr(cls, "time_varying", False):
+        if cls._velocity_t is Flow._velocity_t:
+            raise ProblemValueError(field, f"{name} is time_varying but does not implement _velocity_t(z, t, *params)")
+    elif cls._velocity is Flow._velocity:
         raise ProblemValueError(field, f"{name} does not implement _velocity(z, *params)")
 
 
@@ -194,14 +199,27 @@ def check_flow(flow: Flow, field: str = "flow") -> Flow:
         if not np.all(np.isfinite(f)):
             i = int(np.flatnonzero(~np.isfinite(f.ravel()))[0]) % z.size
             raise ProblemValueError(where, f"{name}._velocity returned a non-finite value {f.ravel()[i]} at z = {z[i]}")
+    if flow.time_varying:
+        try:
+            later = np.asarray(flow.velocity(z, None, CHECK_TIME))
+        except Exception as exc:
+            raise ProblemValueError(where, f"{name}._velocity_t raised {type(exc).__name__}: {exc}") from None
+        if later.shape != z.shape or not np.all(np.isfinite(later)):
+            raise ProblemValueError(where, f"{name}._velocity_t must return finite values of shape {z.shape} "
+                                           f"at t = {CHECK_TIME:g}")
     try:
         fx, fy = flow.jacobian(z)
     except Exception as exc:
         raise ProblemValueError(where, f"{name}._jacobian raised {type(exc).__name__}: {exc}") from None
     if np.shape(fx) != z.shape or np.shape(fy) != z.shape or not (np.all(np.isfinite(fx)) and np.all(np.isfinite(fy))):
         raise ProblemValueError(where, f"{name}._jacobian must return two finite arrays of shape {z.shape}")
-    if type(flow)._jacobian is not Flow._jacobian:
-        cx, cy = central_difference_jacobian(flow._velocity, z, *flow._split(z, None))
+    own = (type(flow)._jacobian_t is not Flow._jacobian_t if flow.time_varying
+           else type(flow)._jacobian is not Flow._jacobian)
+    if own:
+        at = CHECK_TIME if flow.time_varying else None
+        fx, fy = flow.jacobian(z, None, at) if flow.time_varying else (fx, fy)
+        velocity = (lambda zz, *q: flow._velocity_t(zz, at, *q)) if flow.time_varying else flow._velocity
+        cx, cy = central_difference_jacobian(velocity, z, *flow._split(z, None))
         scale = max(float(np.max(np.abs(cx))), float(np.max(np.abs(cy))), 1e-300)
         err = max(float(np.max(np.abs(fx - cx))), float(np.max(np.abs(fy - cy))))
         if err > JACOBIAN_RTOL * scale:

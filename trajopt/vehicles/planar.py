@@ -20,9 +20,14 @@ from trajopt.flows.base import Flow
 from trajopt.geometry import inner, sat
 from trajopt.simulate import TrajectoryStatus
 
-__all__ = ["PlanarParticles", "controller_flow", "course_speed", "heading_for_course", "turn_rate_from_course_rate"]
+__all__ = ["PlanarParticles", "controller_flow", "flow_at", "course_speed", "heading_for_course", "turn_rate_from_course_rate"]
 
 Steering = Callable[[NDArray, NDArray, NDArray], NDArray]
+
+
+def flow_at(flow: Flow, r: NDArray, theta: NDArray | None, t: float) -> NDArray:
+    """``flow.velocity(r, theta)``, at time ``t`` for a time-varying flow (§8.2.1)."""
+    return flow.velocity(r, theta, t) if flow.time_varying else flow.velocity(r, theta)
 
 
 def course_speed(theta: ArrayLike, f: ArrayLike) -> tuple[NDArray, NDArray]:
@@ -134,27 +139,29 @@ class PlanarParticles:
         """Right-hand side of (3.12) with the steering law mapped through (3.6)."""
         r, theta = state
         heading = np.exp(1j * theta)
-        f = self.flow.velocity(r, self.theta_true)
+        f = flow_at(self.flow, r, self.theta_true, t)
         ctrl_flow, ctrl_theta = self._ctrl
-        fc = f if (ctrl_flow is self.flow and ctrl_theta is self.theta_true) else ctrl_flow.velocity(r, ctrl_theta)
+        fc = f if (ctrl_flow is self.flow and ctrl_theta is self.theta_true) else flow_at(ctrl_flow, r, ctrl_theta, t)
         v_c = heading + fc
         s_c = np.abs(v_c)
         e_c = v_c / np.where(s_c > 0, s_c, 1.0)
         nu = self.steering(r, e_c, s_c)
-        fc_dot = ctrl_flow.directional_derivative(r, v_c, ctrl_theta)
+        # the rate of the flow the vehicle meets: Df·ż, plus ∂f/∂t for a time-varying flow
+        fc_dot = (ctrl_flow.rate(r, v_c, ctrl_theta, t) if ctrl_flow.time_varying
+                  else ctrl_flow.directional_derivative(r, v_c, ctrl_theta))
         u = turn_rate_from_course_rate(nu, e_c, s_c, fc, fc_dot)
         return heading + f, sat(u, self.u_max)
 
     def output(self, t: float, state: tuple[NDArray, NDArray]) -> NDArray:
         """Flow measured at every particle (5.3), complex, shape ``(B, n)``."""
-        return self.flow.velocity(state[0], self.theta_true)
+        return flow_at(self.flow, state[0], self.theta_true, t)
 
     def monitor(self, t: float, state: tuple[NDArray, NDArray]) -> tuple[NDArray, NDArray]:
         """Status codes (left the flow's domain) and the no-progress flag per trajectory."""
         r, theta = state
         inside = self.flow.contains(r).reshape(r.shape[0], -1).all(axis=1)
         codes = np.where(inside, 0, int(TrajectoryStatus.LEFT_DOMAIN))
-        f = self.flow.velocity(r, self.theta_true)
+        f = flow_at(self.flow, r, self.theta_true, t)
         speed = np.abs(np.exp(1j * theta) + f).reshape(r.shape[0], -1)
         stalled = (speed < self.stall_speed).any(axis=1)
         return codes, stalled
