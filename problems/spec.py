@@ -268,12 +268,19 @@ def apply_overrides(table: dict, overrides: list[str] | tuple[str, ...]) -> dict
 
 def with_file_folder(table: dict, path: str | Path) -> dict:
     """``table`` with ``flow.folder`` set to the problem file's folder where ``flow.model`` names a
-    user's ``"module:Class"`` and the file gives no folder: the module is imported from beside
-    the file first (:func:`trajopt.flows.user.resolve_flow_class`)."""
+    user's ``"module:Class"`` and the file gives no folder (the module is imported from beside
+    the file first, :func:`trajopt.flows.user.resolve_flow_class`), and a relative ``flow.file``
+    (a gridded flow's data) taken from that folder."""
     flow = table.get("flow")
-    if isinstance(flow, dict) and isinstance(flow.get("model"), str) and ":" in flow["model"] and "folder" not in flow:
-        return {**table, "flow": {**flow, "folder": str(Path(path).resolve().parent)}}
-    return table
+    if not isinstance(flow, dict):
+        return table
+    here = Path(path).resolve().parent
+    flow = dict(flow)
+    if isinstance(flow.get("model"), str) and ":" in flow["model"] and "folder" not in flow:
+        flow["folder"] = str(here)
+    if isinstance(flow.get("file"), str) and flow["file"] and not Path(flow["file"]).is_absolute():
+        flow["file"] = str(here / flow["file"])  # a gridded flow's data file, beside the problem file
+    return {**table, "flow": flow}
 
 
 def read_toml(path: str | Path) -> dict:

@@ -3,6 +3,7 @@
 the Holland (1980) hurricane profile; a user's own ``Flow`` subclass resolves in :mod:`trajopt.flows.user`."""
 
 from trajopt.flows.base import Flow, central_difference_jacobian, split_params
+from trajopt.flows.gridded import GriddedFlow
 from trajopt.flows.holland import HollandVortex, holland_speed
 from trajopt.flows.foil import FoilObstacleFlow, FoilUniformFlow, FoilVortexFlow, JoukowskiFoil
 from trajopt.flows.lifting_line import LiftingLine
@@ -14,7 +15,7 @@ from trajopt.flows.uniform import UniformFlow
 from trajopt.flows.wake import LeaderWake
 
 __all__ = ["Flow", "split_params", "central_difference_jacobian", "UniformFlow", "RankineVortex", "HollandVortex",
-           "holland_speed", "TranslatingRankine", "TranslatingHolland", "RandomField", "LogShearFlow",
+           "holland_speed", "TranslatingRankine", "TranslatingHolland", "GriddedFlow", "RandomField", "LogShearFlow",
            "log_profile", "JoukowskiFoil", "FoilUniformFlow", "FoilObstacleFlow", "FoilVortexFlow",
            "LeaderWake", "LiftingLine", "FLOW_MODELS", "make_flow"]
 
@@ -24,6 +25,7 @@ FLOW_MODELS: dict[str, type[Flow]] = {
     "holland": HollandVortex,
     "translating_rankine": TranslatingRankine,
     "translating_holland": TranslatingHolland,
+    "gridded": GriddedFlow,
     "random": RandomField,
     "log_shear": LogShearFlow,
     "foil_uniform": FoilUniformFlow,

@@ -166,8 +166,8 @@ def check_flow(flow: Flow, field: str = "flow") -> Flow:
 
     The velocity at :data:`CHECK_POSITIONS` must be finite with the positions' shape, also with
     a batch of parameter vectors (the Gramian's perturbed runs); the parameter vector must be
-    finite. A flow's own ``_jacobian`` must agree with a central difference of its velocity to
-    :data:`JACOBIAN_RTOL`; a flow without one uses the central difference.
+    finite. A user's flow with its own ``_jacobian`` must agree with a central difference of its
+    velocity to :data:`JACOBIAN_RTOL`; a flow without one uses the central difference.
 
     Returns
     -------
@@ -215,7 +215,8 @@ def check_flow(flow: Flow, field: str = "flow") -> Flow:
         raise ProblemValueError(where, f"{name}._jacobian must return two finite arrays of shape {z.shape}")
     own = (type(flow)._jacobian_t is not Flow._jacobian_t if flow.time_varying
            else type(flow)._jacobian is not Flow._jacobian)
-    if own:
+    library = type(flow).__module__.startswith("trajopt.")  # tested by trajopt's own suite (kinks included)
+    if own and not library:
         at = CHECK_TIME if flow.time_varying else None
         fx, fy = flow.jacobian(z, None, at) if flow.time_varying else (fx, fy)
         velocity = (lambda zz, *q: flow._velocity_t(zz, at, *q)) if flow.time_varying else flow._velocity

@@ -302,7 +302,7 @@ def fly_circle(flow_model: str, theta_true: np.ndarray, theta_control: np.ndarra
     (r, heading) : complex positions (n,) and headings θ (n,) after ``nsteps`` RK4 steps.
     """
     r = np.asarray(r, dtype=complex).ravel()
-    heading = np.ascontiguousarray(heading, dtype=float).ravel()
+    heading = _plain(np.asarray(heading, dtype=float).ravel())
     n = r.size
     if center is not None:
         mode, c0x, c0y, dist = MODE_CENTER, float(np.real(center)), float(np.imag(center)), 0.0
@@ -311,39 +311,44 @@ def fly_circle(flow_model: str, theta_true: np.ndarray, theta_control: np.ndarra
     else:
         mode, c0x, c0y, dist = MODE_FREE, 0.0, 0.0, 0.0
     inf = np.ones(n) if informed is None else np.asarray(informed, dtype=float)
-    X, Y, th = fly_headings(FLOW_IDS[flow_model], np.asarray(theta_true, dtype=float),
-                            np.asarray(theta_control, dtype=float), np.ascontiguousarray(r.real),
-                            np.ascontiguousarray(r.imag), heading, float(radius), float(direction), mode, c0x, c0y,
+    X, Y, th = fly_headings(FLOW_IDS[flow_model], _plain(theta_true), _plain(theta_control), _plain(r.real),
+                            _plain(r.imag), _plain(heading), float(radius), float(direction), mode, c0x, c0y,
                             dist, float(gain), inf, float(u_max), float(nu_max), float(dt), int(nsteps))
     return X + 1j * Y, th
+
+
+def _plain(a) -> np.ndarray:
+    """``a`` as a C-contiguous, writable float array: numba compiles a kernel once per argument
+    type, and a read-only view (``np.broadcast_to`` of an array already of the right shape) is a
+    type of its own, which would compile the whole kernel again."""
+    return np.require(a, dtype=float if not np.iscomplexobj(a) else complex, requirements=("C", "W", "A"))
 
 
 def kernel_inputs(flow_model, theta, eps, r0, heading0, radius, *, center, distance, direction, gain, informed,
                   u_max, nu_max, dt, nsteps, stall_speed, stall_time) -> tuple:
     """The compiled Gramian kernels' positional arguments, contiguous and typed, from the
     ``circle_gramians`` keywords (shared by this kernel and the lane-parallel one)."""
-    theta = np.ascontiguousarray(theta, dtype=float)
+    theta = _plain(theta)
     b, g = theta.shape
-    eps = np.ascontiguousarray(np.broadcast_to(eps, (b, g)), dtype=float)
+    eps = _plain(np.broadcast_to(eps, (b, g)))
     r0 = np.asarray(r0, dtype=complex).reshape(b, -1)
     n = r0.shape[1]
     h0 = np.exp(1j * np.asarray(heading0, dtype=float).reshape(b, n))
-    radius = np.ascontiguousarray(np.broadcast_to(radius, (b,)), dtype=float)
+    radius = _plain(np.broadcast_to(radius, (b,)))
     if center is not None:
         mode = MODE_CENTER
         c = np.broadcast_to(np.asarray(center, dtype=complex), (b,))
-        c0x, c0y, dist = np.ascontiguousarray(c.real), np.ascontiguousarray(c.imag), np.zeros(b)
+        c0x, c0y, dist = _plain(c.real), _plain(c.imag), np.zeros(b)
     elif distance is not None:
         mode = MODE_DISTANCE
         c0x, c0y = np.zeros(b), np.zeros(b)
-        dist = np.ascontiguousarray(np.broadcast_to(distance, (b,)), dtype=float)
+        dist = _plain(np.broadcast_to(distance, (b,)))
     else:
         mode, c0x, c0y, dist = MODE_FREE, np.zeros(b), np.zeros(b), np.zeros(b)
-    inf = np.ones(n) if informed is None else np.ascontiguousarray(informed, dtype=float)
+    inf = np.ones(n) if informed is None else _plain(informed)
     stall_steps = np.iinfo(np.int64).max if not np.isfinite(stall_time) else max(1, int(round(stall_time / dt)))
     return (FLOW_IDS[flow_model], theta, eps,
-            np.ascontiguousarray(r0.real), np.ascontiguousarray(r0.imag),
-            np.ascontiguousarray(h0.real), np.ascontiguousarray(h0.imag),
+            _plain(r0.real), _plain(r0.imag), _plain(h0.real), _plain(h0.imag),
             radius, float(direction), mode, c0x, c0y, dist, float(gain), inf,
             float(u_max), float(nu_max), float(dt), int(nsteps), float(stall_speed), stall_steps)
 
