@@ -45,6 +45,28 @@ def test_refused_value_loads_no_heavy_library() -> None:
     assert _loaded_after(code, HEAVY_FOR_BUILD) == []
 
 
+def test_a_refused_value_imports_only_its_own_study() -> None:
+    """The registry imports a study's package when its entry is first read: refusing a formation
+    file imports no other study (each costs tenths of a second to import)."""
+    code = ("from trajopt.app.cli import main\n"
+            "assert main(['run', 'rankine_circle_center', '--set', 'flow.r_max=-1']) == 2\n"
+            "import sys\n"
+            "print(sorted(m for m in sys.modules if m.startswith('trajopt.problems.') and m.count('.') == 2))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    studies = {m.split(".")[2] for m in eval(out.stdout.strip().splitlines()[-1])}
+    assert studies <= {"formation", "files", "registry", "spec"}, studies
+    assert "formation" in studies
+
+
+def test_the_registry_names_each_study_by_its_own_name() -> None:
+    from trajopt.problems import STUDIES, STUDY_PACKAGES
+
+    assert [STUDIES[name].name for name in STUDY_PACKAGES] == list(STUDY_PACKAGES)
+    assert len(STUDIES) == 8 and "nope" not in STUDIES
+    with pytest.raises(KeyError):
+        STUDIES["nope"]
+
+
 def test_list_loads_no_heavy_library() -> None:
     code = "from trajopt.app.cli import main\nassert main(['list']) == 0"
     assert _loaded_after(code, HEAVY_FOR_BUILD) == []
