@@ -334,3 +334,17 @@ def test_check_flow_passes_the_library_flows():
     for flow in (RankineVortex(r_max=12.0, v_max=3.0, mu=0.4), HollandVortex(r_max=12.0, v_max=3.0, b=2.2)):
         assert check_flow(flow) is flow
     assert resolve_flow_class("holland") is HollandVortex
+
+
+def test_a_python_built_flow_is_written_as_a_flow_table_that_loads_back():
+    import tomllib
+
+    from trajopt.app.report.writer import problem_text
+    from trajopt.problems import problem_from_table
+    from trajopt.problems.formation.problem import FormationSelection, Observability
+
+    p = FormationSelection(flow=HollandVortex(r_max=41.0, v_max=0.45, b=1.9), observability=Observability(observed=("b",)))
+    text, _ = problem_text(p, None, [])
+    table = tomllib.loads(text)
+    assert table["flow"] == {"model": "holland", "r_max": 41.0, "v_max": 0.45, "b": 1.9}
+    assert problem_from_table(table).flow.build() == p.flow.build()

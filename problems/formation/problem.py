@@ -122,6 +122,13 @@ class FlowSpec:
             shown = ", ".join(f"{k}={v!r}" for k, v in self.options)
             raise ProblemValueError("flow.model", f"{self.model}({shown}) failed: {type(exc).__name__}: {exc}") from None
 
+    def to_table(self) -> dict[str, Any]:
+        """The ``[flow]`` table of a problem file that builds this flow (a report's problem.toml)."""
+        table = self.describe()
+        if self.folder:
+            table["folder"] = self.folder
+        return table
+
     def describe(self) -> dict[str, Any]:
         """The model and the parameters it is built with, for a report."""
         if self.model in _NATIVE:

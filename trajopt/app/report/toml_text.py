@@ -24,7 +24,11 @@ _BARE_KEY = re.compile(r"^[A-Za-z0-9_-]+$")
 
 def plain(value: Any) -> Any:
     """``value`` as plain dicts, lists and scalars: dataclasses become tables, numpy values
-    Python numbers, complex numbers ``[re, im]``, enums their value."""
+    Python numbers, complex numbers ``[re, im]``, enums their value; an object with a
+    ``to_table()`` method (a flow spec: the model and its own fields) is that table."""
+    to_table = getattr(value, "to_table", None)
+    if callable(to_table) and not isinstance(value, type):
+        return plain(to_table())
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
         return {f.name: plain(getattr(value, f.name)) for f in dataclasses.fields(value) if f.init}
     if isinstance(value, Mapping):
