@@ -243,7 +243,8 @@ def rheotaxis_marginals_figure(result, out: Path) -> Captioned:
         ax.plot(tr.t, truth, "w-", lw=1, label="truth")
         ax.plot(tr.t, est, "m--", lw=1, label="estimate")
         ax.set_ylabel(label)
-    axes[0].legend(fontsize=7, loc="upper right")
+    for ax in axes:
+        ax.legend(fontsize=7, loc="upper right")
     axes[1].set_xlabel("t (s)")
     fig.suptitle("marginal posteriors of the grid filter (Fig 7.9c–d); white: truth, magenta: estimate", fontsize=9)
     return _save(fig, out / "rheotaxis_marginals.png", "grid-filter marginals during rheotaxis (Fig 7.9c–d)")
