@@ -35,5 +35,5 @@ def _figures(result: Any, out_dir: Path) -> list[tuple[str, Path]]:
 
 STUDY = Study(name="formation_selection", problem=FormationSelection, validate=_validate, figures=_figures,
               methods=("grid", "parallel", "ipopt"),
-              summary="which circle or spirograph makes the flow most observable (Figs 5.4, 5.6)",
+              summary="which circle or spirograph makes the flow most observable (Figs 5.4, 5.6); any flow, your own included",
               objective="the metric named by observability.metric for the chosen formation (by default ξ, the unobservability index: dimensionless, lower is better)")
