@@ -28,10 +28,26 @@ def problem_files(cwd: str | Path | None = None) -> dict[str, Path]:
 
 
 def resolve_problem_file(path: str | Path) -> Path:
-    """The file ``load_problem`` reads for ``path``: the path itself, else a problem file's name."""
+    """The file ``load_problem`` reads for ``path``: the path itself, else a problem file's name.
+
+    Raises
+    ------
+    ProblemValueError
+        Field ``file``: a bare name (no folder, no suffix) that is neither a file nor a problem
+        file's name, with the closest names (``did you mean ...?``).
+    """
     p = Path(path)
     if not p.exists() and p.suffix == "":
-        found = problem_files().get(str(path))
+        names = problem_files()
+        found = names.get(str(path))
         if found is not None:
             return found
+        if p.parent == Path("."):
+            import difflib
+
+            from trajopt.errors import ProblemValueError
+
+            close = difflib.get_close_matches(str(path), list(names), n=3, cutoff=0.6)
+            hint = f"did you mean {' or '.join(map(repr, close))}? " if close else ""
+            raise ProblemValueError("file", f"no such problem file or name: {path}; {hint}(trajopt list shows the names)")
     return p

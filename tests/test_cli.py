@@ -42,6 +42,8 @@ def test_set_overrides_change_the_problem(tmp_path):
     (["run", "problems/rankine_circle_center.toml", "--set", "flow.r_max=-1"], "flow.r_max"),
     (["run", "problems/rankine_circle_center.toml", "--set", "flow.nope=1"], "flow.nope"),
     (["run", "no/such/file.toml"], "no such problem file"),
+    (["run", "rankine_circle_centre"], "did you mean 'rankine_circle_center'"),
+    (["sweep", "holand_circle_map", "--grid", "flow.b=1,2"], "did you mean 'holland_circle_map'"),
     (["bench", "no_such_benchmark"], "unknown benchmark"),
     (["run", "problems/rankine_circle_center.toml", "--set", "steering.gain=inf"], "steering.gain"),
     (["run", "rankine_circle_center", "--method", "ipopt", "--n-jobs", "2"], "n_jobs"),
@@ -52,6 +54,14 @@ def test_bad_input_exits_nonzero_with_one_line(args, needle):
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and needle in lines[0] and "Traceback" not in proc.stderr
+
+
+def test_every_shipped_problem_file_has_a_title():
+    """The report's page title is the file's ``title`` (the study key otherwise)."""
+    from trajopt.problems import load_problem, problem_files
+
+    untitled = [name for name in problem_files() if not load_problem(name).title.strip()]
+    assert untitled == []
 
 
 def test_bad_toml_is_one_line(tmp_path):

@@ -255,6 +255,7 @@ class ShearStudy:
     map: MapSpec = field(default_factory=MapSpec)
     validation: ValidationSpec = field(default_factory=ValidationSpec)
     solver: SolverSpec = field(default_factory=SolverSpec)  # [-] default method of trajopt run
+    title: str = ""  # [-] free-text title of the problem file, shown in the report
 
     def __post_init__(self) -> None:
         flow = self.flow.build()
