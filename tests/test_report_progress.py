@@ -170,3 +170,41 @@ def test_the_iteration_hook_sees_every_cycle_and_changes_nothing():
     plain = run_mission(mission, 3)
     assert seen == [1, 2, 3]
     assert (hooked.chi == plain.chi).all() and (hooked.estimates == plain.estimates).all()
+
+
+def test_log_lines_off_a_terminal_every_tenth_and_every_30_seconds():
+    """Off a terminal a long run prints a line at each 10 % and at least every 30 s, with the
+    elapsed time and what is left; nothing in its first 10 s."""
+    import io
+
+    from trajopt.progress import LogLines
+
+    now = [0.0]
+    out = io.StringIO()
+    lines = LogLines(400, "missions", clock=lambda: now[0], stream=out)
+    for _ in range(40):  # 10 % in the first 5 s: too early for a line
+        now[0] += 0.125
+        lines.update()
+    assert out.getvalue() == ""
+    now[0] = 12.0
+    lines.update()  # 41 of 400 after 12 s
+    for _ in range(39):
+        now[0] += 0.3
+        lines.update()  # reaches 80 (20 %)
+    now[0] += 31.0
+    lines.update()  # no new tenth, but 31 s since the last line
+    got = out.getvalue().splitlines()
+    assert got[0] == "trajopt: missions 41/400 (10 %), 12 s elapsed, about 1 min 45 s left"
+    assert got[1].startswith("trajopt: missions 80/400 (20 %), 24 s elapsed, about 1 min 35 s left")
+    assert got[2].startswith("trajopt: missions 81/400 (20 %), 55 s elapsed")
+    assert len(got) == 3
+
+
+def test_the_command_line_turns_log_lines_on_for_its_run_only(tmp_path, capsys):
+    from trajopt import progress
+    from trajopt.app.cli import main
+
+    assert not progress.log_lines()
+    assert main(["run", "rankine_circle_center", "--no-validate", "--out", str(tmp_path / "r"),
+                 "--set", "decision.center_distance={start=20.0, stop=30.0, num=3}"]) == 0
+    assert not progress.log_lines()  # a library caller's scripts stay quiet afterwards

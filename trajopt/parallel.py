@@ -52,15 +52,20 @@ def set_progress(enabled: bool) -> None:
 
 
 def progress_bar(total: int, desc: str | None, *, initial: int = 0):
-    """A tqdm bar on stderr, disabled when ``desc`` is None, progress is off or stderr is no terminal.
+    """A tqdm bar on stderr, disabled when ``desc`` is None, progress is off or stderr is no terminal
+    (then :class:`trajopt.progress.LogLines` where the command line turned log lines on).
 
     ``initial`` counts pieces already done (a resumed sweep's checkpoints), left out of the ETA.
     """
     from tqdm import tqdm
 
+    from trajopt import progress
+
     stream = sys.stderr
-    shown = (desc is not None and _PROGRESS["enabled"] and not _PROGRESS["suspended"]
-             and getattr(stream, "isatty", lambda: False)())
+    on = desc is not None and _PROGRESS["enabled"] and not _PROGRESS["suspended"]
+    shown = on and getattr(stream, "isatty", lambda: False)()
+    if on and not shown and progress.log_lines():  # off a terminal: a line every 10 % or 30 s
+        return progress.LogLines(total, desc, initial=initial)
     return tqdm(total=total, desc=desc, file=stream, disable=not shown, leave=False, dynamic_ncols=True, initial=initial)
 
 

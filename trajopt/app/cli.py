@@ -83,11 +83,13 @@ def _run(args: argparse.Namespace) -> int:
 
     set_progress(not args.quiet)
     progress.set_enabled(not args.quiet)
+    progress.set_log_lines(True)  # off a terminal: a line every 10 % or 30 s of long work
     try:
         return _run_file(args)
     finally:
         set_progress(True)
         progress.set_enabled(True)
+        progress.set_log_lines(False)
 
 
 def _run_file(args: argparse.Namespace) -> int:
@@ -131,6 +133,7 @@ def _sweep(args: argparse.Namespace) -> int:
 
     set_progress(not args.quiet)
     progress.set_enabled(not args.quiet)
+    progress.set_log_lines(True)  # off a terminal: a line every 10 % or 30 s of the variants
     try:
         out = Path(args.out) if args.out else Path("reports") / f"{Path(str(args.file)).stem}_sweep.nc"
         outcome = run_sweep(args.file, args.grid or [], seeds=args.seeds, n_jobs=args.n_jobs, backend=args.backend,
@@ -140,6 +143,7 @@ def _sweep(args: argparse.Namespace) -> int:
     finally:
         set_progress(True)
         progress.set_enabled(True)
+        progress.set_log_lines(False)
     for overrides, message in outcome.failed:
         print(f"trajopt: sweep task failed: {' '.join(overrides)}: {message}", file=sys.stderr)
     counts: dict[str, int] = {}
