@@ -25,8 +25,40 @@ from numpy.typing import NDArray
 
 from trajopt.errors import ProblemValueError
 from trajopt.flows.base import Flow
+from trajopt.jit import njit
 
-__all__ = ["HollandVortex", "holland_speed"]
+__all__ = ["HollandVortex", "holland_speed", "holland_at", "holland_jacobian_at"]
+
+
+@njit(cache=True, nogil=True)
+def _holland_gain(x: float, y: float, r_max: float, v_max: float, b: float) -> tuple[float, float, float]:
+    """``(g, m, ρ²)`` at one point: the gain ``g = V/ρ`` and ``m = 1 − (B/2)(x − 1)`` (``0, 0`` at
+    the centre and where ``g`` underflows)."""
+    rho2 = x * x + y * y
+    if rho2 <= 0.0:
+        return 0.0, 0.0, 0.0
+    rho = math.sqrt(rho2)
+    q = (r_max / rho) ** b
+    arg = q * math.exp(1.0 - q)
+    if not arg > 0.0:
+        return 0.0, 0.0, rho2
+    g = v_max * math.sqrt(arg) / rho
+    return g, 1.0 - 0.5 * b * (q - 1.0), rho2
+
+
+@njit(cache=True, nogil=True)
+def holland_at(x: float, y: float, r_max: float, v_max: float, b: float) -> tuple[float, float]:
+    """The Holland flow ``(u, v) = g · (−y, x)`` at one point (compiled; what the any-flow kernel calls)."""
+    g, _, _ = _holland_gain(x, y, r_max, v_max, b)
+    return -g * y, g * x
+
+
+@njit(cache=True, nogil=True)
+def holland_jacobian_at(x: float, y: float, r_max: float, v_max: float, b: float) -> tuple[float, float, float, float]:
+    """``(u_x, u_y, v_x, v_y)`` of the Holland flow at one point (the class's analytic Jacobian)."""
+    g, m, rho2 = _holland_gain(x, y, r_max, v_max, b)
+    w = m / rho2 if rho2 > 0.0 and g > 0.0 else 0.0
+    return g * w * x * y, -g * (1.0 - w * y * y), g * (1.0 - w * x * x), -g * w * x * y
 
 
 def holland_speed(rho: NDArray | float, r_max: NDArray | float, v_max: NDArray | float,
@@ -113,6 +145,17 @@ class HollandVortex(Flow):
         ux, uy = g * w * x * y, -g * (1.0 - w * y * y)
         vx, vy = g * (1.0 - w * x * x), -g * w * x * y
         return ux + 1j * vx, uy + 1j * vy
+
+    @staticmethod
+    def scalar_velocity(x: float, y: float, t: float, p) -> tuple[float, float]:
+        """``(u, v)`` at one point for parameters ``p = (r_max, v_max, b)`` (the compiled path,
+        :mod:`trajopt.kernels.any_flow`)."""
+        return holland_at(x, y, p[0], p[1], p[2])
+
+    @staticmethod
+    def scalar_jacobian(x: float, y: float, t: float, p) -> tuple[float, float, float, float]:
+        """``(u_x, u_y, v_x, v_y)`` at one point (the compiled path)."""
+        return holland_jacobian_at(x, y, p[0], p[1], p[2])
 
     def max_speed_radius(self) -> float:
         """Radius at which the wind speed peaks (``r_max``)."""

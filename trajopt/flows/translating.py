@@ -20,7 +20,7 @@ from typing import ClassVar
 from numpy.typing import NDArray
 
 from trajopt.errors import ProblemValueError
-from trajopt.flows.holland import HollandVortex
+from trajopt.flows.holland import HollandVortex, holland_at, holland_jacobian_at
 from trajopt.flows.rankine import RankineVortex
 
 __all__ = ["TranslatingRankine", "TranslatingHolland"]
@@ -102,3 +102,13 @@ class TranslatingHolland(_Translating, HollandVortex):
     def __post_init__(self) -> None:
         HollandVortex.__post_init__(self)
         self._check_translation()
+
+    @staticmethod
+    def scalar_velocity(x: float, y: float, t: float, p) -> tuple[float, float]:
+        """``(u, v)`` at one point and time, ``p = (r_max, v_max, b, c_x, c_y)`` (the compiled path)."""
+        return holland_at(x - p[3] * t, y - p[4] * t, p[0], p[1], p[2])
+
+    @staticmethod
+    def scalar_jacobian(x: float, y: float, t: float, p) -> tuple[float, float, float, float]:
+        """``(u_x, u_y, v_x, v_y)`` at one point and time (the compiled path)."""
+        return holland_jacobian_at(x - p[3] * t, y - p[4] * t, p[0], p[1], p[2])

@@ -141,6 +141,57 @@ def _derivs(flow_id, P, j, Pd, jd, same, x, y, hx, hy, n, inv_omega0, mode, c0x,
         D[stage, 3, k] = u * hx[k]
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def perturbed_parameters(theta, eps, b, P):
+    """Rows ``2i`` and ``2i + 1`` of ``P``: candidate ``b``'s parameters with ``± eps[b, i]`` on entry ``i``."""
+    G = theta.shape[1]
+    for i in range(G):
+        for q in range(G):
+            P[2 * i, q] = theta[b, q]
+            P[2 * i + 1, q] = theta[b, q]
+        P[2 * i, i] += eps[b, i]
+        P[2 * i + 1, i] -= eps[b, i]
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def rk4_update(X, Y, HX, HY, j, x1, y1, hx1, hy1, D, dt, n):
+    """Trajectory ``j``'s RK4 step from ``(x1, y1, hx1, hy1)`` with the stage derivatives ``D``
+    (the heading renormalised); False when a value is not finite."""
+    c6 = dt / 6.0
+    finite = True
+    for k in range(n):
+        X[j, k] = x1[k] + c6 * (D[0, 0, k] + 2.0 * D[1, 0, k] + 2.0 * D[2, 0, k] + D[3, 0, k])
+        Y[j, k] = y1[k] + c6 * (D[0, 1, k] + 2.0 * D[1, 1, k] + 2.0 * D[2, 1, k] + D[3, 1, k])
+        a = hx1[k] + c6 * (D[0, 2, k] + 2.0 * D[1, 2, k] + 2.0 * D[2, 2, k] + D[3, 2, k])
+        c = hy1[k] + c6 * (D[0, 3, k] + 2.0 * D[1, 3, k] + 2.0 * D[2, 3, k] + D[3, 3, k])
+        nrm = math.sqrt(a * a + c * c)
+        HX[j, k] = a / nrm
+        HY[j, k] = c / nrm
+        if not (math.isfinite(X[j, k]) and math.isfinite(Y[j, k]) and math.isfinite(nrm)):
+            finite = False
+    return finite
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def accumulate_gramian(W, b, F, wq, G, n):
+    """Add the outputs' ``±`` differences at one time, weighted ``wq``, to the upper triangle of ``W[b]`` (2.15)."""
+    for i in range(G):
+        for q in range(i, G):
+            acc = 0.0
+            for m in range(2 * n):
+                acc += (F[2 * i, m] - F[2 * i + 1, m]) * (F[2 * q, m] - F[2 * q + 1, m])
+            W[b, i, q] += wq * acc
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def finish_gramian(W, b, eps, G):
+    """Divide ``W[b]`` by ``4 ε_i ε_j`` (2.15) and mirror its upper triangle."""
+    for i in range(G):
+        for q in range(i, G):
+            W[b, i, q] /= 4.0 * eps[b, i] * eps[b, q]
+            W[b, q, i] = W[b, i, q]
+
+
 @njit(parallel=True, cache=True, error_model="numpy")
 def _circle_gramians(flow_id, theta, eps, x0, y0, hx0, hy0, radius, direction, mode, c0x, c0y, dist,
                      gain, informed, u_max, nu_max, dt, nsteps, stall_speed, stall_steps):
@@ -152,12 +203,7 @@ def _circle_gramians(flow_id, theta, eps, x0, y0, hx0, hy0, radius, direction, m
     for b in nb.prange(B):
         inv_omega0 = direction * radius[b]
         P = np.empty((J, G))
-        for i in range(G):
-            for q in range(G):
-                P[2 * i, q] = theta[b, q]
-                P[2 * i + 1, q] = theta[b, q]
-            P[2 * i, i] += eps[b, i]
-            P[2 * i + 1, i] -= eps[b, i]
+        perturbed_parameters(theta, eps, b, P)
         Q = np.empty((J, 5))
         _prepare(flow_id, P, Q)
         X = np.empty((J, n)); Y = np.empty((J, n)); HX = np.empty((J, n)); HY = np.empty((J, n))
@@ -199,31 +245,13 @@ def _circle_gramians(flow_id, theta, eps, x0, y0, hx0, hy0, radius, direction, m
                         hxs[k] = hx1[k] + h * D[st - 1, 2, k]; hys[k] = hy1[k] + h * D[st - 1, 3, k]
                     _derivs(flow_id, Q, j, Q, j, True, xs, ys, hxs, hys, n, inv_omega0, mode, c0x[b], c0y[b], dist[b],
                             gain, informed, u_max, nu_max, D, st, fu, fv, cx, cy, ex, ey, sp)
-                c6 = dt / 6.0
-                for k in range(n):
-                    X[j, k] = x1[k] + c6 * (D[0, 0, k] + 2.0 * D[1, 0, k] + 2.0 * D[2, 0, k] + D[3, 0, k])
-                    Y[j, k] = y1[k] + c6 * (D[0, 1, k] + 2.0 * D[1, 1, k] + 2.0 * D[2, 1, k] + D[3, 1, k])
-                    a = hx1[k] + c6 * (D[0, 2, k] + 2.0 * D[1, 2, k] + 2.0 * D[2, 2, k] + D[3, 2, k])
-                    c = hy1[k] + c6 * (D[0, 3, k] + 2.0 * D[1, 3, k] + 2.0 * D[2, 3, k] + D[3, 3, k])
-                    nrm = math.sqrt(a * a + c * c)
-                    HX[j, k] = a / nrm
-                    HY[j, k] = c / nrm
-                    if not (math.isfinite(X[j, k]) and math.isfinite(Y[j, k]) and math.isfinite(nrm)):
-                        status[b] = STATUS_NONFINITE
-                        failed = True
-            # Gramian contribution of this grid point
-            for i in range(G):
-                for q in range(i, G):
-                    acc = 0.0
-                    for m in range(2 * n):
-                        acc += (F[2 * i, m] - F[2 * i + 1, m]) * (F[2 * q, m] - F[2 * q + 1, m])
-                    W[b, i, q] += wq * acc
+                if not rk4_update(X, Y, HX, HY, j, x1, y1, hx1, hy1, D, dt, n):
+                    status[b] = STATUS_NONFINITE
+                    failed = True
+            accumulate_gramian(W, b, F, wq, G, n)  # this grid point's contribution
             if failed:
                 break
-        for i in range(G):
-            for q in range(i, G):
-                W[b, i, q] /= 4.0 * eps[b, i] * eps[b, q]
-                W[b, q, i] = W[b, i, q]
+        finish_gramian(W, b, eps, G)
     return W, status
 
 
@@ -347,7 +375,7 @@ def kernel_inputs(flow_model, theta, eps, r0, heading0, radius, *, center, dista
         mode, c0x, c0y, dist = MODE_FREE, np.zeros(b), np.zeros(b), np.zeros(b)
     inf = np.ones(n) if informed is None else _plain(informed)
     stall_steps = np.iinfo(np.int64).max if not np.isfinite(stall_time) else max(1, int(round(stall_time / dt)))
-    return (FLOW_IDS[flow_model], theta, eps,
+    return (-1 if flow_model is None else FLOW_IDS[flow_model], theta, eps,
             _plain(r0.real), _plain(r0.imag), _plain(h0.real), _plain(h0.imag),
             radius, float(direction), mode, c0x, c0y, dist, float(gain), inf,
             float(u_max), float(nu_max), float(dt), int(nsteps), float(stall_speed), stall_steps)

@@ -20,7 +20,8 @@ from trajopt.flows.base import Flow
 from trajopt.flows.rankine import RankineVortex
 from trajopt.flows.uniform import UniformFlow
 from trajopt.observability.gramian import GramianAccumulator, perturbation_batch
-from trajopt.kernels.planar_circle import FLOW_IDS, circle_gramians
+from trajopt.kernels.any_flow import any_flow_gramians, compiled_flow
+from trajopt.kernels.planar_circle import FLOW_IDS, circle_gramians, kernel_inputs
 from trajopt.kernels.planar_circle_soa import circle_gramians_soa
 from trajopt.simulate import integrate
 from trajopt.vehicles.planar import PlanarParticles, heading_for_course
@@ -104,8 +105,9 @@ def formation_gramians(
         vehicle in a Rankine vortex, fourth order through them (``"fused"`` otherwise; a
         different discretisation from the CasADi and numpy models, by up to ~0.01 in log10 ξ);
         ``"fused_reference"``: the per-candidate kernel of :mod:`trajopt.kernels.planar_circle`
-        it is tested against; ``"numpy"``: the batched model (any flow). The fused engines fall
-        back to ``"numpy"`` for flows they do not evaluate natively.
+        it is tested against; ``"numpy"``: the batched model (any flow). For another flow the
+        fused engines run the any-flow kernel (:mod:`trajopt.kernels.any_flow`) when its class
+        gives a compiled ``scalar_velocity``, else the numpy engine.
 
     Returns
     -------
@@ -132,6 +134,13 @@ def formation_gramians(
         )
     if engine not in ENGINES:
         raise ProblemValueError("engine", f"must be one of {', '.join(map(repr, ENGINES))}, got {engine!r}")
+    if engine in fused and model is None:
+        kernel, _ = compiled_flow(flow)  # a flow with a scalar velocity: compiled once per class
+        if kernel is not None:
+            return any_flow_gramians(kernel, kernel_inputs(
+                None, th, ep, r0, heading0, radius, center=center, distance=distance, direction=direction,
+                gain=gain, informed=informed, u_max=u_max, nu_max=nu_max, dt=dt, nsteps=nsteps,
+                stall_speed=1e-3, stall_time=stall_time))
     pts, ep = perturbation_batch(th, ep)
     m = b * g * 2
     rep = lambda a: np.repeat(np.asarray(a), 2 * g, axis=0)  # noqa: E731 - candidate → its 2G runs

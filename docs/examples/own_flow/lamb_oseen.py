@@ -5,7 +5,9 @@ problem file sets; ``param_names`` says which of them the Gramian perturbs and a
 estimates; ``_velocity(z, *params)`` returns the complex velocity ``u + i v`` at the complex
 positions ``z``, with each parameter an array that broadcasts against ``z`` (a batch of
 parameter vectors evaluates in one call). ``_jacobian`` is optional: without it trajopt takes a
-central difference of ``_velocity``.
+central difference of ``_velocity``. A ``scalar_velocity(x, y, t, p) -> (u, v)`` staticmethod in
+plain ``math`` (see ``trajopt.flows.HollandVortex``) lets ``simulation.engine = "fused"`` score the
+flow with a compiled kernel instead of the numpy engine.
 """
 
 from dataclasses import dataclass

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from trajopt.app.bench.core import REGISTRY, benchmark, best_time, run_entry
 
-from trajopt.app.bench import adaptive, estimation, gramian, lateral_loop, levelset, sensors, shear, sweep, wake  # noqa: E402,F401  (register their entries)
+from trajopt.app.bench import adaptive, estimation, gramian, lateral_loop, levelset, sensors, shear, sweep, user_flow, wake  # noqa: E402,F401  (register their entries)
 
 __all__ = ["benchmark", "available", "run", "best_time"]
 
