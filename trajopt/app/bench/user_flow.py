@@ -3,9 +3,9 @@
 The Fig 5.6 map (81 × 40 candidates, T = 150, dt = 0.1) of the Holland (1980) profile (R = 30,
 V = 0.6, B = 1.5) by :mod:`trajopt.kernels.any_flow` (compiled once per flow class: the compile
 time is reported apart, ``compile_seconds``), against the Rankine vortex's map by the default
-``"fused"`` lane kernel in the same run (``rankine_seconds``; ``ratio`` = Holland / Rankine, the
-issue's goal is at most 10), and the numpy engine on a stratified 8 × 4 sub-grid of the Holland
-map, extrapolated to all 3240 candidates (``numpy_seconds``). Best of 3 interleaved calls.
+``"fused"`` lane kernel in the same run (``rankine_seconds``; ``over_rankine`` = Holland / Rankine,
+goal at most 10), and the numpy engine on a stratified 8 × 4 sub-grid of the Holland map,
+extrapolated to all 3240 candidates: the baseline (``ratio`` = baseline / seconds). Best of 3 interleaved calls.
 ``max_rel_xi_vs_numpy``: the largest relative difference in ξ between the compiled and the numpy
 engine on that sub-grid (both integrate the same closed loop; the kernel carries the heading as
 a unit vector, the numpy model as an angle).
@@ -61,11 +61,12 @@ def user_flow_map() -> dict:
     ok = (sn == 0) & (sf == 0) & np.isfinite(unobservability_index(wn))
     rel = np.abs(unobservability_index(wf)[ok] / unobservability_index(wn)[ok] - 1.0)
     seconds, rankine_seconds = min(times["holland"]), min(times["rankine"])
+    numpy_seconds = numpy_sub * d.size / ds.size
     return {
-        "seconds": seconds, "rankine_seconds": rankine_seconds, "ratio": seconds / rankine_seconds,
-        "goal_ratio": 10.0, "compile_seconds": compile_seconds,
-        "numpy_seconds": numpy_sub * d.size / ds.size, "numpy_measured_candidates": int(ds.size),
-        "speedup_over_numpy": numpy_sub * d.size / ds.size / seconds,
+        "seconds": seconds, "baseline": "numpy engine, 32 candidates of a stratified 8 x 4 sub-grid, extrapolated to 3240",
+        "baseline_seconds": numpy_seconds, "ratio": numpy_seconds / seconds,
+        "rankine_seconds": rankine_seconds, "over_rankine": seconds / rankine_seconds, "goal_over_rankine": 10.0,
+        "compile_seconds": compile_seconds, "numpy_measured_candidates": int(ds.size),
         "max_rel_xi_vs_numpy": float(rel.max()) if rel.size else None, "compared_candidates": int(ok.sum()),
         "candidates": int(d.size), "horizon": HORIZON, "dt": DT,
         "what": "Holland (1980) Fig 5.6 map by the any-flow kernel against the Rankine map by the fused lane kernel",
