@@ -29,8 +29,9 @@ from typing import Any
 
 import numpy as np
 
-from trajopt.kernels.planar_circle import (MODE_CENTER, MODE_DISTANCE, STATUS_NONFINITE, STATUS_OK, STATUS_STALLED,
-                                           accumulate_gramian, finish_gramian, perturbed_parameters, rk4_update)
+from trajopt.kernels.planar_circle import (MODE_DISTANCE, STATUS_NONFINITE, STATUS_OK, STATUS_STALLED,
+                                           accumulate_gramian, finish_gramian, perturbed_parameters, rk4_update,
+                                           steer_turn_rates)
 
 __all__ = ["compiled_flow", "any_flow_gramians"]
 
@@ -100,29 +101,8 @@ def _build(cls: type) -> Any:
             D[stage, 3, k] = vx_ * wx + vy_ * wy + vt
             D[stage, 0, k] = wx
             D[stage, 1, k] = wy
-        mcx *= 1.0 / n
-        mcy *= 1.0 / n
-        for k in range(n):
-            e1 = ex[k]
-            e2 = ey[k]
-            term = 0.0
-            if n > 1:
-                term = e1 * (cx[k] - mcx) + e2 * (cy[k] - mcy)
-            if mode == MODE_CENTER:
-                term += informed[k] * (e1 * (cx[k] - c0x) + e2 * (cy[k] - c0y))
-            elif mode == MODE_DISTANCE:
-                absc = math.sqrt(cx[k] * cx[k] + cy[k] * cy[k])
-                if absc > 0.0:
-                    term += informed[k] * (x[k] * e1 + y[k] * e2) * (1.0 - dist / absc)
-            nu = (sp[k] + gain * term) / inv_omega0
-            nu = nu_max if nu > nu_max else (-nu_max if nu < -nu_max else nu)
-            den = sp[k] - (e1 * (sp[k] * e1 - hx[k]) + e2 * (sp[k] * e2 - hy[k]))
-            if abs(den) < 1e-12:
-                den = -1e-12 if den < 0 else 1e-12
-            u = (sp[k] * nu - (-e2 * D[stage, 2, k] + e1 * D[stage, 3, k])) / den
-            u = u_max if u > u_max else (-u_max if u < -u_max else u)
-            D[stage, 2, k] = -u * hy[k]
-            D[stage, 3, k] = u * hx[k]
+        steer_turn_rates(n, mcx, mcy, x, y, hx, hy, inv_omega0, mode, c0x, c0y, dist, gain, informed, u_max,
+                         nu_max, D, stage, cx, cy, ex, ey, sp)
 
     @nb.njit(parallel=True, error_model="numpy")
     def gramians(theta, eps, x0, y0, hx0, hy0, radius, direction, mode, c0x, c0y, dist, gain, informed,

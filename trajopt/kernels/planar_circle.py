@@ -109,6 +109,16 @@ def _derivs(flow_id, P, j, Pd, jd, same, x, y, hx, hy, n, inv_omega0, mode, c0x,
         D[stage, 3, k] = fdy
         D[stage, 0, k] = hx[k] + fu[k]
         D[stage, 1, k] = hy[k] + fv[k]
+    steer_turn_rates(n, mcx, mcy, x, y, hx, hy, inv_omega0, mode, c0x, c0y, dist, gain, informed, u_max, nu_max,
+                     D, stage, cx, cy, ex, ey, sp)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def steer_turn_rates(n, mcx, mcy, x, y, hx, hy, inv_omega0, mode, c0x, c0y, dist, gain, informed, u_max, nu_max,
+                     D, stage, cx, cy, ex, ey, sp):
+    """The circle steering law's turn rates ((3.62)/(3.71)/(3.77) through (3.6), saturated (3.13))
+    into ``D[stage, 2:4]``, from the vehicles' course directions ``ex, ey``, speeds ``sp``, centres
+    ``cx, cy`` (their sum ``mcx, mcy``) and the flow's rate along the motion parked in ``D[stage, 2:4]``."""
     mcx *= 1.0 / n
     mcy *= 1.0 / n
     for k in range(n):
