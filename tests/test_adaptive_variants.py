@@ -101,7 +101,7 @@ def test_phase_start_keeps_each_vehicles_azimuth_about_the_candidate_centre():
     r, _ = _bunched()
     centre, radius = np.array([30j, 40j]), np.array([10.0, 25.0])
     flow = RankineVortex(*TRUTH)
-    r0, h0 = adaptive._on_circle_at_phases(flow, centre, radius, r[0])
+    r0, h0 = adaptive._on_circle_at_phases(flow, flow.params, centre, radius, r[0])
     np.testing.assert_allclose(np.abs(r0 - centre[:, None]), np.broadcast_to(radius[:, None], r0.shape))
     np.testing.assert_allclose(np.angle(r0 - centre[:, None]), np.angle(r[0][None, :] - centre[:, None]), atol=1e-12)
     # inertial velocity e^{iθ} + f along the tangent i (r0 − c0) (counter-clockwise)

@@ -54,7 +54,7 @@ def test_a_refused_value_imports_only_its_own_study() -> None:
             "print(sorted(m for m in sys.modules if m.startswith('trajopt.problems.') and m.count('.') == 2))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     studies = {m.split(".")[2] for m in eval(out.stdout.strip().splitlines()[-1])}
-    assert studies <= {"formation", "files", "registry", "spec"}, studies
+    assert studies <= {"formation", "files", "flow_spec", "registry", "spec"}, studies
     assert "formation" in studies
 
 

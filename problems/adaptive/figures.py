@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from trajopt.problems.adaptive.summary import montecarlo_statistics
-from trajopt.adaptive.mission import PARAMS, MissionResult
+from trajopt.adaptive.mission import MissionResult
 
 __all__ = ["figures"]
 
@@ -79,9 +79,11 @@ def _chi_per_iteration(plt: Any, res: MissionResult, centre_distances: np.ndarra
 def _marginals(plt: Any, res: MissionResult, truth: np.ndarray, out: Path) -> Figure:
     """Fig 5.8(c)–(e): posterior marginals against time, the truth and the MAP estimate."""
     hist = res.history
-    fig, axes = plt.subplots(3, 1, figsize=(6, 7), dpi=110, sharex=True)
-    units = {"r_max": "length units", "v_max": "speed units", "mu": "dimensionless"}
-    for ax, name, value in zip(axes, PARAMS, truth):
+    names = res.param_names
+    fig, axes = plt.subplots(len(names), 1, figsize=(6, 2.3 * len(names) + 0.1), dpi=110, sharex=True, squeeze=False)
+    axes = axes[:, 0]
+    units = {"r_max": "length units", "v_max": "speed units", "mu": "dimensionless", "b": "dimensionless"}
+    for ax, name, value in zip(axes, names, truth):
         mesh = ax.pcolormesh(hist["time"].values, hist[name].values, np.asarray(hist[f"marginal_{name}"].values).T,
                              shading="nearest", cmap="magma")
         fig.colorbar(mesh, ax=ax, label="posterior mass")
@@ -99,7 +101,7 @@ def _mission_figures(result: Any, out: Path) -> list[Figure]:
     plt = _pyplot()
     mission = result.problem.mission()
     res: MissionResult = result.details
-    r_max = mission.truth.r_max
+    r_max = mission.length_scale
     figs = [_trajectories(plt, res, r_max, out),
             _chi_per_iteration(plt, res, mission.candidates.center_distances, r_max, out),
             _marginals(plt, res, mission.truth.params, out)]

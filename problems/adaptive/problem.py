@@ -1,6 +1,8 @@
-"""Study: observability-based adaptive sampling in an unknown Rankine vortex (Table 1, §5.3–5.4).
+"""Study: observability-based adaptive sampling in an unknown flow (Table 1, §5.3–5.4).
 
-Vehicles estimate the vortex ``Ω = (r_max, v_max, μ)`` with a grid-based Bayesian filter while
+Vehicles estimate the vortex ``Ω = (r_max, v_max, μ)`` (or the parameters of another steady
+flow model, ``[flow] model = "holland"`` or a user's ``"module:Class"``, with one prior bound per
+parameter in ``[estimator]``) with a grid-based Bayesian filter while
 flying circular formations ``χ = (|c0|, radius)``; every ``T_opt`` the formation that minimises
 the unobservability index under the current estimate is chosen (Figs 5.8–5.13). With
 ``montecarlo.missions > 1`` the study runs many seeded missions (random initial positions and
@@ -11,7 +13,8 @@ The tables of a problem file are turned into the library's objects
 reported under the field of the file that holds it.
 
 Problem files: ``adaptive_moderate.toml`` (Fig 5.8), ``adaptive_strong.toml`` (Fig 5.12),
-``adaptive_montecarlo.toml`` (Figs 5.9/5.11/5.13).
+``adaptive_montecarlo.toml`` (Figs 5.9/5.11/5.13), ``adaptive_holland.toml`` (Table 1 in the
+Holland profile).
 """
 
 from __future__ import annotations
@@ -22,14 +25,16 @@ from typing import Any, Literal
 
 import numpy as np
 
-from trajopt.problems.spec import GridSpec, decision_values, file_fields
+from trajopt.problems.flow_spec import FlowSpec
+from trajopt.problems.spec import GridSpec, decision_values, file_fields, unknown_field
 from trajopt.adaptive import mission as adaptive
 from trajopt.errors import ProblemTypeError, ProblemValueError, check_budget
 from trajopt.estimation import Grid
 from trajopt.flows import RankineVortex
+from trajopt.flows.base import Flow
 from trajopt import checks
 
-__all__ = ["TrueFlow", "Estimator", "Decision", "Vehicles", "Steering", "Observability", "Algorithm", "MonteCarlo",
+__all__ = ["Estimator", "Decision", "Vehicles", "Steering", "Observability", "Algorithm", "MonteCarlo",
            "Simulation", "SolverSpec", "AdaptiveSampling"]
 
 
@@ -38,66 +43,103 @@ def _built(obj: Any, value: Any) -> None:
     object.__setattr__(obj, "_built", value)
 
 
-@dataclass(frozen=True)
-class TrueFlow:
-    """The vortex the vehicles fly in (unknown to them)."""
-
-    model: Literal["rankine"] = "rankine"  # [-] model of the true flow: a Rankine vortex (3.34)
-    r_max: float = 30.0  # [L] true radius of maximum wind r_max
-    v_max: float = 0.6  # [L/T] true maximum tangential flow speed v_max
-    mu: float = 0.8  # [-] true decay exponent μ outside r_max
-    _built: RankineVortex = field(init=False, repr=False, compare=False)
-
-    def __post_init__(self) -> None:
-        _built(self, RankineVortex(self.r_max, self.v_max, self.mu))
-
-    def build(self) -> RankineVortex:
-        return self._built
-
-
 #: Grid-sized float arrays the filter holds at once (for the memory budget of ``estimator.cells``).
 _FILTER_ARRAYS = 4
+
+
+#: the prior of the dissertation's missions: bounds of r_max, v_max and μ (Table 1)
+RANKINE_PRIOR = (("r_max", (0.0, 100.0)), ("v_max", (0.0, 1.0)), ("mu", (0.0, 1.0)))
+#: the [estimator] keys that are not prior bounds
+_SETTINGS = ("cells", "noise", "measure_every")
 
 
 @dataclass(frozen=True)
 class Estimator:
     """Grid-based recursive Bayesian filter over a uniform prior (2.22)–(2.25), likelihood (4.32).
 
-    Each parameter's ``[lower, upper]`` is split into ``cells`` equal cells with nodes at
+    A file gives each estimated parameter's prior bounds ``[lower, upper]`` as a key of
+    ``[estimator]`` named as the flow's parameter (``r_max = [0.0, 100.0]``; the Rankine vortex's
+    ``r_max``, ``v_max``, ``mu`` by default). Each ``[lower, upper]`` is split into ``cells`` equal
+    cells (one count per parameter, in the order of the flow's parameters) with nodes at
     ``lower + h, lower + 2h, ..., upper``: the lower bound itself is not a node (``r_max = 0``
     is a singular vortex), so with the default bounds round values such as (30, 0.6, 0.8) are
     nodes.
     """
 
-    r_max: tuple[float, ...] = (0.0, 100.0)  # [L] prior bounds [lower, upper] of r_max (uniform prior)
-    v_max: tuple[float, ...] = (0.0, 1.0)  # [L/T] prior bounds [lower, upper] of v_max (uniform prior)
-    mu: tuple[float, ...] = (0.0, 1.0)  # [-] prior bounds [lower, upper] of μ (uniform prior)
-    cells: tuple[int, ...] = (50, 25, 25)  # [count] filter grid cells along r_max, v_max and μ
+    bounds: tuple[tuple[str, tuple[float, ...]], ...] = RANKINE_PRIOR  # [-] not a file key: each estimated parameter's prior bounds [lower, upper] (a file writes them as keys of [estimator] named as the flow's parameters, e.g. r_max = [0.0, 100.0]; default: the Rankine vortex's r_max [0, 100], v_max [0, 1], mu [0, 1])
+    cells: tuple[int, ...] = (50, 25, 25)  # [count] filter grid cells along each parameter, in the order of the flow's parameters (Rankine: r_max, v_max and μ)
     noise: float = 0.05  # [L/T] standard deviation of each measured flow-velocity component (4.32)
     measure_every: float = 1.0  # [T] every vehicle measures the flow once per this interval
-    _built: adaptive.GridEstimator = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        for name in adaptive.PARAMS:
-            b = getattr(self, name)
-            if len(b) != 2 or not b[0] < b[1]:
+        if not isinstance(self.bounds, (tuple, list)) or not all(
+                isinstance(b, (tuple, list)) and len(b) == 2 and isinstance(b[0], str) for b in self.bounds):
+            raise ProblemTypeError("bounds", f"expected (name, [lower, upper]) pairs, got {self.bounds!r}")
+        for name, b in self.bounds:
+            if not isinstance(b, (tuple, list)) or any(isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating))
+                                                       for v in b):
+                raise ProblemTypeError(name, f"expected [lower, upper] numbers, got {b!r}")
+            if len(b) != 2 or not (math.isfinite(b[0]) and math.isfinite(b[1]) and b[0] < b[1]):
                 raise ProblemValueError(name, f"must be [lower, upper] with lower < upper, got {list(b)}")
-            if b[0] < 0:
-                raise ProblemValueError(name, f"lower bound must be >= 0, got {b[0]}")
+        g = len(self.bounds)
         if not isinstance(self.cells, (tuple, list)) or any(isinstance(c, bool) or not isinstance(c, (int, np.integer))
                                                               for c in self.cells):
-            raise ProblemTypeError("cells", f"expected three integers >= 2, got {self.cells!r}")
-        if len(self.cells) != 3 or min(self.cells) < 2:
-            raise ProblemValueError("cells", f"must be three integers >= 2, got {list(self.cells)}")
+            raise ProblemTypeError("cells", f"expected {g} integers >= 2, got {self.cells!r}")
+        if len(self.cells) != g or min(self.cells) < 2:
+            raise ProblemValueError("cells", f"must be {g} integers >= 2, one per parameter given prior bounds "
+                                             f"({', '.join(n for n, _ in self.bounds)}) in the order of the flow's "
+                                             f"parameters, got {list(self.cells)}")
         # the filter keeps a few arrays of the grid's size (log-posterior, likelihood, workspace)
         check_budget("cells", math.prod(int(c) for c in self.cells), item_bytes=8 * _FILTER_ARRAYS,
                      what="filter cells")
-        with file_fields({f"axes.{p}": p for p in adaptive.PARAMS}):
-            grid = Grid({p: np.linspace(*getattr(self, p), c + 1)[1:] for p, c in zip(adaptive.PARAMS, self.cells)})
-        _built(self, adaptive.GridEstimator(grid, self.noise, self.measure_every))
+        checks.positive_float(self.noise, "noise")
+        checks.positive_float(self.measure_every, "measure_every")
 
-    def build(self) -> adaptive.GridEstimator:
-        return self._built
+    @classmethod
+    def from_table(cls, table: dict, prefix: str = "estimator") -> "Estimator":
+        """Build from a file's ``[estimator]`` table: the settings, and every other key a prior bound."""
+        from trajopt.problems.spec import coerce, type_hints
+
+        settings = {k: v for k, v in table.items() if k in _SETTINGS}
+        bounds = {k: v for k, v in table.items() if k not in _SETTINGS}
+        for name, b in bounds.items():
+            if not isinstance(b, (list, tuple)):  # not a bound: a mistyped setting
+                exc = unknown_field(prefix, str(name), list(_SETTINGS))
+                raise ProblemValueError(exc.field, str(exc).split(": ", 1)[-1] + ", or a flow parameter's prior "
+                                                                                 "bounds [lower, upper]")
+        base = dict(RANKINE_PRIOR) if not bounds else {}
+        pairs = tuple((k, tuple(v)) for k, v in (base | bounds).items())
+        hints = type_hints(cls)
+        kwargs = {k: coerce(v, hints[k], f"{prefix}.{k}") for k, v in settings.items()}
+        try:
+            return cls(bounds=pairs, **kwargs)
+        except (ProblemValueError, ProblemTypeError) as exc:
+            raise type(exc)(f"{prefix}.{exc.field}", str(exc).split(": ", 1)[-1]) from None
+
+    def to_table(self) -> dict[str, Any]:
+        """The ``[estimator]`` table of a file that builds this estimator (a report's problem.toml)."""
+        return {**{n: list(b) for n, b in self.bounds}, "cells": list(self.cells), "noise": self.noise,
+                "measure_every": self.measure_every}
+
+    def build(self, flow: Flow) -> adaptive.GridEstimator:
+        """The library's filter over ``flow``'s parameters, in their order; the bounds must name exactly them."""
+        names = tuple(flow.param_names)
+        given = dict(self.bounds)
+        missing = [n for n in names if n not in given]
+        if missing:
+            raise ProblemValueError(f"estimator.{missing[0]}", f"missing: the prior bounds [lower, upper] of each "
+                                                               f"parameter of the flow ({', '.join(names)})")
+        for name in given:
+            if name not in names:
+                raise unknown_field("estimator", name, list(names) + list(_SETTINGS))
+        if type(flow) is RankineVortex:
+            for name in names:
+                if given[name][0] < 0:
+                    raise ProblemValueError(f"estimator.{name}", f"lower bound must be >= 0, got {given[name][0]}")
+        cells = dict(zip(names, self.cells))  # cells are in the order of the flow's parameters
+        with file_fields({f"axes.{p}": f"estimator.{p}" for p in names}):
+            grid = Grid({p: np.linspace(*given[p], int(cells[p]) + 1)[1:] for p in names})
+        return adaptive.GridEstimator(grid, self.noise, self.measure_every)
 
 
 #: library names of :class:`trajopt.adaptive.mission.Candidates` -> fields of the ``decision`` table
@@ -254,7 +296,7 @@ class SolverSpec:
 
 #: library names of :class:`trajopt.adaptive.mission.Mission`'s own checks -> paths in the file
 _MISSION = {"duration": "algorithm.duration", "dt": "simulation.dt", "estimator.measure_every": "estimator.measure_every",
-            "scoring.window": "observability.window"}
+            "scoring.window": "observability.window", "truth": "flow.model", "estimator.grid": "estimator"}
 
 
 @dataclass(frozen=True)
@@ -271,7 +313,7 @@ class AdaptiveSampling:
 
     study: Literal["adaptive_sampling"] = "adaptive_sampling"  # [-] study key of the problem file
     title: str = ""  # [-] free-text title of the problem file, shown in the report
-    flow: TrueFlow = field(default_factory=TrueFlow)
+    flow: FlowSpec = field(default_factory=FlowSpec)  # [-] the flow the vehicles fly in (unknown to them: its model is known, the filter estimates its parameters)
     estimator: Estimator = field(default_factory=Estimator)
     decision: Decision = field(default_factory=Decision)
     vehicles: Vehicles = field(default_factory=Vehicles)
@@ -284,6 +326,13 @@ class AdaptiveSampling:
     _mission: adaptive.Mission = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
+        if isinstance(self.flow, Flow):  # any steady flow object, from Python
+            object.__setattr__(self, "flow", FlowSpec.of(self.flow))
+        truth = self.flow.build()
+        if truth.time_varying:
+            raise ProblemValueError("flow.model", f"{self.flow.model} depends on time: an adaptive mission scores its "
+                                                  "candidates from t = 0, so it takes a steady flow")
+        estimator = self.estimator.build(truth)
         with file_fields({k: f"decision.{v}" for k, v in _DECISION.items()} | {k: f"algorithm.{v}" for k, v in _SEARCH.items()}):
             candidates = adaptive.Candidates(decision_values(self.decision.center_distance),
                                              decision_values(self.decision.radius), self.algorithm.search,
@@ -293,7 +342,7 @@ class AdaptiveSampling:
                                    vehicles=al.pooling, window=o.window, perturbation_of=o.perturbation_of,
                                    estimate=al.estimate)
         with file_fields(_MISSION):
-            built = adaptive.Mission(self.flow.build(), self.estimator.build(), candidates, scoring, self.steering.build(),
+            built = adaptive.Mission(truth, estimator, candidates, scoring, self.steering.build(),
                                      self.vehicles.build(), self.algorithm.duration, self.simulation.dt)
         object.__setattr__(self, "_mission", built)
 

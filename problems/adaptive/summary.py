@@ -11,7 +11,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from trajopt.adaptive.mission import PARAMS, Mission, MissionSummary
+from trajopt.adaptive.mission import Mission, MissionSummary
 
 __all__ = ["settling_iteration", "cell_sizes", "estimate_error_cells", "iteration_table", "montecarlo_statistics",
            "normalised_formations"]
@@ -41,19 +41,19 @@ def settling_iteration(ratio: Sequence[float], band: float = 0.1) -> int | None:
 
 def cell_sizes(mission: Mission) -> dict[str, float]:
     """Node spacing of the filter grid per parameter (the resolution of the MAP estimate)."""
-    return {p: float(np.diff(a).mean()) for p, a in zip(PARAMS, mission.estimator.grid.axes)}
+    return {p: float(np.diff(a).mean()) for p, a in zip(mission.param_names, mission.estimator.grid.axes)}
 
 
 
 def estimate_error_cells(mission: Mission, estimate: Sequence[float]) -> dict[str, float]:
     """``|Ω̂ − Ω| / cell`` per parameter: the estimate's error in grid cells."""
     cells = cell_sizes(mission)
-    return {p: abs(float(v) - float(t)) / cells[p] for p, v, t in zip(PARAMS, estimate, mission.truth.params)}
+    return {p: abs(float(v) - float(t)) / cells[p] for p, v, t in zip(mission.param_names, estimate, mission.truth.params)}
 
 
 def normalised_formations(mission: Mission, chi: np.ndarray) -> np.ndarray:
-    """``χ* / r_max`` of the true vortex, shape of ``chi``."""
-    return np.asarray(chi, dtype=float) / mission.truth.r_max
+    """``χ* / r_max`` of the true flow (:attr:`~trajopt.adaptive.mission.Mission.length_scale`), shape of ``chi``."""
+    return np.asarray(chi, dtype=float) / mission.length_scale
 
 
 def iteration_table(mission: Mission, run: MissionSummary) -> list[dict]:
@@ -66,7 +66,7 @@ def iteration_table(mission: Mission, run: MissionSummary) -> list[dict]:
                      "objective": float(run.xi[i]),
                      "feasible_under_estimate": bool(run.feasible_estimated[i]),
                      "feasible_under_truth": bool(run.feasible_true[i]),
-                     "estimate": dict(zip(PARAMS, map(float, run.estimates[i])))})
+                     "estimate": dict(zip(mission.param_names, map(float, run.estimates[i])))})
     return rows
 
 
@@ -103,7 +103,7 @@ def montecarlo_statistics(mission: Mission, runs: Sequence[MissionSummary], *, w
         "infeasible_under_truth_fraction": float(1 - feasible.mean()),
         "estimate_error_cells": {
             **{p: {"rms": float(np.sqrt(np.mean(errors[:, k] ** 2))), "max": float(errors[:, k].max())}
-               for k, p in enumerate(PARAMS)},
+               for k, p in enumerate(mission.param_names)},
             "within": within, "within_fraction": float(np.mean(errors.max(axis=1) <= within)),
         },
         "histogram": {"counts": counts.astype(int).tolist(), "center_distance_over_r_max_edges": d_edges.tolist(),

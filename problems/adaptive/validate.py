@@ -50,6 +50,12 @@ verdict:
   code settles at 0.27: the claim does not hold, as docs/studies/adaptive_sampling.md reports.
   Under the feasibility constraint the radius grows instead (Fig 5.13).
 
+A mission in another flow (the Holland profile, a user's model) has no figure of the dissertation
+to be held to, so no reproduction record; its verdict adds
+
+* ``estimate_relative_error`` — the final MAP estimate within ``ESTIMATE_RELATIVE = 5 %`` of the
+  truth on every parameter whose true value is not zero (the worst is named).
+
 A single mission's record: Fig 5.8, the posterior concentrates on the truth
 (``estimate_error_cells``) and, with a steady score, ``χ*`` settles (``chi_settled``); Figs
 5.12–5.13 (feasibility constraint), fewer than 5 % of the iterations infeasible under the true
@@ -64,13 +70,15 @@ import numpy as np
 
 from trajopt.problems.adaptive.summary import (estimate_error_cells, iteration_table, montecarlo_statistics,
                                        normalised_formations, settling_iteration)
-from trajopt.adaptive.mission import PARAMS, Mission, MissionResult, score_candidates
+from trajopt.adaptive.mission import Mission, MissionResult, score_candidates
+from trajopt.flows import RankineVortex
 from trajopt.verdict import Check, Claim, Validation, Verdict, at_least, at_most, claim_from, relative_difference
 
-__all__ = ["validate", "radius_claim", "ESTIMATE_CELLS", "OBJECTIVE_TOLERANCE", "SAME_ENGINE_TOLERANCE", "INFEASIBLE_FRACTION", "SETTLE_BAND",
+__all__ = ["validate", "radius_claim", "estimate_relative_errors", "ESTIMATE_CELLS", "ESTIMATE_RELATIVE", "OBJECTIVE_TOLERANCE", "SAME_ENGINE_TOLERANCE", "INFEASIBLE_FRACTION", "SETTLE_BAND",
            "MONTECARLO_ESTIMATE_FRACTION", "CENTER_BAND", "settle_by"]
 
 ESTIMATE_CELLS = 2.0
+ESTIMATE_RELATIVE = 0.05
 OBJECTIVE_TOLERANCE = 0.01
 SAME_ENGINE_TOLERANCE = 1e-9
 INFEASIBLE_FRACTION = 0.05
@@ -91,11 +99,12 @@ def _steady(mission: Mission) -> bool:
 def recompute_objective(mission: Mission, res: MissionResult, x: dict) -> tuple[float, str]:
     """Metric of the formation ``x`` at the last optimisation, and the engine that recomputed it.
 
-    The numpy engine where the estimated flow is slower than the vehicles, else the mission's
-    compiled kernel (module notes).
+    For a Rankine vortex, the numpy engine where the estimated flow is slower than the vehicles,
+    else the mission's compiled kernel (module notes); for any other flow the numpy engine.
     """
     estimate = res.estimates[-2]
-    engine = "numpy" if estimate[PARAMS.index("v_max")] < 1.0 else "fused"
+    rankine = type(mission.truth) is RankineVortex
+    engine = "numpy" if not rankine or estimate[mission.param_names.index("v_max")] < 1.0 else "fused"
     value = score_candidates(mission, estimate, res.positions[-1][None, :], res.headings[-1][None, :],
                              np.array([x["center_distance"]]), np.array([x["radius"]]), engine=engine)
     return float(value[0]), engine
@@ -106,6 +115,12 @@ def _estimate_check(mission: Mission, estimate: np.ndarray) -> tuple[Check, dict
     worst = max(errors, key=errors.get)
     return at_most("estimate_error_cells", errors[worst], ESTIMATE_CELLS,
                    f"final MAP estimate against the truth, in grid cells (worst: {worst})"), errors
+
+
+def estimate_relative_errors(mission: Mission, estimate: np.ndarray) -> dict[str, float]:
+    """``|Ω̂_i − Ω_i| / |Ω_i|`` per parameter whose true value ``Ω_i`` is not zero."""
+    return {p: abs(float(v) - float(t)) / abs(float(t))
+            for p, v, t in zip(mission.param_names, estimate, mission.truth.params) if t != 0}
 
 
 def _settling_check(mission: Mission, chi: np.ndarray) -> tuple[Check, int]:
@@ -133,18 +148,28 @@ def _validate_mission(result) -> Validation:
                 "optimisations after the first whose formation the true flow makes infeasible (Theorem 1)"),
     ]
     summary = {"iterations": iteration_table(mission, res), "estimate": res.final_estimate,
-               "truth": dict(zip(PARAMS, map(float, mission.truth.params))),
+               "truth": dict(zip(mission.param_names, map(float, mission.truth.params))),
                "estimate_error_cells": errors, "objective_recomputed": recomputed,
                "objective_engine": engine, "objective_relative_difference": rel,
                "infeasible_under_truth_after_first": infeasible}
-    if mission.candidates.feasible_only:
+    rankine = type(mission.truth) is RankineVortex
+    if not rankine:
+        relative = estimate_relative_errors(mission, res.estimates[-1])
+        summary["estimate_relative_error"] = relative
+        if relative:
+            worst = max(relative, key=relative.get)
+            checks.append(at_most("estimate_relative_error", relative[worst], ESTIMATE_RELATIVE,
+                                  f"final MAP estimate against the truth, relative (worst: {worst})"))
+    if not rankine:
+        claims = []  # no figure of the dissertation holds a mission in another flow
+    elif mission.candidates.feasible_only:
         claims = [claim_from("5.13", "< 5 % of iterations infeasible under the true flow (after the first)", checks[2])]
     else:
         claims = [claim_from("5.8", "the posterior concentrates on the truth (final MAP error, grid cells)", estimate)]
     if _steady(mission):
         settled, summary["settled_from_iteration"] = _settling_check(mission, res.chi)
         checks.append(settled)
-        if not mission.candidates.feasible_only:
+        if rankine and not mission.candidates.feasible_only:
             claims.append(claim_from("5.8", "χ* settles after about four iterations (iteration from which χ*/r_max "
                                      f"stays within ±{SETTLE_BAND:g} of its final value)", settled))
     else:
@@ -170,6 +195,8 @@ def _validate_montecarlo(result) -> Validation:
     if mission.candidates.feasible_only:
         checks.append(at_most("infeasible_under_truth_fraction", stats["infeasible_under_truth_fraction"],
                               INFEASIBLE_FRACTION, "iterations infeasible under the true flow (Fig 5.13: < 5 %)"))
+    if type(mission.truth) is not RankineVortex:  # no figure of the dissertation holds another flow
+        return Validation(Verdict(tuple(checks)), stats, reproduction=())
     claims: list[Claim] = []
     if mission.candidates.feasible_only:
         claims.append(claim_from("5.13", "< 5 % of iterations infeasible under the true flow", checks[-1]))

@@ -1,7 +1,8 @@
 """Observability-based adaptive sampling (Table 1, §5.3): estimate the flow, re-optimise the formation.
 
-A fleet of planar vehicles (3.12) flies in a Rankine vortex (3.34) whose parameters ``Ω`` it does
-not know. A grid-based recursive Bayesian filter (2.22)–(2.25) with the complex Gaussian
+A fleet of planar vehicles (3.12) flies in a flow — the Rankine vortex (3.34) of the
+dissertation, or any steady :class:`~trajopt.flows.Flow` (the Holland profile, a user's own
+class) — whose parameters ``Ω`` it does not know. A grid-based recursive Bayesian filter (2.22)–(2.25) with the complex Gaussian
 likelihood (4.32) assimilates the noisy flow measured at every vehicle; the controller (3.77)
 steers with the current MAP estimate ``Ω̂(t)`` (2.23). Every ``T_opt`` the formation
 ``χ* = argmin ξ(χ; Ω̂, T_opt)`` (5.5) is recomputed from the vehicles' current states (the
@@ -10,8 +11,9 @@ candidates feasible under ``Ω̂`` (Theorem 1) are considered (strong flow, §5.
 
 A mission is built from library objects, each validating its own parameters:
 
-* the true flow, a :class:`~trajopt.flows.RankineVortex`;
-* :class:`GridEstimator` — the filter's grid (axes named as the vortex parameters), the
+* the true flow, a :class:`~trajopt.flows.RankineVortex` or another steady flow (the filter
+  estimates its ``param_names``; the model is known, its parameters are not);
+* :class:`GridEstimator` — the filter's grid (axes named as the flow's parameters), the
   measurement noise and how often the vehicles measure;
 * :class:`Candidates` — the candidate centre distances and radii and how they are searched;
 * :class:`Scoring` — the horizon ``T_opt``, the Gramian perturbation, the metric and how each
@@ -46,20 +48,25 @@ from trajopt.adaptive.interval import (IMPOSSIBLE, INF_LIKELIHOOD, NAN_LIKELIHOO
                                        OK, run_interval)
 from trajopt.errors import ProblemTypeError, ProblemValueError
 from trajopt.estimation import GaussianLikelihood, Grid, GridFilter, GridHistory, RankineLikelihood, as_leading
+from trajopt.control.circle import CircleFormation
 from trajopt.control.feasibility import theorem1
-from trajopt.flows.base import split_params
+from trajopt.flows.base import Flow, split_params
 from trajopt.flows.rankine import RankineVortex, rankine_profile
 from trajopt.observability.formations import formation_gramians, start_on_circle
 from trajopt.observability.gramian import metric
-from trajopt.kernels.planar_circle import fly_circle
-from trajopt.vehicles.planar import heading_for_course
+from trajopt.kernels.any_flow import compiled_flight
+from trajopt.kernels.planar_circle import MODE_DISTANCE, fly_circle
+from trajopt.simulate import rk4_step
+from trajopt.vehicles.planar import PlanarParticles, heading_for_course
 from trajopt.checks import count, positive_float
 
 __all__ = ["Fleet", "Steering", "GridEstimator", "Candidates", "Scoring", "Mission", "MissionResult",
            "MissionSummary", "run_mission", "SteadyScoreCache", "SHARED_SCORES", "circle_feasible", "score_candidates", "search_formation",
+           "FlowPrediction", "fly_formation",
            "PARAMS", "SCORING_MODES", "SEARCHES", "PLACEMENTS", "POOLINGS", "PERTURBATION_BASES", "SCORING_ESTIMATES"]
 
-#: the estimated parameters, in the order of :attr:`RankineVortex.param_names`
+#: the estimated parameters of the dissertation's missions, in the order of :attr:`RankineVortex.param_names`
+#: (another flow's mission estimates its own ``param_names``: :attr:`Mission.param_names`)
 PARAMS = RankineVortex.param_names
 SCORING_MODES = ("transient", "steady", "steady+transient")
 SEARCHES = ("grid", "refine")
@@ -136,8 +143,9 @@ class GridEstimator:
     Parameters
     ----------
     grid : Grid
-        Filter grid with axes named ``r_max``, ``v_max``, ``mu`` (in that order) and nodes
-        ``r_max > 0`` (a vortex needs it); the prior is uniform on it.
+        Filter grid with one axis per parameter of the true flow, named and ordered as its
+        ``param_names`` (a Rankine vortex: ``r_max``, ``v_max``, ``mu``, with nodes ``r_max > 0``);
+        the prior is uniform on it. :class:`Mission` checks it against the flow.
     noise : float
         Standard deviation of each flow-velocity component measured (4.32).
     measure_every : float
@@ -148,6 +156,8 @@ class GridEstimator:
         ``(r_max, μ)`` sub-grid only and reduced to sufficient statistics
         (:class:`~trajopt.estimation.RankineLikelihood`); ``"direct"``: the residual at
         every grid node (:class:`~trajopt.estimation.GaussianLikelihood`), the reference.
+        The statistics exist for the Rankine vortex only: another flow is always assimilated
+        directly, its velocity evaluated at every node (:class:`FlowPrediction`).
     """
 
     grid: Grid
@@ -158,20 +168,34 @@ class GridEstimator:
     def __post_init__(self) -> None:
         if not isinstance(self.grid, Grid):
             raise ProblemTypeError("grid", f"expected a trajopt.estimation.Grid, got {type(self.grid).__name__}")
-        if self.grid.names != PARAMS:
-            raise ProblemValueError("grid", f"axes must be {', '.join(PARAMS)} in that order, got {', '.join(self.grid.names)}")
-        if not self.grid.axes[0][0] > 0:
-            raise ProblemValueError("grid", f"r_max nodes must be > 0, got {self.grid.axes[0][0]}")
         positive_float(self.noise, "noise")
         positive_float(self.measure_every, "measure_every")
         if self.update not in UPDATES:
             raise ProblemValueError("update", f"must be one of {', '.join(UPDATES)}, got {self.update!r}")
 
-    def likelihood(self) -> GaussianLikelihood | RankineLikelihood:
-        """The likelihood (4.32) of the flow measured at positions ``z`` (keyword input), as ``update`` says."""
+    def likelihood(self, flow: Flow | None = None) -> GaussianLikelihood | RankineLikelihood:
+        """The likelihood (4.32) of ``flow`` (default: a Rankine vortex) measured at positions ``z``
+        (keyword input), as ``update`` says."""
+        if flow is not None and type(flow) is not RankineVortex:
+            return GaussianLikelihood(FlowPrediction(flow), self.noise)
         if self.update == "direct":
             return GaussianLikelihood(_vortex_prediction, self.noise)
         return RankineLikelihood(self.grid, self.noise)
+
+
+class FlowPrediction:
+    """The velocity of a flow at the vehicles for every node of a filter grid (the ``predict`` of (4.32)).
+
+    ``FlowPrediction(flow)(params, z=z)`` is ``flow.evaluate(z, *params)`` with the positions
+    ``z`` (shape M) put before the grid's axes: shape ``M + grid shape``. The flow's fields other
+    than its parameters are kept.
+    """
+
+    def __init__(self, flow: Flow) -> None:
+        self.flow = flow
+
+    def __call__(self, params: tuple[NDArray, ...], z: NDArray) -> NDArray:
+        return self.flow.evaluate(as_leading(np.asarray(z, dtype=complex), params), *params)
 
 
 def _vortex_prediction(params: tuple[NDArray, ...], z: NDArray) -> NDArray:
@@ -317,14 +341,45 @@ class Scoring:
         return self.window * self.horizon
 
 
+def _check_truth_and_grid(truth: Flow, grid: Grid) -> None:
+    """The filter grid estimates the true flow's parameters, and the flow is finite at its corners."""
+    names = tuple(truth.param_names)
+    if truth.time_varying:
+        raise ProblemValueError("truth", f"{type(truth).__name__} depends on time: an adaptive mission scores its "
+                                         "candidates from t = 0, so it takes a steady flow")
+    if grid.names != names:
+        raise ProblemValueError("estimator.grid", f"axes must be the flow's parameters {', '.join(names)} in that order, "
+                                                  f"got {', '.join(grid.names)}")
+    if type(truth) is RankineVortex and not grid.axes[0][0] > 0:
+        raise ProblemValueError("estimator.grid", f"r_max nodes must be > 0, got {grid.axes[0][0]}")
+    import dataclasses
+
+    from trajopt.flows.user import CHECK_POSITIONS
+
+    for corner in (np.array([a[0] for a in grid.axes]), np.array([a[-1] for a in grid.axes])):
+        for name, value in zip(names, corner):  # the model's own checks on the parameters it is built with
+            try:
+                dataclasses.replace(truth, **{name: float(value)})
+            except Exception as exc:  # a library flow's typed error, or whatever a user's class raises
+                reason = str(exc).split(": ", 1)[-1] if isinstance(exc, (ProblemValueError, ProblemTypeError)) else repr(exc)
+                raise ProblemValueError("estimator.grid", f"{name} node {value:g} is not a {type(truth).__name__} "
+                                                          f"parameter ({reason}): narrow the prior bounds") from None
+        f = truth.velocity(CHECK_POSITIONS, corner)
+        if not np.all(np.isfinite(f)):
+            shown = ", ".join(f"{p}={v:g}" for p, v in zip(names, corner))
+            raise ProblemValueError("estimator.grid", f"{type(truth).__name__} is not finite at the grid corner "
+                                                      f"({shown}): narrow the prior bounds")
+
+
 @dataclass(frozen=True)
 class Mission:
     """One adaptive sampling mission (Table 1), built from library objects.
 
     Parameters
     ----------
-    truth : RankineVortex
-        The flow the vehicles fly in (unknown to them).
+    truth : Flow
+        The flow the vehicles fly in: its model is known, its parameters are not (the filter
+        estimates its ``param_names``). A steady flow: a time-varying one is refused.
     estimator : GridEstimator
     candidates : Candidates
     scoring : Scoring
@@ -360,13 +415,14 @@ class Mission:
     store_every: float = 5.0
 
     def __post_init__(self) -> None:
-        for name, kind in (("truth", RankineVortex), ("estimator", GridEstimator), ("candidates", Candidates),
+        for name, kind in (("truth", Flow), ("estimator", GridEstimator), ("candidates", Candidates),
                            ("scoring", Scoring), ("steering", Steering), ("fleet", Fleet)):
             if not isinstance(getattr(self, name), kind):
                 raise ProblemTypeError(name, f"expected a {kind.__name__}, got {type(getattr(self, name)).__name__}")
         positive_float(self.duration, "duration")
         positive_float(self.dt, "dt")
         positive_float(self.store_every, "store_every")
+        _check_truth_and_grid(self.truth, self.estimator.grid)
         if _whole_multiple(self.duration, self.scoring.horizon) is None:
             raise ProblemValueError("duration", f"must be a whole number (>= 1) of horizons T_opt = {self.scoring.horizon}")
         if _whole_multiple(self.scoring.horizon, self.estimator.measure_every) is None:
@@ -376,6 +432,16 @@ class Mission:
         if _whole_multiple(self.scoring.gramian_horizon, self.dt) is None:
             raise ProblemValueError("scoring.window", f"window · T_opt = {self.scoring.gramian_horizon:g} must be a "
                                                       f"whole number of steps dt = {self.dt}")
+
+    @property
+    def param_names(self) -> tuple[str, ...]:
+        """The estimated parameters: the true flow's ``param_names`` (the filter grid's axes)."""
+        return tuple(self.truth.param_names)
+
+    @property
+    def length_scale(self) -> float:
+        """The length formations are reported relative to: the true flow's ``r_max`` if it has one, else 1."""
+        return float(getattr(self.truth, "r_max", 1.0))
 
     @property
     def iterations(self) -> int:
@@ -404,8 +470,8 @@ class MissionSummary:
         Metric of the chosen formation at each iteration.
     feasible_estimated, feasible_true : ndarray of bool, shape (I,)
         Whether each chosen formation is feasible under the estimate and under the truth.
-    estimates : ndarray, shape (I + 1, 3)
-        MAP estimate at each optimisation and at the end.
+    estimates : ndarray, shape (I + 1, G)
+        MAP estimate at each optimisation and at the end, in the order of ``param_names``.
     evaluations : int
         Candidate scores the mission needed (computed, or found in :data:`SHARED_SCORES`; the
         same number either way).
@@ -413,6 +479,8 @@ class MissionSummary:
         Wall time of the mission.
     cpu_seconds : float
         CPU time of the process that flew it, over the mission (all its threads).
+    param_names : tuple of str
+        The estimated parameters (the columns of ``estimates``).
     """
 
     seed: int
@@ -424,6 +492,7 @@ class MissionSummary:
     evaluations: int
     seconds: float
     cpu_seconds: float = float("nan")
+    param_names: tuple[str, ...] = PARAMS
 
 
 @dataclass(frozen=True, eq=False)
@@ -454,15 +523,15 @@ class MissionResult(MissionSummary):
     @property
     def final_estimate(self) -> dict[str, float]:
         """The MAP estimate at the end of the mission, by parameter."""
-        return {p: float(v) for p, v in zip(PARAMS, self.estimates[-1])}
+        return {p: float(v) for p, v in zip(self.param_names, self.estimates[-1])}
 
     def summary(self) -> MissionSummary:
         """The mission without its traces."""
         return MissionSummary(self.seed, self.chi, self.xi, self.feasible_estimated, self.feasible_true,
-                              self.estimates, self.evaluations, self.seconds, self.cpu_seconds)
+                              self.estimates, self.evaluations, self.seconds, self.cpu_seconds, self.param_names)
 
 
-def circle_feasible(flow: RankineVortex, theta: NDArray, center_distance: NDArray, radius: NDArray,
+def circle_feasible(flow: Flow, theta: NDArray, center_distance: NDArray, radius: NDArray,
                     direction: int = 1, samples: int = 96) -> NDArray[np.bool_]:
     """Theorem 1 (3.35) on whole circles ``(|c0|, radius)`` (centres on the imaginary axis).
 
@@ -485,8 +554,9 @@ def score_candidates(mission: Mission, estimate: NDArray, r: NDArray, heading: N
     Parameters
     ----------
     mission : Mission
-    estimate : ndarray, shape (3,)
-        ``Ω̂``: the flow the Gramian is computed in, perturbed by ``scoring.perturbation``.
+    estimate : ndarray, shape (G,)
+        ``Ω̂``: the parameters of the true flow's model the Gramian is computed at, perturbed by
+        ``scoring.perturbation``.
     r, heading : ndarray, shape (1, n)
         Current vehicle states (the start of the transient scoring).
     center_distance, radius : ndarray, shape (B,)
@@ -507,7 +577,8 @@ def score_candidates(mission: Mission, estimate: NDArray, r: NDArray, heading: N
     ``scoring.perturbation_of``); the score is the metric of ``W`` (ξ = 1/σ_min, (2.20)).
     """
     sc = mission.scoring
-    flow = RankineVortex(*estimate)
+    flow = mission.truth  # the model; its parameters are the estimate's throughout
+    g = len(flow.param_names)
     nominal = np.asarray(mission.truth.params if sc.perturbation_of == "truth" else estimate, dtype=float)
     eps = sc.perturbation * np.maximum(np.abs(nominal), 1e-6)
     n = 1 if sc.vehicles == "single" else mission.fleet.n
@@ -515,16 +586,16 @@ def score_candidates(mission: Mission, estimate: NDArray, r: NDArray, heading: N
     b = center_distance.size
     kw = dict(distance=center_distance, gain=mission.steering.gain, u_max=mission.fleet.u_max,
               nu_max=mission.steering.nu_max, horizon=sc.gramian_horizon, dt=mission.dt, engine=engine)
-    total = np.zeros((b, len(PARAMS), len(PARAMS)))
+    total = np.zeros((b, g, g))
     bad = np.zeros(b, dtype=bool)
     starts = []
     if sc.mode in ("transient", "steady+transient"):
         starts.append((np.repeat(r, b, axis=0), np.repeat(heading, b, axis=0)))
     if sc.mode in ("steady", "steady+transient"):
         if sc.placement == "phase":
-            starts.append(_on_circle_at_phases(flow, 1j * center_distance, radius, r[0]))
+            starts.append(_on_circle_at_phases(flow, estimate, 1j * center_distance, radius, r[0]))
         else:
-            starts.append(start_on_circle(flow, 1j * center_distance, radius, n)[:2])
+            starts.append(start_on_circle(flow, 1j * center_distance, radius, n, theta=estimate)[:2])
     for r0, h0 in starts:
         w, status = formation_gramians(flow, estimate, eps, r0, h0, radius, **kw)
         total += w
@@ -532,8 +603,9 @@ def score_candidates(mission: Mission, estimate: NDArray, r: NDArray, heading: N
     return np.where(bad, np.inf, metric(total, sc.metric))
 
 
-def _on_circle_at_phases(flow: RankineVortex, center: NDArray, radius: NDArray, r: NDArray) -> tuple[NDArray, NDArray]:
-    """Vehicles on each candidate circle at their current azimuths about its centre.
+def _on_circle_at_phases(flow: Flow, theta: NDArray, center: NDArray, radius: NDArray, r: NDArray
+                         ) -> tuple[NDArray, NDArray]:
+    """Vehicles on each candidate circle at their current azimuths about its centre, in ``flow`` at ``theta``.
 
     Parameters
     ----------
@@ -551,7 +623,7 @@ def _on_circle_at_phases(flow: RankineVortex, center: NDArray, radius: NDArray, 
     c = np.asarray(center, dtype=complex)[:, None]
     phi = np.angle(np.asarray(r, dtype=complex)[None, :] - c)
     r0 = c + np.asarray(radius, dtype=float)[:, None] * np.exp(1j * phi)
-    heading0, _, _ = heading_for_course(phi + np.pi / 2, flow.velocity(r0))
+    heading0, _, _ = heading_for_course(phi + np.pi / 2, flow.velocity(r0, theta))
     return r0, heading0
 
 
@@ -566,9 +638,24 @@ def _steady_context(mission: Mission, engine: str = "fused") -> tuple | None:
     if sc.mode != "steady" or sc.placement != "splay":
         return None
     truth = tuple(float(v) for v in mission.truth.params) if sc.perturbation_of == "truth" else None
-    return (float(sc.perturbation), sc.metric, sc.vehicles, float(sc.gramian_horizon), sc.perturbation_of, truth,
+    return (_model_key(mission.truth), float(sc.perturbation), sc.metric, sc.vehicles, float(sc.gramian_horizon), sc.perturbation_of, truth,
             int(mission.fleet.n), float(mission.fleet.u_max), float(mission.steering.gain),
             float(mission.steering.nu_max), float(mission.dt), engine)
+
+
+def _model_key(flow: Flow) -> tuple:
+    """The flow's model without its parameters: its class and its other fields (an array by its digest)."""
+    import dataclasses
+    import hashlib
+
+    fixed = []
+    for f in dataclasses.fields(flow):
+        if f.init and f.name not in flow.param_names:
+            v = getattr(flow, f.name)
+            if isinstance(v, np.ndarray):
+                v = (v.shape, str(v.dtype), hashlib.sha1(np.ascontiguousarray(v).tobytes()).hexdigest())
+            fixed.append((f.name, v if isinstance(v, (int, float, str, bool, tuple, type(None))) else repr(v)))
+    return (type(flow).__module__, type(flow).__qualname__, tuple(fixed))
 
 
 class SteadyScoreCache:
@@ -758,7 +845,7 @@ def _feasible_candidates(mission: Mission, estimate: NDArray) -> NDArray | None:
         return None
     c = mission.candidates
     dd, aa = np.meshgrid(c.center_distances, c.radii, indexing="ij")
-    allowed = circle_feasible(RankineVortex(*estimate), estimate, dd, aa)
+    allowed = circle_feasible(mission.truth, estimate, dd, aa)
     return allowed if allowed.any() else None  # nothing feasible: fall back to all candidates
 
 
@@ -786,6 +873,45 @@ def _choose(mission: Mission, estimate: NDArray, r: NDArray, heading: NDArray, c
     return best, float(values[best]), values, n_eval
 
 
+def fly_formation(truth: Flow, estimate: NDArray, r: NDArray, heading: NDArray, radius: float, *, distance: float,
+                  gain: float, u_max: float, nu_max: float, dt: float, nsteps: int, compiled: bool = True
+                  ) -> tuple[NDArray, NDArray]:
+    """Fly the fleet ``nsteps`` RK4 steps in ``truth``, steered (3.77) with the same model at ``estimate``.
+
+    Table 1, step 2: the vehicles move in the true flow and measure it; the distance law (3.77)
+    through (3.6) uses the estimated flow. A Rankine vortex runs its compiled kernel
+    (:func:`~trajopt.kernels.planar_circle.fly_circle`), a flow with a compiled scalar velocity
+    the any-flow kernel's flight (:func:`~trajopt.kernels.any_flow.compiled_flight`); any other
+    flow (or ``compiled=False``) the batched model (:class:`~trajopt.vehicles.PlanarParticles`):
+    the same equations, the kernels integrating the heading as a unit vector, the batched model as
+    an angle (equal to fourth order in ``dt``).
+
+    Returns
+    -------
+    (r, heading) : complex positions (n,) and headings θ (n,).
+    """
+    if type(truth) is RankineVortex:
+        return fly_circle("rankine", truth.params, estimate, r, heading, radius, distance=distance, gain=gain,
+                          u_max=u_max, nu_max=nu_max, dt=dt, nsteps=nsteps)
+    r = np.asarray(r, dtype=complex).ravel()
+    heading = np.asarray(heading, dtype=float).ravel()
+    flight = compiled_flight(truth) if compiled else None
+    if flight is not None:
+        x, y, th = flight(np.asarray(truth.params, dtype=float), np.asarray(estimate, dtype=float),
+                          np.ascontiguousarray(r.real), np.ascontiguousarray(r.imag), np.ascontiguousarray(heading),
+                          float(radius), 1.0, MODE_DISTANCE, 0.0, 0.0, float(distance), float(gain),
+                          np.ones(r.size), float(u_max), float(nu_max), float(dt), int(nsteps))
+        return x + 1j * y, th
+    steer = CircleFormation(radius=float(radius), distance=float(distance), gain=gain, nu_max=nu_max)
+    model = PlanarParticles(truth, steer, u_max=u_max, control_flow=truth,
+                            theta_control=np.asarray(estimate, dtype=float))
+    state = (r.reshape(1, -1), heading.reshape(1, -1))
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+        for k in range(int(nsteps)):
+            state = rk4_step(model.rhs, k * dt, state, dt)
+    return state[0][0], state[1][0]
+
+
 class _ClosedLoop:
     """The vehicles, the filter and the measurement noise of one mission (Table 1, steps 1–3)."""
 
@@ -794,7 +920,7 @@ class _ClosedLoop:
         self.rng = np.random.default_rng(seed)
         grid = mission.estimator.grid
         self.filter = GridFilter(grid, sparse=not reference)
-        self.likelihood = mission.estimator.likelihood()
+        self.likelihood = mission.estimator.likelihood(mission.truth)
         self.history = GridHistory(grid)
         self.estimate, self.r, self.heading = _initial_conditions(mission, self.rng, grid)
         self.t = 0.0
@@ -803,9 +929,9 @@ class _ClosedLoop:
     def fly(self, center_distance: float, radius: float) -> None:
         """Steps 1–2: one measurement interval in the true flow, steered (3.77) with the estimate."""
         m = self.mission
-        r, heading = fly_circle("rankine", m.truth.params, self.estimate, self.r[0], self.heading[0], radius,
-                                distance=center_distance, gain=m.steering.gain, u_max=m.fleet.u_max,
-                                nu_max=m.steering.nu_max, dt=m.dt, nsteps=m.steps_per_measurement)
+        r, heading = fly_formation(m.truth, self.estimate, self.r[0], self.heading[0], radius,
+                                   distance=center_distance, gain=m.steering.gain, u_max=m.fleet.u_max,
+                                   nu_max=m.steering.nu_max, dt=m.dt, nsteps=m.steps_per_measurement)
         if not (np.all(np.isfinite(r)) and np.all(np.isfinite(heading))):
             raise FloatingPointError(f"mission seed {self.seed}: non-finite vehicle state after t = {self.t:g}")
         self.r, self.heading = r[None, :], heading[None, :]
@@ -818,7 +944,7 @@ class _ClosedLoop:
         noise = m.estimator.noise * (self.rng.standard_normal(n) + 1j * self.rng.standard_normal(n))
         self.filter.update(self.likelihood, m.truth.velocity(self.r[0]) + noise, z=self.r[0])
         best = self.filter.map_estimate()
-        self.estimate = np.array([best[p] for p in PARAMS])
+        self.estimate = np.array([best[p] for p in m.param_names])
         self.history.record(self.filter, self.t)
 
     def interval(self, center_distance: float, radius: float, count: int, store_stride: int,
@@ -839,12 +965,12 @@ class _ClosedLoop:
             self._compiled_interval(center_distance, radius, noise, store_stride, trajectory, times)
             return
         truth, theta = m.truth, m.truth.params
-        split = split_params(theta, self.r[0], len(PARAMS))
+        split = split_params(theta, self.r[0], len(theta))
         axes, filt, lik = m.estimator.grid.axes, self.filter, self.likelihood
         kw = dict(distance=center_distance, gain=m.steering.gain, u_max=m.fleet.u_max, nu_max=m.steering.nu_max,
                   dt=m.dt, nsteps=m.steps_per_measurement)
         for k in range(count):
-            r, heading = fly_circle("rankine", theta, self.estimate, self.r[0], self.heading[0], radius, **kw)
+            r, heading = fly_formation(truth, self.estimate, self.r[0], self.heading[0], radius, **kw)
             if not (np.isfinite(r).all() and np.isfinite(heading).all()):
                 raise FloatingPointError(f"mission seed {self.seed}: non-finite vehicle state after t = {self.t:g}")
             self.r, self.heading = r[None, :], heading[None, :]
@@ -894,7 +1020,7 @@ def _scoring_estimate(mission: Mission, loop: _ClosedLoop) -> NDArray:
     """The estimate step 4 of Table 1 scores under: the MAP (2.23) or the posterior mean."""
     if mission.scoring.estimate == "mean":
         mean = loop.filter.mean()
-        return np.array([mean[p] for p in PARAMS], dtype=float)
+        return np.array([mean[p] for p in mission.param_names], dtype=float)
     return loop.estimate
 
 
@@ -944,7 +1070,7 @@ def run_mission(mission: Mission, seed: int, on_iteration: Callable[[int], None]
         d, a = float(c.center_distances[current[0]]), float(c.radii[current[1]])
         for key, value in (("chi", (d, a)), ("xi", xi), ("maps", values), ("pos", loop.r[0].copy()),
                            ("head", loop.heading[0].copy()),
-                           ("fe", bool(circle_feasible(RankineVortex(*est), est, d, a))),
+                           ("fe", bool(circle_feasible(truth, est, d, a))),
                            ("ft", bool(circle_feasible(truth, truth.params, d, a)))):
             rec[key].append(value)
         if reference:
@@ -963,6 +1089,6 @@ def run_mission(mission: Mission, seed: int, on_iteration: Callable[[int], None]
         seed=int(seed), chi=np.array(rec["chi"]), xi=np.array(rec["xi"]), feasible_estimated=np.array(rec["fe"]),
         feasible_true=np.array(rec["ft"]), estimates=np.array(estimates), evaluations=evaluations,
         seconds=time.perf_counter() - t_start, cpu_seconds=time.process_time() - cpu_start,
-        xi_maps=np.stack(rec["maps"]), positions=np.array(rec["pos"]), headings=np.array(rec["head"]),
+        param_names=mission.param_names, xi_maps=np.stack(rec["maps"]), positions=np.array(rec["pos"]), headings=np.array(rec["head"]),
         history=loop.history.to_dataset(), trajectory=np.array(trajectory), times=np.array(times),
     )

@@ -17,7 +17,10 @@ time (step ``1e-5·max(1, |t|)``), so the steering law uses ``ḟ = Df·ż + ∂
 engine does.
 
 :func:`compiled_flow` says whether a flow has such a path and, when it does not, why (no
-``scalar_velocity``, or numba could not compile it).
+``scalar_velocity``, or numba could not compile it). :func:`compiled_flight` gives the same
+class's flight of one fleet moved by the flow at one parameter vector and steered with it at
+another (the adaptive mission's closed loop, Table 1 step 2), the twin of
+:func:`~trajopt.kernels.planar_circle.fly_circle`.
 """
 
 from __future__ import annotations
@@ -30,18 +33,19 @@ from typing import Any
 import numpy as np
 
 from trajopt.kernels.planar_circle import (MODE_DISTANCE, STATUS_NONFINITE, STATUS_OK, STATUS_STALLED,
-                                           accumulate_gramian, finish_gramian, perturbed_parameters, rk4_update,
-                                           steer_turn_rates)
+                                           accumulate_gramian, course_and_centre, finish_gramian, perturbed_parameters,
+                                           rk4_update, steer_turn_rates)
 
-__all__ = ["compiled_flow", "any_flow_gramians"]
+__all__ = ["compiled_flow", "compiled_flight", "any_flow_gramians"]
 
 _KERNELS: dict[type, Any] = {}
+_FLIGHTS: dict[type, Any] = {}
 _REASONS: dict[type, str] = {}
 _LOCK = threading.Lock()
 
 
-def _build(cls: type) -> Any:
-    """The compiled Gramian kernel of flow class ``cls`` (numba closes over its scalar functions)."""
+def _build(cls: type) -> tuple[Any, Any]:
+    """The compiled Gramian kernel and flight of flow class ``cls`` (numba closes over its scalar functions)."""
     import numba as nb
 
     velocity = nb.njit(cache=False, error_model="numpy")(cls.scalar_velocity)
@@ -85,16 +89,7 @@ def _build(cls: type) -> Any:
             fv[k] = v_
             wx = hx[k] + u_
             wy = hy[k] + v_
-            s = math.sqrt(wx * wx + wy * wy)
-            if s > 0.0:
-                ex[k] = wx / s
-                ey[k] = wy / s
-            else:
-                ex[k] = hx[k]
-                ey[k] = hy[k]
-            sp[k] = s
-            cx[k] = x[k] - ey[k] * inv_omega0
-            cy[k] = y[k] + ex[k] * inv_omega0
+            course_and_centre(k, wx, wy, x, y, hx, hy, inv_omega0, ex, ey, sp, cx, cy)
             mcx += cx[k]
             mcy += cy[k]
             D[stage, 2, k] = ux * wx + uy * wy + ut  # ḟ = Df·ż + ∂f/∂t, parked until u is known
@@ -103,6 +98,61 @@ def _build(cls: type) -> Any:
             D[stage, 1, k] = wy
         steer_turn_rates(n, mcx, mcy, x, y, hx, hy, inv_omega0, mode, c0x, c0y, dist, gain, informed, u_max,
                          nu_max, D, stage, cx, cy, ex, ey, sp)
+
+    @nb.njit(error_model="numpy")
+    def derivs_steered(pc, pd, t, x, y, hx, hy, n, inv_omega0, mode, c0x, c0y, dist, gain, informed, u_max, nu_max,
+                       D, stage, cx, cy, ex, ey, sp):
+        """:func:`derivs` with the controller steering by the flow at ``pc``, the vehicles moved by it at ``pd``."""
+        mcx = 0.0
+        mcy = 0.0
+        for k in range(n):
+            u_, v_ = velocity(x[k], y[k], t, pc)
+            ux, uy, vx_, vy_ = jac(x[k], y[k], t, pc)
+            ut, vt = rate_t(x[k], y[k], t, pc)
+            du, dv = velocity(x[k], y[k], t, pd)
+            wx = hx[k] + u_
+            wy = hy[k] + v_
+            course_and_centre(k, wx, wy, x, y, hx, hy, inv_omega0, ex, ey, sp, cx, cy)
+            mcx += cx[k]
+            mcy += cy[k]
+            D[stage, 2, k] = ux * wx + uy * wy + ut  # the controller's ḟ along its belief of the motion
+            D[stage, 3, k] = vx_ * wx + vy_ * wy + vt
+            D[stage, 0, k] = hx[k] + du  # the motion in the true flow
+            D[stage, 1, k] = hy[k] + dv
+        steer_turn_rates(n, mcx, mcy, x, y, hx, hy, inv_omega0, mode, c0x, c0y, dist, gain, informed, u_max,
+                         nu_max, D, stage, cx, cy, ex, ey, sp)
+
+    @nb.njit(error_model="numpy")
+    def fly(theta_true, theta_ctrl, x, y, heading, radius, direction, mode, c0x, c0y, dist, gain, informed, u_max,
+            nu_max, dt, nsteps):
+        n = x.shape[0]
+        inv_omega0 = direction * radius
+        X = np.empty((1, n)); Y = np.empty((1, n)); HX = np.empty((1, n)); HY = np.empty((1, n))
+        for k in range(n):
+            X[0, k] = x[k]; Y[0, k] = y[k]; HX[0, k] = math.cos(heading[k]); HY[0, k] = math.sin(heading[k])
+        D = np.empty((4, 4, n))
+        x1 = np.empty(n); y1 = np.empty(n); hx1 = np.empty(n); hy1 = np.empty(n)
+        xs = np.empty(n); ys = np.empty(n); hxs = np.empty(n); hys = np.empty(n)
+        cx = np.empty(n); cy = np.empty(n); ex = np.empty(n); ey = np.empty(n); sp = np.empty(n)
+        for step in range(nsteps):
+            t = step * dt
+            for k in range(n):
+                x1[k] = X[0, k]; y1[k] = Y[0, k]; hx1[k] = HX[0, k]; hy1[k] = HY[0, k]
+            derivs_steered(theta_ctrl, theta_true, t, x1, y1, hx1, hy1, n, inv_omega0, mode, c0x, c0y, dist, gain,
+                           informed, u_max, nu_max, D, 0, cx, cy, ex, ey, sp)
+            for st in range(1, 4):
+                h = 0.5 * dt if st < 3 else dt
+                for k in range(n):
+                    xs[k] = x1[k] + h * D[st - 1, 0, k]; ys[k] = y1[k] + h * D[st - 1, 1, k]
+                    hxs[k] = hx1[k] + h * D[st - 1, 2, k]; hys[k] = hy1[k] + h * D[st - 1, 3, k]
+                derivs_steered(theta_ctrl, theta_true, t + h, xs, ys, hxs, hys, n, inv_omega0, mode, c0x, c0y, dist,
+                               gain, informed, u_max, nu_max, D, st, cx, cy, ex, ey, sp)
+            if not rk4_update(X, Y, HX, HY, 0, x1, y1, hx1, hy1, D, dt, n):
+                break
+        th = np.empty(n)
+        for k in range(n):
+            th[k] = math.atan2(HY[0, k], HX[0, k])
+        return X[0], Y[0], th
 
     @nb.njit(parallel=True, error_model="numpy")
     def gramians(theta, eps, x0, y0, hx0, hy0, radius, direction, mode, c0x, c0y, dist, gain, informed,
@@ -165,7 +215,7 @@ def _build(cls: type) -> Any:
             finish_gramian(W, b, eps, G)
         return W, status
 
-    return gramians
+    return gramians, fly
 
 
 def compiled_flow(flow: Any) -> tuple[Callable[..., Any] | None, str]:
@@ -182,7 +232,7 @@ def compiled_flow(flow: Any) -> tuple[Callable[..., Any] | None, str]:
             return _KERNELS[cls], ""
         if cls in _REASONS:
             return None, _REASONS[cls]
-        kernel = _build(cls)
+        kernel, flight = _build(cls)
         try:  # compile now, on a tiny case, so a flow numba cannot type is found before the solve
             theta = np.asarray(flow.params, dtype=float)[None]
             one = np.ones((1, 1))
@@ -194,7 +244,21 @@ def compiled_flow(flow: Any) -> tuple[Callable[..., Any] | None, str]:
             _REASONS[cls] = f"numba could not compile {cls.__qualname__}.scalar_velocity: {first}"
             return None, _REASONS[cls]
         _KERNELS[cls] = kernel
+        _FLIGHTS[cls] = flight
         return kernel, ""
+
+
+def compiled_flight(flow: Any) -> Callable[..., Any] | None:
+    """The compiled flight of ``flow``'s class, or None when the class has no compiled path.
+
+    ``fly(theta_true, theta_ctrl, x, y, heading, radius, direction, mode, c0x, c0y, dist, gain,
+    informed, u_max, nu_max, dt, nsteps) -> (x, y, heading)``: ``nsteps`` RK4 steps of the fleet
+    (3.12) moved by the flow at ``theta_true`` and steered (3.62)/(3.71)/(3.77) through (3.6) with
+    the flow at ``theta_ctrl``, headings θ in and out (integrated as unit vectors, as the Gramian
+    kernel does). A steady flow's flight (time starts at 0 in every call).
+    """
+    kernel, _ = compiled_flow(flow)
+    return None if kernel is None else _FLIGHTS[type(flow)]
 
 
 def any_flow_gramians(kernel: Callable[..., Any], inputs: tuple) -> tuple[np.ndarray, np.ndarray]:

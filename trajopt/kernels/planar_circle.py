@@ -89,17 +89,7 @@ def _derivs(flow_id, P, j, Pd, jd, same, x, y, hx, hy, n, inv_omega0, mode, c0x,
             fv[k] = tv
         wx = hx[k] + u_
         wy = hy[k] + v_
-        s = math.sqrt(wx * wx + wy * wy)
-        if s > 0.0:
-            inv_s = 1.0 / s
-            ex[k] = wx * inv_s
-            ey[k] = wy * inv_s
-        else:
-            ex[k] = hx[k]
-            ey[k] = hy[k]
-        sp[k] = s
-        cx[k] = x[k] - ey[k] * inv_omega0
-        cy[k] = y[k] + ex[k] * inv_omega0
+        course_and_centre(k, wx, wy, x, y, hx, hy, inv_omega0, ex, ey, sp, cx, cy)
         mcx += cx[k]
         mcy += cy[k]
         # flow rate along the motion, Df·ṙ, parked in the heading slots until u is known
@@ -111,6 +101,24 @@ def _derivs(flow_id, P, j, Pd, jd, same, x, y, hx, hy, n, inv_omega0, mode, c0x,
         D[stage, 1, k] = hy[k] + fv[k]
     steer_turn_rates(n, mcx, mcy, x, y, hx, hy, inv_omega0, mode, c0x, c0y, dist, gain, informed, u_max, nu_max,
                      D, stage, cx, cy, ex, ey, sp)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def course_and_centre(k, wx, wy, x, y, hx, hy, inv_omega0, ex, ey, sp, cx, cy):
+    """Vehicle ``k``'s course direction ``ex, ey`` and speed ``sp`` from its velocity ``(wx, wy)`` in
+    the controller's flow (the heading where the speed is 0), and its circle centre (3.49)
+    ``cx, cy``."""
+    s = math.sqrt(wx * wx + wy * wy)
+    if s > 0.0:
+        inv_s = 1.0 / s
+        ex[k] = wx * inv_s
+        ey[k] = wy * inv_s
+    else:
+        ex[k] = hx[k]
+        ey[k] = hy[k]
+    sp[k] = s
+    cx[k] = x[k] - ey[k] * inv_omega0
+    cy[k] = y[k] + ex[k] * inv_omega0
 
 
 @njit(cache=True, inline="always", error_model="numpy")
