@@ -138,6 +138,19 @@ def test_a_steady_mission_does_not_mix_scores_of_two_models():
     assert np.all(np.abs(np.log10(xi_h[both] / xi_r[both])) > 1e-3)  # the same numbers, another flow: another score
 
 
+def test_candidates_are_scored_under_the_estimate_not_the_truth():
+    """Only the model of the truth enters a score (perturbation_of = "estimate"): two truths, one
+    estimate, the same scores; another estimate, other scores."""
+    estimate = np.array([24.0, 0.5, 1.2])
+    r, h = np.array([[30j, 10.0 + 5.0j, -8.0j]]), np.array([[0.0, 1.0, 2.0]])
+    d, a = np.array([20.0, 30.0]), np.array([10.0, 10.0])
+    one = adaptive.score_candidates(_mission(HollandVortex(30.0, 0.6, 1.5)), estimate, r, h, d, a)
+    two = adaptive.score_candidates(_mission(HollandVortex(40.0, 0.8, 2.0)), estimate, r, h, d, a)
+    np.testing.assert_array_equal(one, two)
+    other = adaptive.score_candidates(_mission(HollandVortex(30.0, 0.6, 1.5)), np.array([30.0, 0.6, 1.5]), r, h, d, a)
+    assert np.all(np.abs(np.log10(other / one)) > 1e-3)
+
+
 # --- problem files ------------------------------------------------------------------------------
 
 #: adaptive_holland.toml shortened: two optimisations on a coarse grid whose nodes hold the truth
