@@ -65,6 +65,13 @@ def decision_values(spec: float | GridSpec) -> np.ndarray:
     return np.array([float(spec)])
 
 
+def _type_name(tp: Any) -> str:
+    """How an error names an accepted type: ``float``, ``"posterior"`` for a literal, ``GridSpec``."""
+    if typing.get_origin(tp) is typing.Literal:
+        return " or ".join(f'"{a}"' if isinstance(a, str) else repr(a) for a in typing.get_args(tp))
+    return getattr(tp, "__name__", str(tp))
+
+
 def _coerce(value: Any, tp: Any, field: str) -> Any:
     """Coerce a TOML value to the annotated type ``tp``, raising typed errors naming ``field``."""
     origin = typing.get_origin(tp)
@@ -84,7 +91,7 @@ def _coerce(value: Any, tp: Any, field: str) -> Any:
                 errors.append(exc)
         if errors and isinstance(value, dict):  # a table was meant for the dataclass member: its own error
             raise errors[-1]
-        names = " or ".join(getattr(a, "__name__", str(a)) for a in args if a is not type(None))
+        names = " or ".join(_type_name(a) for a in args if a is not type(None))
         raise ProblemTypeError(field, f"expected {names}, got {value!r}")
     if origin is tuple:
         if not isinstance(value, (list, tuple)):

@@ -195,7 +195,8 @@ class Steering:
 _SCORING = {"mode": "scoring", "hysteresis": "hysteresis", "placement": "placement", "vehicles": "pooling",
             "estimate": "estimate"}
 #: ... and of the ``observability`` table
-_OBSERVABILITY = {"window": "window", "perturbation_of": "perturbation_of"}
+_OBSERVABILITY = {"window": "window", "perturbation_of": "perturbation_of", "posterior_scale": "posterior_scale",
+                  "posterior_floor": "posterior_floor"}
 
 
 @dataclass(frozen=True)
@@ -208,15 +209,18 @@ class Observability:
     """
 
     horizon: float = 150.0  # [T] T_opt: horizon of the Gramian and time between optimisations
-    perturbation: float = 0.2  # [-] each parameter is perturbed by ± this fraction of its estimate (2.15)
+    perturbation: float | Literal["posterior"] = 0.2  # [-] each parameter is perturbed by ± this fraction of its estimate (2.15), or "posterior": by the filter's own uncertainty (§8.2.1), max(posterior_scale · σ_i, posterior_floor · h_i)
     metric: str = "unobservability_index"  # [-] Gramian metric minimised (e.g. the unobservability index ξ)
     window: float = 1.0  # [T_opt] Gramian horizon in units of T_opt (1: over the next T_opt)
     perturbation_of: Literal["estimate", "truth"] = "estimate"  # [-] perturbations are a fraction of the current estimate, or of the truth (an oracle)
+    posterior_scale: float = 1.0  # [-] perturbation = "posterior": ε_i in posterior standard deviations σ_i of parameter i
+    posterior_floor: float = 1.0  # [cells] perturbation = "posterior": the smallest ε_i, in filter-grid node spacings h_i (a posterior on one node has σ_i = 0)
 
     def __post_init__(self) -> None:
         with file_fields(_OBSERVABILITY):
             adaptive.Scoring(self.horizon, self.perturbation, self.metric, window=self.window,
-                             perturbation_of=self.perturbation_of)
+                             perturbation_of=self.perturbation_of, posterior_scale=self.posterior_scale,
+                             posterior_floor=self.posterior_floor)
 
 
 @dataclass(frozen=True)
@@ -340,6 +344,7 @@ class AdaptiveSampling:
         o, al = self.observability, self.algorithm
         scoring = adaptive.Scoring(o.horizon, o.perturbation, o.metric, al.scoring, al.hysteresis, placement=al.placement,
                                    vehicles=al.pooling, window=o.window, perturbation_of=o.perturbation_of,
+                                   posterior_scale=o.posterior_scale, posterior_floor=o.posterior_floor,
                                    estimate=al.estimate)
         with file_fields(_MISSION):
             built = adaptive.Mission(truth, estimator, candidates, scoring, self.steering.build(),

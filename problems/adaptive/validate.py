@@ -105,8 +105,9 @@ def recompute_objective(mission: Mission, res: MissionResult, x: dict) -> tuple[
     estimate = res.estimates[-2]
     rankine = type(mission.truth) is RankineVortex
     engine = "numpy" if not rankine or estimate[mission.param_names.index("v_max")] < 1.0 else "fused"
+    eps = None if res.perturbations is None else res.perturbations[-1]
     value = score_candidates(mission, estimate, res.positions[-1][None, :], res.headings[-1][None, :],
-                             np.array([x["center_distance"]]), np.array([x["radius"]]), engine=engine)
+                             np.array([x["center_distance"]]), np.array([x["radius"]]), engine=engine, eps=eps)
     return float(value[0]), engine
 
 

@@ -62,7 +62,7 @@ from trajopt.checks import count, positive_float
 
 __all__ = ["Fleet", "Steering", "GridEstimator", "Candidates", "Scoring", "Mission", "MissionResult",
            "MissionSummary", "run_mission", "SteadyScoreCache", "SHARED_SCORES", "circle_feasible", "score_candidates", "search_formation",
-           "FlowPrediction", "fly_formation",
+           "FlowPrediction", "fly_formation", "posterior_perturbation",
            "PARAMS", "SCORING_MODES", "SEARCHES", "PLACEMENTS", "POOLINGS", "PERTURBATION_BASES", "SCORING_ESTIMATES"]
 
 #: the estimated parameters of the dissertation's missions, in the order of :attr:`RankineVortex.param_names`
@@ -272,8 +272,12 @@ class Scoring:
     ----------
     horizon : float
         ``T_opt``, the horizon of the Gramian and the time between optimisations.
-    perturbation : float
-        Each parameter is perturbed by ± this fraction of its estimate (2.15), in (0, 1).
+    perturbation : float or "posterior"
+        Each parameter is perturbed by ± this fraction of its estimate (2.15), in (0, 1); or
+        ``"posterior"``: by the estimate's own uncertainty (§8.2.1), ``ε_i = max(posterior_scale · σ_i,
+        posterior_floor · h_i)`` with ``σ_i`` the grid posterior's standard deviation of parameter
+        ``i`` (from its 1-D marginal) and ``h_i`` the grid's node spacing, recomputed at every
+        optimisation (:func:`posterior_perturbation`).
     metric : str
         Gramian metric minimised (:func:`trajopt.observability.gramian.metric`), e.g. the unobservability
         index ξ.
@@ -301,10 +305,15 @@ class Scoring:
     estimate : {"map", "mean"}
         The estimate candidates are scored under: the MAP ``sup p(Ω̂ | A)`` of Table 1 step 3
         (2.23), or the posterior mean ``∫ Ω p(Ω | A) dΩ``. Steering always uses the MAP.
+    posterior_scale : float
+        ``perturbation = "posterior"``: ε in posterior standard deviations (> 0).
+    posterior_floor : float
+        ``perturbation = "posterior"``: the smallest ε, in grid node spacings (> 0): a posterior
+        concentrated on one node (σ = 0) is perturbed by this.
     """
 
     horizon: float = 150.0
-    perturbation: float = 0.2
+    perturbation: float | Literal["posterior"] = 0.2
     metric: str = "unobservability_index"
     mode: Literal["transient", "steady", "steady+transient"] = "transient"
     hysteresis: float = 0.0
@@ -313,11 +322,22 @@ class Scoring:
     window: float = 1.0
     perturbation_of: Literal["estimate", "truth"] = "estimate"
     estimate: Literal["map", "mean"] = "map"
+    posterior_scale: float = 1.0
+    posterior_floor: float = 1.0
 
     def __post_init__(self) -> None:
         positive_float(self.horizon, "horizon")
-        if not 0 < self.perturbation < 1:
-            raise ProblemValueError("perturbation", f"must be in (0, 1), got {self.perturbation}")
+        if isinstance(self.perturbation, str):
+            if self.perturbation != "posterior":
+                raise ProblemValueError("perturbation", f"must be a fraction in (0, 1) or \"posterior\", got "
+                                                        f"{self.perturbation!r}")
+            if self.perturbation_of == "truth":
+                raise ProblemValueError("perturbation_of", "a posterior perturbation is the estimate's own: "
+                                                           "perturbation_of = \"truth\" does not apply")
+        elif isinstance(self.perturbation, bool) or not 0 < self.perturbation < 1:
+            raise ProblemValueError("perturbation", f"must be in (0, 1) or \"posterior\", got {self.perturbation}")
+        positive_float(self.posterior_scale, "posterior_scale")
+        positive_float(self.posterior_floor, "posterior_floor")
         try:
             metric(np.eye(len(PARAMS)), self.metric)
         except (ProblemValueError, ProblemTypeError) as exc:
@@ -511,6 +531,8 @@ class MissionResult(MissionSummary):
         Posterior marginals and estimates over time (:meth:`GridHistory.to_dataset`).
     trajectory : ndarray of complex, shape (K, n)
         Vehicle positions every ``store_every`` time units; ``times`` (K,) their times.
+    perturbations : ndarray, shape (I, G), or None
+        With ``scoring.perturbation = "posterior"``: the ε each optimisation scored with.
     """
 
     xi_maps: NDArray = None
@@ -519,6 +541,7 @@ class MissionResult(MissionSummary):
     history: Any = field(default=None, repr=False)
     trajectory: NDArray = None
     times: NDArray = None
+    perturbations: NDArray | None = None
 
     @property
     def final_estimate(self) -> dict[str, float]:
@@ -548,7 +571,7 @@ def circle_feasible(flow: Flow, theta: NDArray, center_distance: NDArray, radius
 
 
 def score_candidates(mission: Mission, estimate: NDArray, r: NDArray, heading: NDArray, center_distance: NDArray,
-                     radius: NDArray, *, engine: str = "fused") -> NDArray:
+                     radius: NDArray, *, engine: str = "fused", eps: NDArray | None = None) -> NDArray:
     """Metric of every candidate ``(center_distance[i], radius[i])`` under the estimate (5.5).
 
     Parameters
@@ -562,6 +585,9 @@ def score_candidates(mission: Mission, estimate: NDArray, r: NDArray, heading: N
     center_distance, radius : ndarray, shape (B,)
     engine : {"fused", "numpy"}
         Gramian engine (:func:`trajopt.observability.formations.formation_gramians`).
+    eps : ndarray, shape (G,), optional
+        The perturbations (2.15) themselves; required with ``scoring.perturbation = "posterior"``
+        (:func:`posterior_perturbation` of the filter at this optimisation).
 
     Returns
     -------
@@ -579,8 +605,12 @@ def score_candidates(mission: Mission, estimate: NDArray, r: NDArray, heading: N
     sc = mission.scoring
     flow = mission.truth  # the model; its parameters are the estimate's throughout
     g = len(flow.param_names)
-    nominal = np.asarray(mission.truth.params if sc.perturbation_of == "truth" else estimate, dtype=float)
-    eps = sc.perturbation * np.maximum(np.abs(nominal), 1e-6)
+    if eps is None:
+        if sc.perturbation == "posterior":
+            raise ProblemValueError("eps", "a posterior perturbation needs the filter's eps (posterior_perturbation)")
+        nominal = np.asarray(mission.truth.params if sc.perturbation_of == "truth" else estimate, dtype=float)
+        eps = sc.perturbation * np.maximum(np.abs(nominal), 1e-6)
+    eps = np.asarray(eps, dtype=float)
     n = 1 if sc.vehicles == "single" else mission.fleet.n
     r, heading = np.asarray(r)[:, :n], np.asarray(heading)[:, :n]
     b = center_distance.size
@@ -627,6 +657,34 @@ def _on_circle_at_phases(flow: Flow, theta: NDArray, center: NDArray, radius: ND
     return r0, heading0
 
 
+def posterior_perturbation(filt: GridFilter, scale: float = 1.0, floor: float = 1.0) -> NDArray:
+    """Gramian perturbations from the estimate's uncertainty (§8.2.1): ``ε_i = max(scale · σ_i, floor · h_i)``.
+
+    Parameters
+    ----------
+    filt : GridFilter
+        The mission's filter; ``σ_i`` is the standard deviation of its 1-D marginal of parameter
+        ``i`` on the grid's nodes.
+    scale, floor : float
+        ε in standard deviations, and its smallest value in node spacings ``h_i`` (the grid's
+        mean spacing along axis ``i``: a posterior on a single node has σ = 0).
+
+    Returns
+    -------
+    ndarray, shape (G,)
+    """
+    grid = filt.grid
+    marginals = filt.marginals()
+    eps = np.empty(len(grid.names))
+    for i, (name, axis) in enumerate(zip(grid.names, grid.axes)):
+        p = np.asarray(marginals[name], dtype=float)
+        p = p / p.sum()
+        mean = float(p @ axis)
+        sigma = math.sqrt(max(float(p @ (axis - mean) ** 2), 0.0))
+        eps[i] = max(scale * sigma, floor * float(np.diff(axis).mean()))
+    return eps
+
+
 def _steady_context(mission: Mission, engine: str = "fused") -> tuple | None:
     """What a steady score reads besides the estimate and the candidate (None: the score depends on the states).
 
@@ -638,7 +696,7 @@ def _steady_context(mission: Mission, engine: str = "fused") -> tuple | None:
     if sc.mode != "steady" or sc.placement != "splay":
         return None
     truth = tuple(float(v) for v in mission.truth.params) if sc.perturbation_of == "truth" else None
-    return (_model_key(mission.truth), float(sc.perturbation), sc.metric, sc.vehicles, float(sc.gramian_horizon), sc.perturbation_of, truth,
+    return (_model_key(mission.truth), sc.perturbation, sc.posterior_scale, sc.posterior_floor, sc.metric, sc.vehicles, float(sc.gramian_horizon), sc.perturbation_of, truth,
             int(mission.fleet.n), float(mission.fleet.u_max), float(mission.steering.gain),
             float(mission.steering.nu_max), float(mission.dt), engine)
 
@@ -719,8 +777,9 @@ class _CandidateScores:
     """
 
     def __init__(self, mission: Mission, estimate: NDArray, r: NDArray, heading: NDArray,
-                 allowed: NDArray | None, cache: dict | None, shared: SteadyScoreCache | None = None) -> None:
-        self.mission, self.estimate, self.r, self.heading = mission, estimate, r, heading
+                 allowed: NDArray | None, cache: dict | None, shared: SteadyScoreCache | None = None,
+                 eps: NDArray | None = None) -> None:
+        self.mission, self.estimate, self.r, self.heading, self.eps = mission, estimate, r, heading, eps
         shape = mission.candidates.shape
         self.values = np.full(shape, np.nan)
         self.allowed = np.ones(shape, dtype=bool) if allowed is None else allowed
@@ -728,7 +787,7 @@ class _CandidateScores:
         cacheable = self.context is not None
         self.cache = cache if (cache is not None and cacheable) else None
         self.shared = shared if cacheable else None
-        self.key = tuple(float(v) for v in estimate)
+        self.key = tuple(float(v) for v in estimate) + (() if eps is None else tuple(float(v) for v in eps))
         self.computed = 0
 
     def best(self) -> tuple[int, int]:
@@ -769,7 +828,7 @@ class _CandidateScores:
             c = self.mission.candidates
             self.values[fresh_rows, fresh_cols] = score_candidates(
                 self.mission, self.estimate, self.r, self.heading, c.center_distances[fresh_rows],
-                c.radii[fresh_cols])
+                c.radii[fresh_cols], eps=self.eps)
             if self.shared is not None:
                 for k, i, j in zip(fresh_keys, fresh_rows, fresh_cols):
                     self.shared.put(k, float(self.values[i, j]))
@@ -799,8 +858,8 @@ def _window_mask(shape: tuple[int, int], centre: tuple[int, int], reach: int, st
 
 def search_formation(mission: Mission, estimate: NDArray, r: NDArray, heading: NDArray,
                      allowed: NDArray | None = None, search: str | None = None,
-                     cache: dict | None = None, shared: SteadyScoreCache | None = None
-                     ) -> tuple[tuple[int, int], NDArray, int]:
+                     cache: dict | None = None, shared: SteadyScoreCache | None = None,
+                     eps: NDArray | None = None) -> tuple[tuple[int, int], NDArray, int]:
     """``argmin`` of the metric over the candidate grid (5.5).
 
     ``search="grid"`` scores every candidate; ``"refine"`` scores every ``stride``-th candidate
@@ -809,7 +868,8 @@ def search_formation(mission: Mission, estimate: NDArray, r: NDArray, heading: N
     ``allowed`` (bool, grid-shaped) excludes candidates (infeasible under the estimate).
     ``cache`` (a dict kept across calls) memoises steady scores, and ``shared`` (a
     :class:`SteadyScoreCache`) is consulted before a steady score is computed
-    (:class:`_CandidateScores`).
+    (:class:`_CandidateScores`). ``eps`` are the perturbations of a posterior-scaled score
+    (:func:`score_candidates`).
 
     Returns
     -------
@@ -817,7 +877,7 @@ def search_formation(mission: Mission, estimate: NDArray, r: NDArray, heading: N
         where not evaluated, inf where unusable or excluded), and the number of scores not found in
         ``cache`` (Gramians computed or found in ``shared``).
     """
-    scores = _CandidateScores(mission, estimate, r, heading, allowed, cache, shared)
+    scores = _CandidateScores(mission, estimate, r, heading, allowed, cache, shared, eps)
     shape = mission.candidates.shape
     if (search or mission.candidates.search) == "grid":
         scores.evaluate(np.ones(shape, dtype=bool))
@@ -850,7 +910,8 @@ def _feasible_candidates(mission: Mission, estimate: NDArray) -> NDArray | None:
 
 
 def _choose(mission: Mission, estimate: NDArray, r: NDArray, heading: NDArray, current: tuple[int, int] | None,
-            cache: dict, shared: SteadyScoreCache | None) -> tuple[tuple[int, int], float, NDArray, int]:
+            cache: dict, shared: SteadyScoreCache | None, eps: NDArray | None = None
+            ) -> tuple[tuple[int, int], float, NDArray, int]:
     """One optimisation (Table 1, step 4) with the hysteresis rule.
 
     Returns
@@ -858,7 +919,7 @@ def _choose(mission: Mission, estimate: NDArray, r: NDArray, heading: NDArray, c
     (index, xi, values, evaluations) : the chosen candidate, its metric, the map, Gramians computed.
     """
     best, values, n_eval = search_formation(mission, estimate, r, heading, _feasible_candidates(mission, estimate),
-                                            cache=cache, shared=shared)
+                                            cache=cache, shared=shared, eps=eps)
     h = mission.scoring.hysteresis
     if current is None or h == 0:
         return best, float(values[best]), values, n_eval
@@ -866,7 +927,7 @@ def _choose(mission: Mission, estimate: NDArray, r: NDArray, heading: NDArray, c
     if np.isnan(cur):
         c = mission.candidates
         cur = score_candidates(mission, estimate, r, heading, c.center_distances[[current[0]]],
-                               c.radii[[current[1]]])[0]
+                               c.radii[[current[1]]], eps=eps)[0]
         n_eval += 1
     if np.isfinite(cur) and not values[best] < (1 - h) * cur:
         return current, float(cur), values, n_eval
@@ -1062,10 +1123,15 @@ def run_mission(mission: Mission, seed: int, on_iteration: Callable[[int], None]
     evaluations, current, cache = 0, None, {}
     store_stride = max(1, round(mission.store_every / mission.estimator.measure_every))
     trajectory, times = [loop.r[0].copy()], [0.0]
+    sc = mission.scoring
+    perturbations = []
     for _ in range(mission.iterations):
         est = _scoring_estimate(mission, loop)
+        eps = (posterior_perturbation(loop.filter, sc.posterior_scale, sc.posterior_floor)
+               if sc.perturbation == "posterior" else None)
+        perturbations.append(eps)
         current, xi, values, n_eval = _choose(mission, est, loop.r, loop.heading, current, cache,
-                                              SHARED_SCORES if shared_scores else None)
+                                              SHARED_SCORES if shared_scores else None, eps)
         evaluations += n_eval
         d, a = float(c.center_distances[current[0]]), float(c.radii[current[1]])
         for key, value in (("chi", (d, a)), ("xi", xi), ("maps", values), ("pos", loop.r[0].copy()),
@@ -1091,4 +1157,5 @@ def run_mission(mission: Mission, seed: int, on_iteration: Callable[[int], None]
         seconds=time.perf_counter() - t_start, cpu_seconds=time.process_time() - cpu_start,
         param_names=mission.param_names, xi_maps=np.stack(rec["maps"]), positions=np.array(rec["pos"]), headings=np.array(rec["head"]),
         history=loop.history.to_dataset(), trajectory=np.array(trajectory), times=np.array(times),
+        perturbations=None if sc.perturbation != "posterior" else np.array(perturbations),
     )
