@@ -204,8 +204,9 @@ def test_ipopt_iteration_limit_is_a_status():
 
 def test_spirograph_family_at_zero_rotation_is_the_circle_family():
     """A circle in a frame rotating at Ω = 0 is the inertial circle: identical Gramians."""
-    circle = load_problem("problems/rankine_circle_center.toml")
-    spiro = load_problem("problems/rankine_circle_center.toml", ["formation.family=\"spirograph\""])
+    none = 'observability.perturbation_limit="none"'
+    circle = load_problem("problems/rankine_circle_center.toml", [none])
+    spiro = load_problem("problems/rankine_circle_center.toml", ["formation.family=\"spirograph\"", none])
     d, a = np.array([25.0, 30.0, 50.0]), np.array([10.0, 8.0, 12.0])
     wc, sc = circle.gramians(d, a, engine="numpy")
     ws, ss = spiro.gramians(d, a, rotation_rate=np.zeros(3))
@@ -215,7 +216,8 @@ def test_spirograph_family_at_zero_rotation_is_the_circle_family():
 
 def test_spirograph_scan_has_rotation_rate_coordinate():
     p = load_problem("problems/rankine_circle_center.toml",
-                     ["formation.family=\"spirograph\"", "decision.center_distance={start=20.0, stop=40.0, num=3}",
+                     ["formation.family=\"spirograph\"", 'observability.perturbation_limit="none"',
+                      "decision.center_distance={start=20.0, stop=40.0, num=3}",
                       "decision.rotation_rate={start=0.0, stop=0.0125, num=2}", "decision.radius=20.0",
                       "observability.horizon=60.0"])
     r = solve(p, "grid")
@@ -276,7 +278,7 @@ def _perturbed_positions(problem, distance: float, radius: float, dt: float) -> 
 
 @pytest.mark.parametrize(("v_max", "distance", "sensitive"), [(0.6, 28.0, False), (1.0, 27.0, True)])
 def test_sensitive_perturbed_loop_is_why_strong_vortex_designs_fail_validation(v_max, distance, sensitive):
-    """docs/studies/formation_selection.md, "Sweeping the vortex strength": at v_max = 1.0 the +20 % flow makes the chosen circle's loop step-sensitive.
+    """docs/studies/formation_selection.md, "Sweeping the vortex strength": without the feasible limit, at v_max = 1.0 the +20 % flow makes the chosen circle's loop step-sensitive.
 
     Halving the step moves one perturbed trajectory along its circle by many length units, and
     the solver's index disagrees with the CasADi re-simulation, so the verdict fails; at the
@@ -286,7 +288,8 @@ def test_sensitive_perturbed_loop_is_why_strong_vortex_designs_fail_validation(v
 
     # the circle the full grid chooses at this v_max (docs/studies/formation_selection.md), scored alone
     p = load_problem("rankine_circle_center", overrides=[
-        f"flow.v_max={v_max}", f"decision.center_distance={{start={distance}, stop={distance}, num=1}}"])
+        f"flow.v_max={v_max}", f"decision.center_distance={{start={distance}, stop={distance}, num=1}}",
+        'observability.perturbation_limit="none"'])
     moved = np.abs(_perturbed_positions(p, distance, 10.0, 0.1) - _perturbed_positions(p, distance, 10.0, 0.05))
     result = solve(p, "grid")
     passed = validate(result).verdict.passed

@@ -23,12 +23,17 @@ State = tuple[NDArray, ...]
 
 
 class TrajectoryStatus(IntEnum):
-    """Per-trajectory outcome of a simulation."""
+    """Per-trajectory outcome of a simulation.
+
+    ``INFEASIBLE`` marks a trajectory that was not flown: the flow does not let the vehicle follow
+    its prescribed course (Theorem 1, (3.35)).
+    """
 
     OK = 0
     NONFINITE = 1
     LEFT_DOMAIN = 2
     STALLED = 3
+    INFEASIBLE = 4
 
 
 @dataclass(frozen=True)

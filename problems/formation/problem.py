@@ -22,10 +22,12 @@ from trajopt.problems.flow_spec import FlowSpec
 from trajopt.problems.spec import GridSpec, check_field_types, decision_values
 from trajopt.errors import ProblemValueError
 from trajopt.flows.base import Flow
-from trajopt.observability.formations import formation_gramians, spirograph_gramians, start_on_circle
+from trajopt.observability.formations import (feasible_perturbations, formation_gramians, spirograph_gramians,
+                                              start_on_circle)
 from trajopt.observability.gramian import METRICS, metric, metric_sense
 from trajopt.observability.metrics import parse_metric
 from trajopt import checks
+from trajopt.simulate import TrajectoryStatus
 
 __all__ = ["FlowSpec", "Decision", "Formation", "Vehicles", "Steering", "Observability", "Simulation",
            "SolverSpec", "FormationSelection", "pattern_subset"]
@@ -105,13 +107,23 @@ class Steering:
 
 @dataclass(frozen=True)
 class Observability:
-    """Objective: a Gramian metric over the horizon with relative perturbations."""
+    """Objective: a Gramian metric over the horizon with relative perturbations.
+
+    ``perturbation_limit = "feasible"`` halves a candidate's perturbations (at most six times)
+    until every perturbed flow lets the vehicles follow its circle (Theorem 1, (3.35)): the
+    Gramian then flies only flows the steering law is valid in
+    (:func:`~trajopt.observability.formations.feasible_perturbations`). A candidate whose perturbed
+    flows stay feasible at the full fraction is scored as with ``"none"``; a candidate no halving
+    makes feasible (its circle is outside the nominal flow's feasible set, or on its edge) is
+    flagged ``INFEASIBLE`` and not used.
+    """
 
     horizon: float = 150.0  # [T] horizon of the empirical observability Gramian (2.15)
     perturbation: float = 0.2  # [-] each parameter is perturbed by ± this fraction of its nominal value (2.15)
     metric: str = "unobservability_index"  # [-] Gramian metric scored: unobservability_index, condition_number, trace, log_det, ... or diag_<i>
     observed: tuple[str, ...] = ("r_max", "v_max", "mu")  # [-] flow parameters Ω whose observability is scored (names of the flow model's parameters)
     rtol: float = 1e-10  # [-] relative rank tolerance: ξ = inf where σ_min <= rtol · σ_max
+    perturbation_limit: Literal["none", "feasible"] = "none"  # [-] "feasible": halve a candidate's perturbations until every perturbed flow keeps its circle feasible (Theorem 1)
 
     def __post_init__(self) -> None:
         check_field_types(self, "observability")
@@ -204,6 +216,10 @@ class FormationSelection:
         if built.time_varying and self.formation.family != "circle":
             raise ProblemValueError("formation.family", f"the {self.flow.model} flow depends on time; "
                                                         "spirograph formations take steady flows only")
+        if self.observability.perturbation_limit == "feasible" and self.formation.family != "circle":
+            raise ProblemValueError("observability.perturbation_limit", "\"feasible\" applies to circle formations "
+                                                                        "(Theorem 1 on the circle); set it to \"none\" "
+                                                                        "for a spirograph")
         bad = [p for p in self.observability.observed if p not in names]
         if bad:
             raise ProblemValueError("observability.observed", f"unknown parameter(s) {', '.join(bad)}; the {self.flow.model} flow has {', '.join(names)}")
@@ -289,8 +305,13 @@ class FormationSelection:
         else:
             r0, h0, _ = start_on_circle(flow, c0, rad, self.vehicles.n, sign)
             prescribed = {"distance": cd} if law == "distance" else {"center": c0}
+            inside = None
+            if self.observability.perturbation_limit == "feasible":
+                eps, inside = feasible_perturbations(flow, theta, eps, c0, rad, sign)
             w, status = formation_gramians(flow, theta, eps, r0, h0, rad, engine=engine,
                                            **prescribed, **kw)
+            if inside is not None:
+                status = np.where(inside, status, int(TrajectoryStatus.INFEASIBLE))
         idx = [flow.param_names.index(p) for p in self.observability.observed]
         return w[:, idx][:, :, idx], status
 
@@ -303,6 +324,7 @@ class FormationSelection:
     def describe(self) -> dict:
         """Fields that a report states next to the results."""
         return {"flow": self.flow.describe(), "perturbation": self.observability.perturbation,
+                "perturbation_limit": self.observability.perturbation_limit,
                 "horizon": self.observability.horizon, "dt": self.simulation.dt,
                 "scoring_step": self.scoring_step(self.simulation.engine), "engine": self.simulation.engine,
                 "n": self.vehicles.n,

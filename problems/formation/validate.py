@@ -102,7 +102,7 @@ def _closed_loop_casadi(p, d: float, a: float):
         return rk4_ensemble(rhs, circle_rankine_output, np.repeat(x0[None], len(points), axis=0), points,
                             horizon, dt)[1]
 
-    eps = _perturbations(p, theta)
+    eps = _perturbations(p, flow, theta, c0, a)
     t = np.linspace(0.0, horizon, round(horizon / dt) + 1)
     w = empirical_observability_gramian(observe, theta, eps, t)
     states, _ = rk4_ensemble(rhs, circle_rankine_output, x0[None], theta[None], horizon, dt)
@@ -113,10 +113,16 @@ def _closed_loop_casadi(p, d: float, a: float):
     return t, r, th, w[np.ix_(idx, idx)][None], 0 if ok else 1
 
 
-def _perturbations(p, theta: np.ndarray) -> np.ndarray:
-    """The perturbation sizes the problem scores with: ``perturbation · |θ|`` (or the plain size)."""
+def _perturbations(p, flow, theta: np.ndarray, c0: complex, a: float) -> np.ndarray:
+    """The perturbation sizes the problem scores the circle ``(c0, a)`` with: ``perturbation · |θ|`` (or the
+    plain size), halved into the feasible set with ``perturbation_limit = "feasible"``."""
+    from trajopt.observability.formations import feasible_perturbations
+
     eps = p.observability.perturbation * np.abs(theta)
-    return np.where(eps > 0, eps, p.observability.perturbation)
+    eps = np.where(eps > 0, eps, p.observability.perturbation)
+    if p.observability.perturbation_limit == "feasible":
+        eps = feasible_perturbations(flow, theta, eps, np.array([c0]), a, p.formation.sign)[0][0]
+    return eps
 
 
 def _closed_loop_numpy(p, d: float, a: float):

@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from trajopt.control.circle import CircleFormation
+from trajopt.control.feasibility import theorem1
 from trajopt.errors import ProblemValueError
 from trajopt.flows.base import Flow
 from trajopt.flows.rankine import RankineVortex
@@ -30,7 +31,8 @@ from trajopt.vehicles.rotating import RotatingParticles
 #: engines of :func:`formation_gramians`
 ENGINES = ("fused", "fused_split", "fused_reference", "numpy")
 
-__all__ = ["ENGINES", "start_on_circle", "formation_gramians", "fused_flow_model", "spirograph_gramians"]
+__all__ = ["ENGINES", "start_on_circle", "formation_gramians", "fused_flow_model", "spirograph_gramians",
+           "feasible_perturbations"]
 
 
 def fused_flow_model(flow: Flow) -> str | None:
@@ -60,6 +62,52 @@ def start_on_circle(flow: Flow, center: ArrayLike, radius: ArrayLike, n: int, di
     f = flow.velocity(r0, theta)
     th0, _, feas = heading_for_course(gamma, f)
     return r0, th0, feas.all(axis=1)
+
+
+def feasible_perturbations(flow: Flow, theta: ArrayLike, eps: ArrayLike, center: ArrayLike, radius: ArrayLike,
+                           direction: int = 1, halvings: int = 6, samples: int = 96) -> tuple[NDArray, NDArray]:
+    """Per-candidate perturbations (2.15) that keep every perturbed flow feasible on the circle (Theorem 1).
+
+    For each candidate circle ``c0 + a e^{iφ}`` the perturbations ``eps`` are halved until each of
+    the ``2G`` perturbed parameter vectors ``θ ± ε_i e_i`` lets a unit-speed vehicle follow the
+    circle's tangent at every one of ``samples`` points (3.35), at most ``halvings`` times.
+
+    Parameters
+    ----------
+    flow : Flow
+    theta, eps : array_like, shape (G,)
+        Nominal parameters and the perturbations to start from.
+    center : array_like of complex, shape (B,)
+    radius : array_like, shape (B,) or scalar
+    direction : {+1, -1}
+        Counter-clockwise or clockwise travel.
+
+    Returns
+    -------
+    (eps, inside) : ndarray (B, G) and ndarray of bool (B,)
+        The perturbations of each candidate, and whether every perturbed flow is feasible with them.
+        A candidate none of whose halvings is feasible (a circle the nominal flow already does
+        not allow, say) keeps ``eps`` and has ``inside = False``.
+    """
+    theta = np.asarray(theta, dtype=float)
+    eps = np.asarray(eps, dtype=float)
+    g = theta.size
+    c = np.atleast_1d(np.asarray(center, dtype=complex))
+    b = c.size
+    a = np.broadcast_to(np.asarray(radius, dtype=float), (b,))
+    phi = np.linspace(0.0, 2 * np.pi, samples, endpoint=False)
+    z = c[:, None] + a[:, None] * np.exp(1j * phi)[None, :]  # (B, S)
+    tangent = direction * 1j * np.exp(1j * phi)
+    scales = 0.5 ** np.arange(halvings + 1)  # (K,)
+    signs = np.concatenate([np.eye(g), -np.eye(g)])  # (2G, G)
+    pert = theta + scales[:, None, None] * signs[None] * eps  # (K, 2G, G)
+    th = np.broadcast_to(pert[:, None], (scales.size, b, 2 * g, g))
+    zz = np.broadcast_to(z[None, :, None, :], (scales.size, b, 2 * g, samples))
+    ok = theorem1(tangent, flow.velocity(zz, th)).all(axis=(-1, -2))  # (K, B)
+    first = np.argmax(ok, axis=0)
+    inside = ok[first, np.arange(b)]
+    k = np.where(inside, first, 0)
+    return scales[k][:, None] * eps[None, :], inside
 
 
 def formation_gramians(
