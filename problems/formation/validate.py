@@ -15,6 +15,9 @@ pinned against the reference model in ``tests/test_model_copies.py``. The verdic
   ``FORMATION_TOLERANCE`` of the radius from the prescribed one (the law converges exponentially;
   a vehicle that cannot hold the circle, e.g. infeasible under Theorem 1, leaves it);
 * ``objective_finite`` — the chosen formation is observable.
+
+The reproduction record (Figs 5.4 and 5.6, read off the map) is
+:mod:`trajopt.problems.formation.claims`'s.
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from trajopt.problems.formation.claims import reproduction_claims
 from trajopt.verdict import Validation, Verdict, at_most, holds, relative_difference
 
 __all__ = ["validate", "fly_formation", "FormationTrace", "OBJECTIVE_TOLERANCE", "FORMATION_TOLERANCE"]
@@ -179,7 +183,8 @@ def validate(result) -> Validation:
     if subsets is not None:
         summary["pattern_subsets"] = subsets
     every = max(1, len(t) // 300)
-    return Validation(Verdict(checks), summary, FormationTrace(t[::every], r[::every], th[::every], err[::every]))
+    return Validation(Verdict(checks), summary, FormationTrace(t[::every], r[::every], th[::every], err[::every]),
+                      reproduction_claims(result))
 
 
 def _validate_spirograph(result) -> Validation:

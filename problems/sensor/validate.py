@@ -61,6 +61,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from trajopt.problems.sensor import analysis
+from trajopt.problems.sensor.claims import reproduction_claims
 from trajopt.problems.sensor.problem import PROTOTYPE_FLOW_DEG, PROTOTYPE_PRESSURE_DEG, FoilSpec
 from trajopt.verdict import Check, Validation, Verdict, at_least, at_most, holds, relative_difference
 
@@ -78,6 +79,8 @@ RHEOTAXIS_SIGMAS = 4.0
 #: Fig 7.5: the heuristic on three foil shapes of the same disk radius, ξ0 in cm.
 HEURISTIC_SHAPES_XI0 = (-0.75, -1.5, -2.25)
 _ANGLE_MATCH_DEG = 1e-9
+#: the §7.5.1 prototype array (Figs 7.7–7.9), compared with the design and measured for its claims
+_PROTOTYPE = {"flow_sensors_deg": PROTOTYPE_FLOW_DEG, "pressure_sensors_deg": PROTOTYPE_PRESSURE_DEG}
 
 
 @dataclass(frozen=True)
@@ -219,10 +222,9 @@ def _one_shot(p, x: dict) -> tuple[Check, dict, dict]:
 
 def _modalities(p, x: dict) -> tuple[dict, dict]:
     """Figs 7.7–7.8 for the design and for the prototype's own array."""
-    proto = {"flow_sensors_deg": PROTOTYPE_FLOW_DEG, "pressure_sensors_deg": PROTOTYPE_PRESSURE_DEG}
     summary, logs = {}, {}
     truth = p.truth_index()
-    for name, arr in (("design", x), ("prototype", proto)):
+    for name, arr in (("design", x), ("prototype", _PROTOTYPE)):
         filters = analysis.one_shot_filters(p, arr)
         km = analysis.modality_map(p, arr["flow_sensors_deg"], arr["pressure_sensors_deg"])
         summary[name] = {"one_shot": {k: analysis.posterior_summary(f, truth) for k, f in filters.items()},
@@ -344,10 +346,12 @@ def validate(result) -> Validation:
     if p.validation.rheotaxis:
         rh_checks, summary["rheotaxis"], traces["rheotaxis"] = _rheotaxis(p, x)
         checks += rh_checks
+        _, summary["rheotaxis_prototype"], _ = _rheotaxis(p, _PROTOTYPE)  # Fig 7.9's own array, for its claim
     if p.validation.closed_loop:
         from trajopt.problems.sensor.closed_loop import validate_by_loop
 
         cl_checks, summary["closed_loop"], traces["closed_loop"] = validate_by_loop(p, x)
         checks += cl_checks
     summary["problem"] = p.describe()
-    return Validation(Verdict(tuple(checks)), summary, SensorTraces(**traces))
+    step = float(np.min(np.diff(np.sort(p.flow_sensors.candidates.angles())))) if p.flow_sensors.n else float("nan")
+    return Validation(Verdict(tuple(checks)), summary, SensorTraces(**traces), reproduction_claims(summary, step))
