@@ -18,6 +18,10 @@ A plan run (Fig 6.3), for every κ:
 * ``within_bounds`` — every command within ``u_max`` (1e-6 relative, IPOPT's bound slack);
 * ``straight_at_kappa_0`` — with κ = 0 the plan is the analytic straight path to 1e-6.
 
+Its reproduction record (Fig 6.3a–b): V_y at its bound throughout (every command within
+``VY_BOUND_SLACK = 1e-3`` of ``u_max``) and, in increasing κ, paths bent further from the
+straight one through lower mean log ξ.
+
 A closed loop (Figs 6.4–6.5):
 
 * ``truth_reflown`` — the commands flown, integrated afresh by (6.13) from the start, end at the
@@ -46,6 +50,8 @@ from trajopt.vehicles.follower import relative_position_rate, relative_trajector
 __all__ = ["validate", "GuidanceTrace", "exact_objective"]
 
 _BOUND_SLACK = 1e-6
+#: Fig 6.3b: how far below u_max a command may be and V_y still count as "at its bound" (relative)
+VY_BOUND_SLACK = 1e-3
 
 
 @dataclass(frozen=True, eq=False)
@@ -131,7 +137,30 @@ def _validate_plan(result) -> Validation:
     checks.append(holds("finite", finite, "no NaN in any plan"))
     cm = p.cost_map()
     trace = GuidanceTrace(cm.y, cm.z, cm.values, r_des, run)
-    return Validation(Verdict(tuple(checks)), {"plans": rows}, trace)
+    return Validation(Verdict(tuple(checks)), {"plans": rows}, trace, _plan_claims(run, rows, s_pos, opts.u_max))
+
+
+def _plan_claims(run, rows: list[dict], straight: np.ndarray, u_max: float) -> tuple[Claim, ...]:
+    """Fig 6.3a–b: V_y at its bound throughout, and a larger κ bends the path toward observable regions.
+
+    "At its bound" is ``min_k |V_y,k| ≥ (1 − VY_BOUND_SLACK) u_max`` over every plan. "Bends toward
+    observable regions" is, in increasing κ, a strictly larger largest distance from the straight
+    path and a strictly lower mean exact log ξ along the re-flown path.
+    """
+    order = np.argsort(run.kappas)
+    vy = min(float(np.min(np.abs(pl.controls[:, 0]))) / u_max for pl in run.plans)
+    bend = [float(np.max(np.linalg.norm(run.plans[i].positions - straight, axis=1))) for i in order]
+    mean = [rows[i]["mean_cost_along_path"] for i in order]
+    bends = len(order) > 1 and bool(np.all(np.diff(bend) > 0) and np.all(np.diff(mean) < 0))
+    kappas = [float(run.kappas[i]) for i in order]
+    return (
+        Claim("6.3b", "V_y at its bound throughout (smallest |V_y| / u_max over every plan)",
+              vy >= 1.0 - VY_BOUND_SLACK, vy, f">= {1.0 - VY_BOUND_SLACK:g}"),
+        Claim("6.3a", "larger κ bends the path toward observable regions (largest distance from the straight path, "
+                      "wingspans, and mean exact log ξ along the path, in increasing κ)", bends,
+              {"kappa": kappas, "bend": bend, "mean_log_xi": mean},
+              "bend strictly increasing and mean log ξ strictly decreasing in κ"),
+    )
 
 
 def exact_path_mean(problem, path: np.ndarray) -> float:
