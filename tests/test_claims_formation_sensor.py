@@ -3,7 +3,7 @@
 The shipped files' claims hold; each claim fails on a plausible wrong map or summary (a minimum
 at the first local minimum, a finite ξ inside the core, subsets in the wrong order, an optimum
 on a large circle, a metric peaking off the nose, a crossover at the wrong speed, a loop outside
-its bound); and the record is kept apart from the design verdict (prototype_slots' design fails
+its bound); and the record is kept apart from the design verdict (the E-optimal slot design fails
 its closed loop while the prototype's claims hold).
 """
 
@@ -148,10 +148,10 @@ def test_single_sensor_claims_hold_on_the_shipped_file():
 
 
 def test_prototype_claims_hold_while_the_design_verdict_fails():
-    """The two verdicts apart: the slot design loses its closed loop, the prototype's Figs 7.7–7.9 hold."""
+    """The two verdicts apart: the E-optimal slot design loses its closed loop, the prototype's Figs 7.7–7.9 hold."""
     import trajopt
 
-    result = trajopt.run(load_problem("prototype_slots"))
+    result = trajopt.run(load_problem("prototype_slots", ['objective.metric="sigma_min"']))
     assert not result.validation.verdict.passed
     claims = result.validation.reproduction
     assert [c.figure for c in claims] == ["7.7", "7.8", "7.9"] and all(_holds(claims)), [c.to_dict() for c in claims]

@@ -79,8 +79,8 @@ def test_milp_rounds_are_counted_on_a_terminal(monkeypatch):
     from trajopt.problems import load_problem
     from trajopt.solvers import solve
 
-    result = solve(load_problem("prototype_slots"), "milp")
-    assert result.success
+    result = solve(load_problem("prototype_slots", ['objective.metric="sigma_min"']), "milp")  # several rounds
+    assert result.success and result.stats["rounds"] > 1
     assert "MILP rounds" in terminal.text and f"{result.stats['rounds']}/200" in terminal.text
 
 

@@ -146,14 +146,15 @@ def test_problem_files_end_to_end(tmp_path, name):
     code = main(["run", f"problems/{name}.toml", "--out", str(out)])
     doc = json.loads((out / "result.json").read_text())
     v = doc["validation"]
+    assert code == 0 and doc["status"] in ("optimal", "feasible"), [c for c in v["checks"] if not c["passed"]]
     if name == "prototype_slots":
-        # the design loses to the prototype in the rheotaxis loop (docs/studies/sensor_placement.md): exit 3, and only those checks fail
-        failed = {c["name"] for c in v["checks"] if not c["passed"]}
-        assert code == 3 and doc["status"] == "validation_failed"
-        assert failed and all(n.startswith("closed_loop_rheotaxis_") for n in failed)
-        assert doc["stats"]["solver_status"] == "optimal"  # the MILP certifies its design
-    else:
-        assert code == 0 and doc["status"] in ("optimal", "feasible")
+        # the robust D-optimal design wins both closed loops against the prototype (docs/studies/sensor_placement.md):
+        # settling and estimate error strictly better in rheotaxis and in station-holding
+        assert doc["status"] == "optimal"  # the MILP certifies its design
+        for scenario in ("rheotaxis", "station_holding_high_re"):
+            cmp = v["closed_loop"][scenario]["comparison"]
+            for figure in ("settling_time", "estimate_error"):
+                assert cmp[figure]["design"] < cmp[figure]["prototype"], (scenario, figure, cmp[figure])
     assert "certified_gap" in doc["stats"]
     assert v["objective_relative_difference"] < 1e-9
     if name == "prototype_slots":
@@ -168,3 +169,20 @@ def test_problem_files_end_to_end(tmp_path, name):
         assert v["envelope"]["diag_0"]["max_deviation_deg"] <= FIG_7_3_7_4["max_speed_tolerance_deg"]
         for m in ("diag_1", "unobservability_index", "trace", "log_det", "trace_inverse"):
             assert v["envelope"][m]["max_deviation_deg"] <= FIG_7_3_7_4["nose_tolerance_deg"]
+
+
+def test_the_e_optimal_slot_design_depends_on_units_and_loses_rheotaxis():
+    """Why prototype_slots is D-optimal: the E-optimal design changes with the parameterisation
+    (ln U or U) and loses the rheotaxis loop to the prototype; the D-optimal one is the same in both."""
+    from trajopt.problems.sensor.validate import validate
+    from trajopt.solvers import solve
+
+    def design(metric, par):
+        p = load_problem("prototype_slots", [f'objective.metric="{metric}"', f'objective.parameterisation="{par}"'])
+        return solve(p, "milp")
+
+    assert design("log_det", "log_speed").x == design("log_det", "raw").x
+    e = design("sigma_min", "log_speed")
+    assert e.x != design("sigma_min", "raw").x
+    failed = {c.name for c in validate(e).verdict.checks if not c.passed}
+    assert failed and all(n.startswith("closed_loop_rheotaxis_") for n in failed)

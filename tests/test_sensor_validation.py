@@ -91,8 +91,8 @@ def test_validation_fails_on_angles_that_are_not_candidates(solved):
 
 
 def test_validation_fails_on_a_bound_the_design_beats(solved):
-    r = solved["prototype_slots"]  # σ_min is maximised: a valid bound lies above the objective
-    stats = dict(r.stats, bound=0.9 * r.objective)
+    r = solved["prototype_slots"]  # log det is maximised: a valid bound lies above the objective
+    stats = dict(r.stats, bound=r.objective - 0.1 * abs(r.objective))
     assert {"certificate_bound", "certificate_gap"} <= _failed(validate(dataclasses.replace(r, stats=stats)))
 
 

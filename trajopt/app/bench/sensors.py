@@ -12,7 +12,7 @@
   enumerating C(200, 9) ≈ 1.7·10¹⁴ configurations, is out of reach); the certified gap is
   reported.
 * ``slot_milp`` — the shipped ``problems/prototype_slots.toml`` (8 of 20 flow slots, 4 of 9
-  pressure slots, robust worst-case E-optimal over 21 operating points) by MILP cutting
+  pressure slots, robust worst-case D-optimal over 21 operating points) by MILP cutting
   planes; the baseline is exhaustive enumeration of the C(20,8)·C(9,4) = 15 872 220
   configurations with the vectorised enumerator, timed on the first 200 000 and extrapolated.
 
@@ -163,4 +163,5 @@ def bench_slot_milp() -> dict:
     return {"seconds": seconds, "baseline_seconds": baseline, "ratio": baseline / seconds,
             "baseline": f"vectorised exhaustive enumeration timed on {n_sub:,} of {total:,} configurations, extrapolated",
             "status": r.status.value, "rounds": r.stats.get("rounds"), "cuts": r.stats.get("cuts"),
-            "objective_sigma_min": r.objective, "certified_gap": r.stats.get("certified_gap"), "goal_seconds": 30.0}
+            "objective": r.objective, "metric": problem.objective.metric, "certified_gap": r.stats.get("certified_gap"),
+            "goal_seconds": 30.0}
