@@ -7,6 +7,7 @@ A problem file is a TOML document whose tables mirror the problem's dataclass fi
 from __future__ import annotations
 
 import dataclasses
+import math
 import difflib
 import tomllib
 import types
@@ -91,6 +92,8 @@ def _coerce(value: Any, tp: Any, field: str) -> Any:
                 errors.append(exc)
         if errors and isinstance(value, dict):  # a table was meant for the dataclass member: its own error
             raise errors[-1]
+        if isinstance(value, float) and math.isnan(value):  # a number, but none of the members takes nan
+            raise ProblemValueError(field, "must be a number, got nan")
         names = " or ".join(_type_name(a) for a in args if a is not type(None))
         raise ProblemTypeError(field, f"expected {names}, got {value!r}")
     if origin is tuple:
@@ -123,6 +126,8 @@ def _coerce(value: Any, tp: Any, field: str) -> Any:
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
             raise ProblemTypeError(field, f"expected a number, got {value!r}")
+        if math.isnan(value):
+            raise ProblemValueError(field, "must be a number, got nan")
         return float(value)
     if tp is str:
         if not isinstance(value, str):

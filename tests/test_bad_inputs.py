@@ -264,3 +264,15 @@ def test_fuzzed_overrides_build_or_fail_in_one_typed_line(pairs):
         return
     if hasattr(problem, "decision_grid"):
         check_candidates(problem.decision_grid())
+
+
+@pytest.mark.parametrize("setting", ["flow.v_max=1e300", "flow.r_max=1e300", "decision.radius=1e300"])
+def test_an_extreme_finite_magnitude_is_a_status_not_a_traceback(setting, capsys, tmp_path, monkeypatch):
+    """Values the model takes but no vehicle can fly: every candidate diverges or is unobservable,
+    and the run ends as infeasible (exit 1) with its report, not in a LinAlgError."""
+    monkeypatch.undo()  # this one evaluates: the refusal fixture is not wanted
+    out = tmp_path / "report"
+    code = main(["run", "rankine_circle_center", "--set", setting, "--out", str(out), "--quiet"])
+    captured = capsys.readouterr()
+    assert code == 1 and "Traceback" not in captured.err and "infeasible" in captured.out, captured.err
+    assert (out / "result.json").exists()

@@ -152,3 +152,21 @@ def test_surrogate_of_xi_is_lambda_min_except_for_sums():
     assert xi.utility_bound(-1.0, parse_metric("sigma_min")) == 0.0
     with pytest.raises(ProblemValueError):
         xi.utility_bound(1.0, parse_metric("trace"))
+
+
+def test_a_gramian_with_a_non_finite_entry_has_nan_metrics_and_leaves_the_others_alone():
+    """A diverged simulation's Gramian (inf or NaN) has no spectrum: NaN for every spectral metric,
+    no LinAlgError for the batch, and the finite Gramians beside it keep their values."""
+    import warnings
+
+    from trajopt.observability.gramian import METRICS, metric
+
+    good = np.diag([4.0, 1.0, 0.25])
+    w = np.stack([good, np.full((3, 3), np.inf), np.diag([1.0, np.nan, 1.0])])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for m in METRICS:
+            got = metric(w, m)
+            assert got[0] == pytest.approx(metric(good[None], m)[0]), m
+            if m != "trace":
+                assert np.isnan(got[1:]).all(), (m, got)

@@ -22,7 +22,8 @@ def test_shipped_files_load():
 
 def test_python_and_toml_build_the_same_problem():
     a = load_problem("problems/rankine_circle_center.toml")
-    b = FormationSelection(title=a.title, decision=Decision(center_distance=GridSpec(0.0, 80.0, 81), radius=10.0))
+    b = FormationSelection(title=a.title, decision=Decision(center_distance=GridSpec(0.0, 80.0, 81), radius=10.0),
+                           observability=Observability(perturbation_limit="feasible"))
     assert a == b
 
 

@@ -53,6 +53,11 @@ RANKINE_PRIOR = (("r_max", (0.0, 100.0)), ("v_max", (0.0, 1.0)), ("mu", (0.0, 1.
 _SETTINGS = ("cells", "noise", "measure_every")
 
 
+#: most vehicles of one fleet (5 in the shipped files; every candidate flies the whole fleet)
+MAX_VEHICLES = 1_000
+#: most seeded missions of one Monte Carlo run (20 in the shipped file; each keeps its record)
+MAX_MISSIONS = 100_000
+
 @dataclass(frozen=True)
 class Estimator:
     """Grid-based recursive Bayesian filter over a uniform prior (2.22)–(2.25), likelihood (4.32).
@@ -170,6 +175,7 @@ class Vehicles:
     _built: adaptive.Fleet = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
+        check_budget("vehicles.n", self.n, limit=MAX_VEHICLES, what="vehicles")
         _built(self, adaptive.Fleet(self.n, self.u_max, self.init_box))
 
     def build(self) -> adaptive.Fleet:
@@ -268,6 +274,7 @@ class MonteCarlo:
     def __post_init__(self) -> None:
         if self.missions < 1:
             raise ProblemValueError("missions", f"must be >= 1, got {self.missions}")
+        check_budget("missions", self.missions, limit=MAX_MISSIONS, what="missions")
 
 
 @dataclass(frozen=True)

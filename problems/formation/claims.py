@@ -68,7 +68,9 @@ def _fig_5_4(d: np.ndarray, a: float, xi: np.ndarray, r_max: float, best: float)
     smallest_fin = float(d[~infinite].min()) if (~infinite).any() else float("nan")
     at = best / r_max
     out = d >= r_max + a
-    ratios = xi[out][1:] / xi[out][:-1]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratios = xi[out][1:] / xi[out][:-1]
+    ratios = np.where(np.isnan(ratios), 1.0, ratios)  # ∞ after ∞ (or 0/0) is a plateau, not growth
     min_ratio = float(ratios.min()) if ratios.size else float("nan")
     return (
         Claim("5.4", f"ξ = ∞ (μ unobservable) for |c0| < r_max − radius = {edge:g}, finite beyond it",

@@ -20,7 +20,7 @@ import numpy as np
 
 from trajopt.problems.flow_spec import FlowSpec
 from trajopt.problems.spec import GridSpec, check_field_types, decision_values
-from trajopt.errors import ProblemValueError
+from trajopt.errors import ProblemValueError, check_budget
 from trajopt.flows.base import Flow
 from trajopt.observability.formations import (feasible_perturbations, formation_gramians, spirograph_gramians,
                                               start_on_circle)
@@ -28,6 +28,11 @@ from trajopt.observability.gramian import METRICS, metric, metric_sense
 from trajopt.observability.metrics import parse_metric
 from trajopt import checks
 from trajopt.simulate import TrajectoryStatus
+
+#: most RK4 steps of one trajectory over the horizon (1500 in the shipped files)
+STEP_BUDGET = 1_000_000
+#: bytes the closed-loop validation stores per vehicle state (complex position and heading)
+_STATE_BYTES = 24
 
 __all__ = ["FlowSpec", "Decision", "Formation", "Vehicles", "Steering", "Observability", "Simulation",
            "SolverSpec", "FormationSelection", "pattern_subset"]
@@ -47,10 +52,10 @@ class Decision:
         rd = decision_values(self.radius)
         if not np.all(np.isfinite(decision_values(self.rotation_rate))):
             raise ProblemValueError("decision.rotation_rate", "must be finite")
-        if np.any(cd < 0):
-            raise ProblemValueError("decision.center_distance", "must be >= 0")
-        if np.any(rd <= 0):
-            raise ProblemValueError("decision.radius", "must be > 0")
+        if not (np.all(np.isfinite(cd)) and np.all(cd >= 0)):
+            raise ProblemValueError("decision.center_distance", "must be finite and >= 0")
+        if not (np.all(np.isfinite(rd)) and np.all(rd > 0)):
+            raise ProblemValueError("decision.radius", "must be finite and > 0")
 
 
 @dataclass(frozen=True)
@@ -67,6 +72,8 @@ class Formation:
 
     def __post_init__(self) -> None:
         check_field_types(self, "formation")
+        if not (math.isfinite(self.center_azimuth) and -360.0 <= self.center_azimuth <= 360.0):
+            raise ProblemValueError("formation.center_azimuth", f"must be in [-360, 360] degrees, got {self.center_azimuth}")
 
     @property
     def sign(self) -> int:
@@ -224,6 +231,14 @@ class FormationSelection:
         if bad:
             raise ProblemValueError("observability.observed", f"unknown parameter(s) {', '.join(bad)}; the {self.flow.model} flow has {', '.join(names)}")
         horizon = self.observability.horizon
+        ratio = horizon / self.simulation.dt
+        if not ratio <= STEP_BUDGET:
+            where = "simulation.dt" if self.simulation.dt < 1e-3 else "observability.horizon"
+            raise ProblemValueError(where, f"observability.horizon / simulation.dt = {ratio:.3g} time steps; "
+                                           f"the budget is {STEP_BUDGET:,}")
+        steps = math.ceil(ratio) + 1
+        check_budget("vehicles.n", steps * (2 * len(names) + 1) * self.vehicles.n, item_bytes=_STATE_BYTES,
+                     what="stored vehicle states (time steps × perturbed runs × vehicles)")
         if not _divides(self.simulation.dt, horizon):
             raise ProblemValueError("simulation.dt", f"must divide observability.horizon = {horizon}")
         step = self.simulation.split_step

@@ -38,7 +38,7 @@ import numpy as np
 
 from trajopt.problems.spec import GridSpec
 from trajopt.lateral_line.sensors import PROTOTYPE_FLOW_DEG, PROTOTYPE_PRESSURE_DEG
-from trajopt.errors import ProblemTypeError, ProblemValueError
+from trajopt.errors import ProblemTypeError, ProblemValueError, check_budget
 from trajopt.flows.foil import FoilObstacleFlow, FoilUniformFlow, JoukowskiFoil
 from trajopt.lateral_line import LateralLine
 from trajopt.lateral_line.single_vortex import RENEWAL_RATE
@@ -60,6 +60,9 @@ def _foil(R: float, xi0: float, r_name: str, xi0_name: str) -> JoukowskiFoil:
         name = r_name if exc.field == "R" else xi0_name
         raise ProblemValueError(name, str(exc).split(": ", 1)[-1]) from None
 
+
+#: most seeded runs of one closed-loop study (20 in the shipped files; each keeps its time series)
+MAX_SEEDED_RUNS = 10_000
 
 @dataclass(frozen=True)
 class FoilSpec:
@@ -214,6 +217,7 @@ class SeedSpec:
     def __post_init__(self) -> None:
         if isinstance(self.n, bool) or not isinstance(self.n, int) or self.n < 0:
             raise ProblemValueError("n", f"must be an integer >= 0, got {self.n!r}")
+        check_budget("n", self.n, limit=MAX_SEEDED_RUNS, what="seeded runs")
         r = tuple(self.q0_range)
         if len(r) != 2 or not r[0] < r[1]:
             raise ProblemValueError("q0_range", f"expected [low, high] with low < high, got {list(r)}")

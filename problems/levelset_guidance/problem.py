@@ -56,7 +56,7 @@ from trajopt.problems.wake_guidance.problem import (
 )
 from trajopt.problems.wake_guidance.problem import SolverSpec as RecedingSolverSpec
 from trajopt.problems.wake_observability.problem import WakeModel
-from trajopt.errors import ProblemTypeError, ProblemValueError
+from trajopt.errors import ProblemTypeError, ProblemValueError, check_budget
 from trajopt.levelset import COST_KINDS, CostToGo, LevelSetFeedback, cost_to_go
 from trajopt.wake.tracking import WakeSensingLoop
 from trajopt import checks
@@ -73,6 +73,9 @@ LIBRARY_FIELDS = {"target": "guidance.target", "axes": "cost.points", "target_ra
 #: leader-relative kinematics (6.13): r moves by −u
 MOTION_SIGN = -1
 
+
+#: most seeded closed loops of a comparison per guidance law (20 in the shipped file); each keeps its trajectory
+MAX_RUNS = 10_000
 
 @dataclass(frozen=True)
 class LevelSetSpec:
@@ -127,6 +130,7 @@ class ComparisonSpec:
     def __post_init__(self) -> None:
         if self.runs < 1:
             raise ProblemValueError("runs", f"must be >= 1, got {self.runs}")
+        check_budget("runs", self.runs, limit=MAX_RUNS, what="seeded closed loops per law")
         checks.n_jobs(self.n_jobs, "n_jobs")
         if self.backend != "":  # "": the default back-end of trajopt.parallel.parallel_map
             checks.one_of(self.backend, "backend", BACKENDS)

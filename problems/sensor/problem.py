@@ -104,6 +104,9 @@ def _kind(path: str, value: object, cls: type) -> None:
 
 
 # ---------------------------------------------------------------------- the problem's parts
+#: most steps of the validation's rheotaxis loop (100 in the shipped file; each step updates the grid filter)
+MAX_RHEOTAXIS_STEPS = 1_000_000
+
 @dataclass(frozen=True)
 class FoilSpec:
     """Joukowski foil (7.1): disk radius ``R`` and offset ``xi0``, cm (``−R < xi0 < 0``)."""
@@ -400,6 +403,7 @@ class ValidationSpec:
 
     def _check_rheotaxis(self) -> None:
         count(self.rheotaxis_steps, "validation.rheotaxis_steps", minimum=2)
+        check_budget("validation.rheotaxis_steps", self.rheotaxis_steps, limit=MAX_RHEOTAXIS_STEPS, what="steps")
         dt = positive_float(self.rheotaxis_dt, "validation.rheotaxis_dt", unit="s")
         gain = positive_float(self.rheotaxis_gain, "validation.rheotaxis_gain", unit="1/s")
         if not gain * dt < 2:

@@ -28,7 +28,7 @@ from trajopt.solvers.protocols import ScenarioOutcome
 from trajopt.control.parallel import ParallelFormation
 from trajopt.control.speed_regulation import ClimbRateControl, SpeedConsensus
 from trajopt.control.splay import PhasePotential, SplaySteering, phase_spacing_error
-from trajopt.errors import ProblemValueError
+from trajopt.errors import ProblemValueError, check_budget
 from trajopt.shear.feasibility import circle_feasibility, straight_feasibility
 from trajopt.flows import RankineVortex, UniformFlow
 from trajopt.flows.shear import LogShearFlow
@@ -40,6 +40,11 @@ from trajopt.vehicles.shear3d import ShearParticles
 __all__ = ["ShearFlowSpec", "VehicleSpec", "ControlSpec", "StartSpec", "SimulationSpec", "EstimationSpec",
            "MapSpec", "ValidationSpec", "SolverSpec", "ShearStudy"]
 
+
+#: arrays of the grid filter's size it keeps while it updates (log posterior, likelihood, work copies)
+_FILTER_ARRAYS = 4
+#: most vehicles of one fleet (6 in the shipped files; each one's trajectory is recorded)
+MAX_VEHICLES = 1_000
 
 @dataclass(frozen=True)
 class ShearFlowSpec:
@@ -86,6 +91,7 @@ class VehicleSpec:
     def __post_init__(self) -> None:
         if self.n < 1:
             raise ProblemValueError("vehicles.n", f"must be >= 1, got {self.n}")
+        check_budget("vehicles.n", self.n, limit=MAX_VEHICLES, what="vehicles")
         if not self.climb_rate_max > 0:
             raise ProblemValueError("vehicles.climb_rate_max", f"must be > 0, got {self.climb_rate_max}")
         if not self.turn_rate_max > 0:
@@ -188,6 +194,8 @@ class EstimationSpec:
             raise ProblemValueError("estimation.sigma_vertical", f"must be finite and >= 0 m/s, got {self.sigma_vertical}")
         if self.points < 2:
             raise ProblemValueError("estimation.points", f"must be >= 2, got {self.points}")
+        check_budget("estimation.points", self.points**4, item_bytes=_FILTER_ARRAYS * 8,
+                     what="filter grid nodes (points⁴ over W_ref, h0, r_max, μ)")
         for name in ("w_ref", "h0", "r_max", "mu"):
             lo, hi = getattr(self, name)
             if not lo < hi:

@@ -32,7 +32,7 @@ from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
-from trajopt.errors import ProblemValueError
+from trajopt.errors import CANDIDATE_BUDGET, ProblemValueError, check_budget
 from trajopt.estimation import Grid
 from trajopt.wake.estimation import pressure_table, wake_grid
 from trajopt.wake.observability import perturbation_sizes
@@ -66,6 +66,12 @@ def _bounds(value: tuple[float, ...], name: str) -> tuple[float, float]:
     return b
 
 
+#: most planning cycles (t_final / t_execute) of one closed loop (15 in the shipped files)
+MAX_PLANS = 100_000
+#: bytes per cost-grid node while the map is built: ten unit-vortex responses of six sensors, the
+#: 3 × 3 Gramian and the spline's copy (8-byte floats)
+_BYTES_PER_COST_NODE = 8 * (10 * 6 + 9 + 2)
+
 @dataclass(frozen=True)
 class CostMapSpec:
     """The running cost: log ξ of the ``ΔC_p`` Gramian (2.15) on ``points`` × ``points`` leader
@@ -84,6 +90,8 @@ class CostMapSpec:
         positive_float(self.half_width, "half_width")
         if self.points < 4:
             raise ProblemValueError("points", f"a cubic B-spline needs >= 4 points per axis, got {self.points}")
+        check_budget("points", self.points**2, item_bytes=_BYTES_PER_COST_NODE, limit=CANDIDATE_BUDGET,
+                     what="cost-grid nodes (points²)")
 
     @property
     def axis(self) -> np.ndarray:
@@ -127,6 +135,9 @@ class GuidanceSpec:
             positive_float(k, "kappa", allow_zero=True)
         positive_float(self.t_execute, "t_execute")
         positive_float(self.t_final, "t_final")
+        if not self.t_final / self.t_execute <= MAX_PLANS:
+            raise ProblemValueError("t_final", f"t_final / t_execute = {self.t_final / self.t_execute:.3g} planning cycles; "
+                                               f"the budget is {MAX_PLANS:,}")
         weight = np.asarray(self.control_weight, dtype=float)
         if weight.shape != (2,) or not np.all(np.isfinite(weight)) or np.any(weight <= 0):
             raise ProblemValueError("control_weight",

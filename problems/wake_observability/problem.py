@@ -28,7 +28,7 @@ import numpy as np
 
 from trajopt.problems.spec import file_fields
 from trajopt.problems.spec import GridSpec, decision_values
-from trajopt.errors import ProblemValueError
+from trajopt.errors import CANDIDATE_BUDGET, ProblemValueError, check_budget
 from trajopt.flows.lifting_line import (
     C17_ASPECT_RATIO,
     C17_CRUISE_SPEED,
@@ -172,6 +172,7 @@ class WakeValidation:
     def __post_init__(self) -> None:
         if self.loop_samples < 2:
             raise ProblemValueError("loop_samples", f"must be >= 2, got {self.loop_samples}")
+        check_budget("loop_samples", self.loop_samples**2, limit=CANDIDATE_BUDGET, what="loop positions (loop_samples²)")
         for name in ("loop_rtol", "symmetry_rtol"):
             positive_float(getattr(self, name), name)
         lo_hi = tuple(float(v) for v in self.growth_orders)

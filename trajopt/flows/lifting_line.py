@@ -44,7 +44,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from trajopt.errors import ProblemTypeError, ProblemValueError
+from trajopt.errors import ProblemTypeError, ProblemValueError, check_budget
 from trajopt.flows.wake import (
     LeaderWake,
     as_leader_positions,
@@ -77,6 +77,8 @@ C17_ASPECT_RATIO = 7.586
 #: C-17 cruise speed Q∞, m/s (§6.2: "Q∞ = 230.556 m/s").
 C17_CRUISE_SPEED = 230.556
 #: Number of horseshoe vortices D (§6.2: "D = 40 horseshoe vortices").
+#: D × D arrays the wing builds and keeps (influence matrix, its LU factors, a work copy)
+_MATRIX_COPIES = 3
 DEFAULT_N_VORTICES = 40
 #: Number of ΔC_p sensors on the 3/4-chord line (6.7).
 N_PRESSURE_SENSORS = 5
@@ -191,6 +193,7 @@ class LiftingLine:
             raise ProblemTypeError("n_vortices", f"expected an integer, got {type(d).__name__}")
         if d < 2:
             raise ProblemValueError("n_vortices", f"must be >= 2, got {d}")
+        check_budget("n_vortices", d * d, item_bytes=_MATRIX_COPIES * 8, what="influence-matrix entries (n_vortices²)")
         object.__setattr__(self, "n_vortices", int(d))
         a = real_number(self.alpha, "alpha")
         if abs(a) >= 0.5 * np.pi:

@@ -43,7 +43,7 @@ from dataclasses import dataclass, field, replace
 import casadi as ca
 import numpy as np
 
-from trajopt.errors import ProblemValueError
+from trajopt.errors import ProblemValueError, check_budget
 from trajopt.guidance.costmap import CostMap
 from trajopt.checks import positive_float
 
@@ -57,6 +57,10 @@ __all__ = [
     "straight_path",
     "minimum_horizon",
 ]
+
+#: most multiple-shooting intervals of one horizon NLP (its variables, constraints and CasADi graph grow
+#: linearly; 50 in the shipped files)
+MAX_INTERVALS = 10_000
 
 #: IPOPT return statuses counted as a usable solution.
 SUCCESS_STATUSES = frozenset({"Solve_Succeeded", "Solved_To_Acceptable_Level"})
@@ -146,6 +150,7 @@ class HorizonOptions:
         object.__setattr__(self, "R", R)
         if int(self.intervals) != self.intervals or self.intervals < 2:
             raise ProblemValueError("intervals", f"must be an integer >= 2, got {self.intervals}")
+        check_budget("intervals", int(self.intervals), limit=MAX_INTERVALS, what="multiple-shooting intervals")
         if int(self.max_iter) != self.max_iter or self.max_iter < 1:
             raise ProblemValueError("max_iter", f"must be an integer >= 1, got {self.max_iter}")
         for name in ("horizon", "u_max", "tol", "warm_mu_init", "warm_bound_push"):

@@ -55,9 +55,26 @@ def _sym(w: NDArray) -> NDArray:
     return 0.5 * (w + np.swapaxes(w, -1, -2))
 
 
+def _finite_eigh(w: NDArray, vectors: bool) -> NDArray | tuple[NDArray, NDArray]:
+    """``eigvalsh`` (or ``eigh``) of the symmetric part of ``w``, NaN for a matrix with a non-finite entry.
+
+    A Gramian of a diverged simulation (an entry overflowed to inf, or NaN) has no spectrum; its
+    metrics are NaN, so the candidate is non-finite rather than a LinAlgError for the whole batch.
+    """
+    ws = _sym(w)
+    bad = ~np.isfinite(ws).all(axis=(-1, -2))
+    if bad.any():
+        ws = np.where(bad[..., None, None], np.eye(ws.shape[-1]), ws)
+    if vectors:
+        lam, vec = np.linalg.eigh(ws)
+        return np.where(bad[..., None], np.nan, lam), np.where(bad[..., None, None], np.nan, vec)
+    return np.where(bad[..., None], np.nan, np.linalg.eigvalsh(ws))
+
+
 def _svals(w: NDArray) -> NDArray:
-    """Singular values of symmetric PSD matrices: ``|eigenvalues|`` (eigvalsh is faster and exact)."""
-    return np.abs(np.linalg.eigvalsh(_sym(w)))
+    """Singular values of symmetric PSD matrices: ``|eigenvalues|`` (eigvalsh is faster and exact);
+    NaN for a matrix with a non-finite entry."""
+    return np.abs(_finite_eigh(w, vectors=False))
 
 
 def _rank_deficient(s: NDArray, rtol: float) -> NDArray:
@@ -111,12 +128,13 @@ def _log_det(w: NDArray, rtol: float) -> NDArray:
     s = _svals(w)
     with np.errstate(divide="ignore"):
         val = np.log(np.where(s > 0, s, 1.0)).sum(axis=-1)
-    return np.where(_rank_deficient(s, rtol), -np.inf, val)
+    return np.where(np.isnan(s).any(axis=-1), np.nan, np.where(_rank_deficient(s, rtol), -np.inf, val))
 
 
 def _trace_inverse(w: NDArray, rtol: float) -> NDArray:
     s = _svals(w)
-    return np.where(_rank_deficient(s, rtol), np.inf, (1.0 / np.where(s > 0, s, 1.0)).sum(axis=-1))
+    val = np.where(_rank_deficient(s, rtol), np.inf, (1.0 / np.where(s > 0, s, 1.0)).sum(axis=-1))
+    return np.where(np.isnan(s).any(axis=-1), np.nan, val)
 
 
 def _sigma_min(w: NDArray, rtol: float) -> NDArray:
@@ -135,7 +153,7 @@ def _positive_definite(lam: NDArray, rtol: float) -> NDArray:
 
 def _spectral(w: NDArray, rtol: float, power: float) -> NDArray:
     """``Σ_k λ_k^power v_k v_kᵀ`` where ``W ≻ 0``, NaN elsewhere."""
-    lam, vec = np.linalg.eigh(_sym(w))
+    lam, vec = _finite_eigh(w, vectors=True)
     pd = _positive_definite(lam, rtol)
     lam = np.where(pd[..., None], lam, 1.0)
     out = np.einsum("...ik,...k,...jk->...ij", vec, lam**power, vec)
@@ -144,7 +162,7 @@ def _spectral(w: NDArray, rtol: float, power: float) -> NDArray:
 
 def _bottom(w: NDArray, rtol: float) -> tuple[NDArray, NDArray, NDArray]:
     """Smallest eigenvalue, ``v vᵀ`` of its eigenvector, and where ``W ≻ 0`` to ``rtol``."""
-    lam, vec = np.linalg.eigh(_sym(w))
+    lam, vec = _finite_eigh(w, vectors=True)
     v = vec[..., :, 0]
     return lam[..., 0], v[..., :, None] * v[..., None, :], _positive_definite(lam, rtol)
 

@@ -60,7 +60,7 @@ def heading_for_course(gamma: ArrayLike, f: ArrayLike) -> tuple[NDArray, NDArray
     f = np.asarray(f, dtype=complex)
     normal = inner(1j * e, f)
     along = inner(e, f)
-    root = np.sqrt(np.clip(1.0 - normal**2, 0.0, None))
+    root = np.sqrt(np.clip(1.0 - np.minimum(np.abs(normal), 2.0) ** 2, 0.0, None))  # 0 where |normal| >= 1, no overflow
     s = along + root
     feasible = (np.abs(normal) <= 1.0) & (s > 0)
     theta = np.angle(s * e - f)

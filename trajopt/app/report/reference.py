@@ -50,6 +50,8 @@ from trajopt.app.report.toml_text import plain
 __all__ = ["problem_file_reference", "field_rows", "FieldRow"]
 
 _FLOAT_PROBES = (-1.0, 0.0, 0.5, 1e6, math.inf, math.nan)
+#: the error of a NaN in any number field (:func:`trajopt.problems.spec.coerce`), without its "got nan"
+NAN_REFUSAL = "must be a number"
 _INT_PROBES = (-1, 0, 1, 10**6)
 
 
@@ -175,6 +177,8 @@ def _accepted(cls: type, name: str, tp: Any) -> str:
             other = getattr(exc, "field", name)
             if other.rsplit(".", 1)[-1] != name:  # a cross-field rule, stated by the other field's check
                 msg = f"with the other defaults, `{other}`: {msg}"
+            if msg == NAN_REFUSAL:  # refused in every number field when the file is read: said once, above
+                continue
             if msg and msg not in refused:
                 refused.append(msg)
         except Exception:  # a probe that breaks something else says nothing about the range
@@ -229,7 +233,7 @@ def problem_file_reference() -> str:
              "Columns: **accepted** is what the field's own validation refuses, read from its one-line errors",
              "for probe values (−1, 0, 0.5, 10⁶, inf, nan; integers −1, 0, 1, 10⁶), with values it accepts;",
              "rules that tie several fields together are checked when the whole file is built; strings, lists",
-             "and grids are not probed.",
+             "and grids are not probed. A NaN is refused in every number field (`must be a number, got nan`).",
              "**unit** is the unit of the value as the science uses it: SI (m, m/s, s, rad, deg, 1/s, ...)",
              "or the model's own units — `L` and `T` are the length and time units of the planar vortex",
              "models of Chapters 3 and 5 (a vehicle flies at 1 L/T through the flow), `wingspans` and",
