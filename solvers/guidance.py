@@ -4,9 +4,12 @@ The back-end of ``method="ipopt"`` for a :class:`trajopt.solvers.protocols.Guida
 the horizon NLP (2.6)/(6.14) once on the problem's cost map
 (:class:`trajopt.guidance.HorizonPlanner`) and then
 
-* ``run_kind == "plan"`` — solves it once per κ from the start to the target and reports each
-  optimum next to the straight path's objective under the same cost, with the cost map's
-  interpolation error against the exact model along the optimal path;
+* ``run_kind == "plan"`` — solves it per κ from the start to the target, from several starts
+  (the straight path, bent paths and the fast-marching path of the same cost; the best under the
+  exact cost is kept, :mod:`trajopt.solvers.guidance_starts`; ``multi_start=False``: the
+  straight path alone), and reports each optimum next to the straight path's objective under the
+  same cost, with every start's objective and the cost map's interpolation error against the
+  exact model along the optimal path;
 * ``run_kind == "closed_loop"`` — flies the receding-horizon law
   (:class:`trajopt.guidance.closed_loop.RecedingHorizonLaw`) on the problem's sensing loop and
   reports the final position and estimate, the filter's convergence time, the control effort and
@@ -69,14 +72,20 @@ class GuidanceOptions(Options):
     warm_start : bool
         Warm-start each closed-loop cycle from the previous plan retimed over the horizon and
         its multipliers (cold from the straight path when False).
+    multi_start : bool
+        Solve each plan of a plan run from the straight path, the bent paths and the
+        fast-marching path of the same cost, and keep the best under the exact cost
+        (:mod:`trajopt.solvers.guidance_starts`); from the straight path alone when False.
     """
 
     max_iter: int = 200
     warm_start: bool = True
+    multi_start: bool = True
 
     def __post_init__(self) -> None:
         positive_int(self, "max_iter", maximum=100_000)
         flag(self, "warm_start")
+        flag(self, "multi_start")
 
 
 @dataclass(frozen=True, eq=False)
@@ -132,8 +141,9 @@ def _combined_status(statuses: list[str], successes: list[bool]) -> Status:
     return next(guidance_status(s) for s, ok in zip(statuses, successes) if not ok)
 
 
-def _plans(problem: GuidanceProblem, planner, stats: dict, t0: float) -> Result:
-    from trajopt.guidance import straight_path
+def _plans(problem: GuidanceProblem, planner, stats: dict, t0: float, multi_start: bool = True) -> Result:
+    from trajopt.guidance import bent_starts, straight_path
+    from trajopt.solvers.guidance_starts import choose_plan, fast_marching_start
 
     r0, r_des = problem.endpoints()
     opts = planner.options
@@ -142,10 +152,24 @@ def _plans(problem: GuidanceProblem, planner, stats: dict, t0: float) -> Result:
     plans, rows = [], []
     bar = progress.bar(len(problem.kappas()), "horizon plans", unit="plan")  # drawn on a terminal only
     for kappa in problem.kappas():
-        plan = planner.solve(r0, r_des, kappa=kappa)
+        if multi_start:
+            starts = bent_starts(r0, r_des, opts, cost_map.bounds)
+            labels = ["straight"] + [f"bent {i + 1}" for i in range(len(starts))]
+            fmm = fast_marching_start(cost_map, r0, r_des, kappa, opts)
+            if fmm is not None:
+                starts.append(fmm)
+                labels.append("fast marching")
+            tried = planner.solve_starts(r0, r_des, starts, kappa=kappa)
+            chosen, exact = choose_plan(problem, tried, kappa, opts)
+            plan = tried[chosen]
+            start_rows = [{"start": lab, "success": p.success, "objective": p.objective, "exact_objective": e}
+                          for lab, p, e in zip(labels, tried, exact)]
+        else:
+            plan, chosen, start_rows, labels = planner.solve(r0, r_des, kappa=kappa), 0, [], ["straight"]
         bar.update(1)
         plans.append(plan)
         rows.append({
+            "start": labels[chosen], "starts": start_rows,
             "kappa": kappa, "status": plan.status, "success": plan.success, "message": plan.message,
             "objective": plan.objective, "straight_objective": planner.objective(straight[1], straight[2], kappa),
             "iterations": plan.iterations, "solve_seconds": plan.solve_seconds,
@@ -262,5 +286,6 @@ def solve_guidance(problem: GuidanceProblem, **options) -> Result:
                              "spline_fit_seconds": fit_seconds, "build_seconds": planner.build_seconds,
                              "transcription": "multiple shooting, piecewise-constant controls, trapezoidal state cost"}
     if problem.run_kind == "plan":
-        return _plans(problem, planner, stats, t0)
+        stats["multi_start"] = opts.multi_start
+        return _plans(problem, planner, stats, t0, opts.multi_start)
     return _closed_loop(problem, planner, opts, stats, t0)

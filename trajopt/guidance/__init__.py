@@ -28,6 +28,7 @@ from trajopt.guidance.horizon import (
     Plan,
     minimum_horizon,
     straight_path,
+    bent_starts,
 )
 from trajopt.guidance.receding import (
     HOLD_STATUS,
@@ -49,6 +50,7 @@ __all__ = [
     "EXCEPTION_STATUS",
     "minimum_horizon",
     "straight_path",
+    "bent_starts",
     "HOLD_STATUS",
     "ControlSegment",
     "CycleRecord",

@@ -55,6 +55,7 @@ __all__ = [
     "PRECHECK_STATUS",
     "EXCEPTION_STATUS",
     "straight_path",
+    "bent_starts",
     "minimum_horizon",
 ]
 
@@ -277,6 +278,41 @@ def straight_path(
     positions = r0 + np.outer(times / horizon, r_des - r0)
     controls = np.tile((r_des - r0) / (velocity_sign * horizon), (intervals, 1))
     return times, positions, controls
+
+
+def bent_starts(
+    r0: np.ndarray, r_des: np.ndarray, options: HorizonOptions, bounds: tuple[tuple[float, float], tuple[float, float]],
+    amplitudes: tuple[float, ...] = (-1.5, -0.75, 0.75, 1.5),
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Initial paths for a multi-start: the straight path bent across itself.
+
+    Each path is ``r0 + (r_des − r0) s + a b(s) n`` at the nodes ``s = t_k / T_f``, with ``n``
+    the unit normal of the straight line, ``b`` a half sine ``sin(π s)`` or a full one
+    ``sin(2π s)`` and ``a`` each of ``amplitudes`` (length units), clipped into ``bounds``
+    (a hair inside), with the controls that fly it clipped to ``±u_max``: a start need not be
+    feasible, only in another basin.
+
+    Returns
+    -------
+    list of (positions (N+1, 2), controls (N, 2))
+    """
+    r0, r_des = np.asarray(r0, dtype=float), np.asarray(r_des, dtype=float)
+    times, straight, _ = straight_path(r0, r_des, options.horizon, options.intervals, options.velocity_sign)
+    s = times / options.horizon
+    d = r_des - r0
+    length = float(np.linalg.norm(d))
+    normal = np.array([-d[1], d[0]]) / length if length > 0 else np.array([0.0, 1.0])
+    (y0, y1), (z0, z1) = bounds
+    inset = 1e-3 * max(y1 - y0, z1 - z0)
+    lo, hi = np.array([y0 + inset, z0 + inset]), np.array([y1 - inset, z1 - inset])
+    out = []
+    for shape in (np.sin(np.pi * s), np.sin(2 * np.pi * s)):
+        for a in amplitudes:
+            q = np.clip(straight + a * shape[:, None] * normal, lo, hi)
+            q[0], q[-1] = r0, r_des
+            u = np.clip(np.diff(q, axis=0) / (options.velocity_sign * options.step), -options.u_max, options.u_max)
+            out.append((q, u))
+    return out
 
 
 def _as_point(name: str, value: np.ndarray) -> np.ndarray:
@@ -528,6 +564,44 @@ class HorizonPlanner:
             return self._rejected(r0, r_des, kappa, reason)
         return self._run_ipopt(r0, r_des, kappa, warm)
 
+    def solve_starts(
+        self, r0: np.ndarray, r_des: np.ndarray, starts: list[tuple[np.ndarray, np.ndarray]], *,
+        kappa: float | None = None,
+    ) -> list[Plan]:
+        """Cold solves of the horizon problem from the straight path and from each of ``starts``.
+
+        Parameters
+        ----------
+        r0, r_des, kappa
+            As :meth:`solve`.
+        starts : list of (positions (N+1, 2), controls (N, 2))
+            Initial points (e.g. :func:`bent_starts`, or a fast-marching path of the same cost);
+            their end nodes are not decisions (``r0`` and ``r_des`` are the NLP's parameters).
+
+        Returns
+        -------
+        list of Plan
+            The straight start's plan first, then one per start, in order; which to keep is the
+            caller's choice (the lowest objective among the successful ones, or the lowest under
+            an independent cost).
+        """
+        r0 = _as_point("r0", r0)
+        r_des = _as_point("r_des", r_des)
+        kappa = _check_kappa(self.options.kappa if kappa is None else kappa)
+        reason = self.unreachable_reason(r0, r_des)
+        if reason is not None:
+            return [self._rejected(r0, r_des, kappa, reason)]
+        plans = [self._run_ipopt(r0, r_des, kappa, None)]
+        n = self.options.intervals
+        for i, (positions, controls) in enumerate(starts):
+            positions = np.asarray(positions, dtype=float)
+            controls = np.asarray(controls, dtype=float)
+            if positions.shape != (n + 1, 2) or controls.shape != (n, 2):
+                raise ProblemValueError("starts", f"start {i}: expected positions ({n + 1}, 2) and controls ({n}, 2), "
+                                                  f"got {positions.shape} and {controls.shape}")
+            plans.append(self._run_ipopt(r0, r_des, kappa, None, x0=self._pack(positions, controls)))
+        return plans
+
     def shift(self, plan: Plan, dt: float, *, retime: bool = False) -> Plan:
         """``plan`` moved ``dt`` seconds along time: a fallback or the next cycle's warm start.
 
@@ -628,18 +702,22 @@ class HorizonPlanner:
             lam_g=np.zeros(self._lbg.size),
         )
 
-    def _initial_point(self, r0: np.ndarray, r_des: np.ndarray, warm: Plan | None) -> dict:
-        """Solver arguments for the start: the warm plan with multipliers, or the straight path."""
+    def _initial_point(self, r0: np.ndarray, r_des: np.ndarray, warm: Plan | None,
+                       x0: np.ndarray | None = None) -> dict:
+        """Solver arguments for the start: the warm plan with multipliers, ``x0``, or the straight path."""
+        if x0 is not None:
+            return {"x0": x0}
         if warm is not None:
             return {"x0": self._pack(warm.positions, warm.controls), "lam_x0": warm.lam_x, "lam_g0": warm.lam_g}
         opts = self.options
         _, positions, controls = straight_path(r0, r_des, opts.horizon, opts.intervals, opts.velocity_sign)
         return {"x0": self._pack(positions, controls)}
 
-    def _run_ipopt(self, r0: np.ndarray, r_des: np.ndarray, kappa: float, warm: Plan | None) -> Plan:
-        """Call the cold or warm solver and wrap its answer in a Plan."""
+    def _run_ipopt(self, r0: np.ndarray, r_des: np.ndarray, kappa: float, warm: Plan | None,
+                   x0: np.ndarray | None = None) -> Plan:
+        """Call the cold or warm solver (from ``x0`` when given) and wrap its answer in a Plan."""
         solver = self._warm if warm is not None else self._cold
-        args = self._initial_point(r0, r_des, warm)
+        args = self._initial_point(r0, r_des, warm, x0)
         start = time.perf_counter()
         try:
             sol = solver(
