@@ -290,13 +290,13 @@ def test_the_shipped_slot_design_is_validated_by_the_loop():
 
 
 @pytest.mark.slow
-def test_the_robust_slot_design_loses_rheotaxis_and_wins_station_holding(solved):
-    """docs/studies/sensor_placement.md, "Placement validated by the loop": with the shipped settings the robust E-optimal slot
-    design does worse than the prototype in rheotaxis (the verdict fails it) and no worse in
-    station-holding (every check of that loop passes)."""
-    r = solved["prototype_slots"]
-    r = dataclasses.replace(r, problem=load_problem("prototype_slots"))
-    checks = _closed_loop_checks(validate(r))
-    assert len(checks) == 6
-    assert all(c.passed for n, c in checks.items() if "station_holding" in n)
-    assert not checks["closed_loop_rheotaxis_settling_time"].passed
+def test_the_robust_e_optimal_slot_design_loses_rheotaxis_and_wins_station_holding():
+    """docs/studies/sensor_placement.md, "Why D-optimal, not E-optimal": with the shipped settings but the E-optimal
+    criterion the slot design does worse than the prototype in rheotaxis (the verdict fails it) and no worse in
+    station-holding (every check of that loop passes); the shipped D-optimal design passes all six."""
+    for metric, rheotaxis_passes in (("sigma_min", False), ("log_det", True)):
+        p = load_problem("prototype_slots", [f'objective.metric="{metric}"'])
+        checks = _closed_loop_checks(validate(solve(p, "milp")))
+        assert len(checks) == 6
+        assert all(c.passed for n, c in checks.items() if "station_holding" in n)
+        assert checks["closed_loop_rheotaxis_settling_time"].passed is rheotaxis_passes
