@@ -89,7 +89,18 @@ def _build(cls: type) -> tuple[Any, Any]:
             fv[k] = v_
             wx = hx[k] + u_
             wy = hy[k] + v_
-            course_and_centre(k, wx, wy, x, y, hx, hy, inv_omega0, ex, ey, sp, cx, cy)
+            # planar_circle.course_and_centre written out: called from this per-class closure it is
+            # not inlined and costs 30 % of the map (user_flow_map 12.4 s against 9.3 s, same run)
+            s = math.sqrt(wx * wx + wy * wy)
+            if s > 0.0:
+                ex[k] = wx / s
+                ey[k] = wy / s
+            else:
+                ex[k] = hx[k]
+                ey[k] = hy[k]
+            sp[k] = s
+            cx[k] = x[k] - ey[k] * inv_omega0
+            cy[k] = y[k] + ex[k] * inv_omega0
             mcx += cx[k]
             mcy += cy[k]
             D[stage, 2, k] = ux * wx + uy * wy + ut  # ḟ = Df·ż + ∂f/∂t, parked until u is known
