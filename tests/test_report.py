@@ -95,6 +95,34 @@ def test_combine_copies_runs_into_one_self_contained_folder(run_dir, tmp_path):
     assert index.count("passed") >= 2
 
 
+def test_the_combined_index_tells_the_runs_apart(run_dir, tmp_path):
+    """A column per --set field and per decision that differs between the runs (the field every run
+    sets alike, and a decision they all reach, are left out), a dash where a run keeps the file's value."""
+    def variant(name: str, overrides: list[str], x: dict) -> Path:
+        folder = tmp_path / name
+        shutil.copytree(run_dir, folder)
+        run = json.loads((folder / "run.json").read_text())
+        run["overrides"] = overrides
+        (folder / "run.json").write_text(json.dumps(run))
+        result = json.loads((folder / "result.json").read_text())
+        result["x"] = x
+        (folder / "result.json").write_text(json.dumps(result))
+        return folder
+
+    same = "decision.radius=10.0"
+    runs = [variant("base", [same], {"center_distance": 28.0, "radius": 10.0}),
+            variant("r40", [same, "flow.r_max=40"], {"center_distance": 37.0, "radius": 10.0}),
+            variant("weak", [same, "flow.v_max=0.5"], {"center_distance": 26.0, "radius": 10.0})]
+    out = tmp_path / "combined"
+    assert main(["report", *map(str, runs), "--out", str(out)]) == EXIT_OK
+    index = (out / "index.html").read_text()
+    heads = re.findall(r"<th>([^<]*)</th>", index)
+    assert heads[-3:] == ["set flow.r_max", "set flow.v_max", "x center_distance"]
+    assert "set decision.radius" not in heads and "x radius" not in heads
+    rows = [re.findall(r"<td>(.*?)</td>", r) for r in re.findall(r"<tr>(.*?)</tr>", index)[1:]]
+    assert [r[-3:] for r in rows] == [["—", "—", "28"], ["40", "—", "37"], ["—", "0.5", "26"]]
+
+
 @pytest.mark.parametrize("args, needle", [
     (["report"], "DIR"),
     (["report", "no/such/folder"], "not a report folder"),

@@ -16,7 +16,7 @@ from trajopt.errors import ProblemValueError
 from trajopt.app.report.page import STYLE, RunFiles, number, read_run, verdict_word
 from trajopt.app.report.writer import replace_dir, write_page
 
-__all__ = ["rebuild", "combine", "summary_row", "index_page"]
+__all__ = ["rebuild", "combine", "summary_row", "comparison_columns", "index_page"]
 
 
 def rebuild(folder: str | Path) -> Path:
@@ -40,9 +40,35 @@ def summary_row(run: RunFiles, href: str) -> dict[str, str]:
             "seed": html.escape(", ".join(f"{k}={s}" for k, s in seeds.items()) or "—")}
 
 
+def comparison_columns(runs: Sequence[RunFiles]) -> list[dict[str, str]]:
+    """What tells the runs apart: a column per ``--set`` field and per decision variable.
+
+    One dict per run (already escaped): ``set <field>`` holds the run's override of that field
+    (``—`` where the run does not override it and has the file's value), ``x <name>`` its
+    decision. A field every run overrides with the same value, and a decision every run
+    reaches alike, are left out: they do not tell the runs apart.
+    """
+    overrides: list[dict[str, str]] = []
+    for run in runs:
+        given = run.provenance.overrides if run.provenance is not None else []
+        overrides.append(dict(o.split("=", 1) for o in given if "=" in o))
+    decisions = [run.result.get("x") or {} for run in runs]
+    set_keys = list(dict.fromkeys(k for o in overrides for k in o))
+    x_keys = list(dict.fromkeys(k for x in decisions for k in x))
+    cols: list[tuple[str, list[str]]] = []
+    for k in set_keys:
+        cells = [o.get(k, "—") for o in overrides]
+        cols.append((f"set {k}", cells))
+    for k in x_keys:
+        cells = [number(x[k]) if k in x else "—" for x in decisions]
+        cols.append((f"x {k}", cells))
+    keep = [(name, cells) for name, cells in cols if len(runs) < 2 or len(set(cells)) > 1]
+    return [{name: html.escape(cells[i]) for name, cells in keep} for i in range(len(runs))]
+
+
 def index_page(title: str, rows: Sequence[dict[str, str]], intro: str = "") -> str:
-    """An index page: a table of already-escaped cells, one row per run."""
-    cols = list(rows[0]) if rows else ["run"]
+    """An index page: a table of already-escaped cells, one row per run (columns: every key, in order)."""
+    cols = list(dict.fromkeys(k for r in rows for k in r)) if rows else ["run"]
     head = "".join(f"<th>{html.escape(c)}</th>" for c in cols)
     body = "".join("<tr>" + "".join(f"<td>{r.get(c, '')}</td>" for c in cols) + "</tr>" for r in rows)
     return f"""<!doctype html>
@@ -84,11 +110,13 @@ def combine(folders: Sequence[str | Path], out: str | Path, *, title: str = "tra
     staged = Path(tempfile.mkdtemp(prefix=f".{final.name}.tmp-", dir=final.parent))
     staged.chmod(0o755)
     try:
-        rows = []
+        rows, read = [], []
         for f, name in zip(runs, _names(runs)):
             shutil.copytree(f, staged / name, ignore=shutil.ignore_patterns(".*"))
             write_page(staged / name)
-            rows.append(summary_row(read_run(staged / name), f"{name}/index.html"))
+            read.append(read_run(staged / name))
+            rows.append(summary_row(read[-1], f"{name}/index.html"))
+        rows = [{**row, **extra} for row, extra in zip(rows, comparison_columns(read))]
         (staged / "index.html").write_text(index_page(title, rows), encoding="utf-8")
         replace_dir(staged, final)
     except BaseException:
