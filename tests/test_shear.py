@@ -174,7 +174,7 @@ def test_theorem5_feasible_targets_are_reached(s0, gamma0):
     assert bool(res.feasible)
     tr = _fly_single(flow, s0, gamma0)
     assert abs(tr.speed[-1, 0] - s0) < 0.05
-    assert tr.z1[-1, 0] == pytest.approx(float(res.altitude), rel=0.02) or abs(tr.speed[-1, 0] - s0) < 0.05
+    assert tr.z1[-1, 0] == pytest.approx(float(res.altitude), rel=0.02)  # at the altitude Theorem 5 names
 
 
 @pytest.mark.parametrize("s0,gamma0", [(30.0, np.pi), (40.0, np.pi / 2)])

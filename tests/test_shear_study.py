@@ -16,9 +16,10 @@ from trajopt.app.run import run_study
 from trajopt.errors import ProblemValueError
 
 EXPECTED = {
-    # Fig 4.3(a): (γ0, s0) = (7π/4, 30 m/s) is feasible, (π, 30) is not; about a third of the
-    # (γ0, s0) ∈ [0, 2π] × [5, 55] map is feasible (measured 0.317); tolerance 0.05
-    "fig43_feasible_fraction": (0.317, 0.05),
+    # Fig 4.3(a): (γ0, s0) = (7π/4, 30 m/s) is feasible, (π, 30) is not; the feasible fraction of
+    # the (γ0, s0) map is computed independently in the test (_theorem5_fraction); tolerance: cells
+    # whose boundary the brute-force altitude search resolves differently, at most 0.1 % of the map
+    "fig43_fraction_tol": 1e-3,
     # Fig 4.4: speeds reach s0 = 1.4 v0 = 35.98 m/s (tolerance 0.05 m/s), courses π/4 (0.01 rad),
     # altitudes those of Theorem 5 for each v0 (2 %), spread by more than 10 m
     "fig44_speed_tol": 0.05,
@@ -33,11 +34,30 @@ EXPECTED = {
 }
 
 
+def _theorem5_fraction(p) -> float:
+    """Theorem 5 by brute force, written from (4.4) and (4.16): a straight line (γ0, s0) in the uniform
+    sheared flow ``f = w(z) e^{i·heading}`` is feasible iff at some altitude of the map's band with
+    ``0 < w(z) < v0`` (a moderate flow) the vehicle's airspeed closes the triangle,
+    ``|s0 e^{iγ0} − f(z)| = v0`` (by continuity in z: v0 lies between the least and the largest of
+    ``|s0 e^{iγ0} − f(z)|`` over those altitudes, searched on 2·10⁵ log-spaced altitudes)."""
+    fl, m = p.flow, p.map
+    lo, hi = p.map_band()
+    z = np.geomspace(lo, hi, 200_001)
+    w = fl.w_ref * np.log(z / fl.h0) / np.log(fl.h_ref / fl.h0)
+    f = w * fl.psi * np.exp(1j * fl.heading)
+    f = f[(w > 0) & (np.abs(f) < m.v0)]
+    g = np.linspace(m.gamma0.start, m.gamma0.stop, m.gamma0.num)
+    s0 = np.linspace(m.s0.start, m.s0.stop, m.s0.num)
+    d = np.abs((s0[None, :, None] * np.exp(1j * g)[:, None, None]) - f[None, None, :])
+    return float(((d.min(axis=-1) <= m.v0) & (d.max(axis=-1) >= m.v0)).mean())
+
+
 def test_fig43_feasibility_map(tmp_path):
     assert main(["run", "problems/shear_feasibility.toml", "--out", str(tmp_path)]) == 0
     doc = json.loads((tmp_path / "result.json").read_text())
-    frac, tol = EXPECTED["fig43_feasible_fraction"]
-    assert doc["validation"]["feasible_fraction"] == pytest.approx(frac, abs=tol)
+    frac = _theorem5_fraction(load_problem("problems/shear_feasibility.toml"))
+    assert 0.2 < frac < 0.5  # "white areas" and "gray areas" both large in Fig 4.3(a)
+    assert doc["validation"]["feasible_fraction"] == pytest.approx(frac, abs=EXPECTED["fig43_fraction_tol"])
     assert (tmp_path / "map.nc").exists()
     checks = {c["name"]: c for c in doc["validation"]["checks"]}
     assert checks["reached_feasible"]["passed"] and checks["not_reached_infeasible"]["passed"]
