@@ -28,12 +28,13 @@ __all__ = ["fast_marching_start", "exact_path_objective", "choose_plan"]
 def fast_marching_start(cost_map, r0: np.ndarray, r_des: np.ndarray, kappa: float, options
                         ) -> tuple[np.ndarray, np.ndarray] | None:
     """The fast-marching path of the running cost, on the planner's nodes (module notes); None
-    when the march or the descent does not reach the target."""
+    when the march or the descent does not reach the target (or the map's axes are not uniform,
+    which fast marching needs)."""
     from trajopt.errors import TrajoptError
     from trajopt.levelset import cost_to_go, follow_path
 
     r0, r_des = np.asarray(r0, dtype=float), np.asarray(r_des, dtype=float)
-    y, z, c = _uniform_table(cost_map)
+    c = np.asarray(cost_map.values, dtype=float)
     finite = np.isfinite(c)
     if not finite.any():
         return None
@@ -41,7 +42,7 @@ def fast_marching_start(cost_map, r0: np.ndarray, r_des: np.ndarray, kappa: floa
     lo = float(c[finite].min())
     cost = np.where(finite, kappa * (c - lo) / v + v, np.inf)
     try:
-        field = cost_to_go((y, z), cost, r_des)
+        field = cost_to_go((cost_map.y, cost_map.z), cost, r_des)
         traced = follow_path(field, r0, gain=10.0, u_max=1.0, motion_sign=1)
     except TrajoptError:
         return None
@@ -55,19 +56,6 @@ def fast_marching_start(cost_map, r0: np.ndarray, r_des: np.ndarray, kappa: floa
     positions[0], positions[-1] = r0, r_des
     controls = np.clip(np.diff(positions, axis=0) / (options.velocity_sign * options.step), -options.u_max, options.u_max)
     return positions, controls
-
-
-def _uniform_table(cost_map) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The map on uniform axes (fast marching needs them): its own table, or its spline sampled on
-    ``len(y)`` × ``len(y)`` uniform nodes when the z axis is refined toward the singular line."""
-    y, z = np.asarray(cost_map.y, dtype=float), np.asarray(cost_map.z, dtype=float)
-    if np.allclose(np.diff(z), z[1] - z[0]) and np.allclose(np.diff(y), y[1] - y[0]):
-        return y, z, np.asarray(cost_map.values, dtype=float)
-    (y0, y1), (z0, z1) = cost_map.bounds
-    uy, uz = np.linspace(y0, y1, y.size), np.linspace(z0, z1, y.size)
-    yy, zz = np.meshgrid(uy, uz, indexing="ij")
-    values = np.asarray(cost_map.spline.map(yy.size)(np.vstack([yy.ravel(), zz.ravel()])), dtype=float)
-    return uy, uz, values.reshape(yy.shape)
 
 
 def exact_path_objective(problem, positions: np.ndarray, controls: np.ndarray, kappa: float, options) -> float:

@@ -116,6 +116,20 @@ def _fly(problem_file: str, overrides: list[str], axis: str, delta: float, q0: f
     return p, tr
 
 
+def _equilibrium_shifts(problem_file: str, overrides: list[str], axis: str, delta: float, q0: float, law,
+                        sign: float) -> list[float]:
+    """Per seed, the settled truth of the loop with the estimate offset by ``delta`` minus that of
+    the unbiased loop, each run checked to follow ``law`` (:func:`_check_loop_follows_law`)."""
+    shifts = []
+    for seed in SEEDS:
+        _, base = _fly(problem_file, overrides, axis, 0.0, q0, seed)
+        _, off = _fly(problem_file, overrides, axis, delta, q0, seed)
+        for tr in (base, off):
+            _check_loop_follows_law(tr, axis, law, sign)
+        shifts.append(_settled_mean(off.t, off.q) - _settled_mean(base.t, base.q))
+    return shifts
+
+
 def _check_loop_follows_law(tr, axis: str, law, sign: float) -> None:
     """Commands from the recorded estimates through ``law`` (computed by the caller from the
     text), and the truth moved by ``sign · u · dt`` each step."""
@@ -130,15 +144,9 @@ def test_study_rheotaxis_loop_steers_on_the_estimate_not_the_truth():
     :func:`test_simulate_rheotaxis_steers_on_the_estimate_not_the_truth` (the model error of
     the file adds a bias that changes little with α; measured shifts 3.4°–3.9° over eight
     seeds for δ = 4°)."""
-    over = ["loop.gain=0.8", "loop.target=1.5"]
     gain, target, delta = 0.8, 1.5, 4.0
-    shifts = []
-    for seed in SEEDS:
-        _, base = _fly("problems/rheotaxis.toml", over, "alpha_deg", 0.0, 8.0, seed)
-        _, off = _fly("problems/rheotaxis.toml", over, "alpha_deg", delta, 8.0, seed)
-        for tr in (base, off):
-            _check_loop_follows_law(tr, "alpha_deg", lambda a_hat: gain * (target - a_hat), +1.0)
-        shifts.append(_settled_mean(off.t, off.q) - _settled_mean(base.t, base.q))
+    shifts = _equilibrium_shifts("problems/rheotaxis.toml", ["loop.gain=0.8", "loop.target=1.5"], "alpha_deg",
+                                 delta, 8.0, lambda a_hat: gain * (target - a_hat), +1.0)
     assert np.mean(shifts) == pytest.approx(-delta, abs=0.3 * delta)
     assert max(shifts) < -0.5 * delta
 
@@ -158,15 +166,9 @@ def test_high_re_station_holding_steers_on_the_estimate_not_the_truth():
     0.35 δ ≈ 1.05 cm for the mean and beyond 0.4 δ = 1.2 cm for every seed. A truth-fed law
     gives exactly 0.
     """
-    over = ["loop.gain=0.7", "loop.target=1.0"]
     gain, target, delta = 0.7, 1.0, 3.0
-    shifts = []
-    for seed in SEEDS:
-        _, base = _fly("problems/station_holding_high_re.toml", over, "y_obs", 0.0, 5.0, seed)
-        _, off = _fly("problems/station_holding_high_re.toml", over, "y_obs", delta, 5.0, seed)
-        for tr in (base, off):
-            _check_loop_follows_law(tr, "y_obs", lambda y_hat: gain * (y_hat - target), -1.0)
-        shifts.append(_settled_mean(off.t, off.q) - _settled_mean(base.t, base.q))
+    shifts = _equilibrium_shifts("problems/station_holding_high_re.toml", ["loop.gain=0.7", "loop.target=1.0"],
+                                 "y_obs", delta, 5.0, lambda y_hat: gain * (y_hat - target), -1.0)
     assert np.mean(shifts) == pytest.approx(-delta, abs=0.35 * delta)
     assert max(shifts) < -0.4 * delta
 

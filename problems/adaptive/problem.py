@@ -51,12 +51,11 @@ _FILTER_ARRAYS = 4
 RANKINE_PRIOR = (("r_max", (0.0, 100.0)), ("v_max", (0.0, 1.0)), ("mu", (0.0, 1.0)))
 #: the [estimator] keys that are not prior bounds
 _SETTINGS = ("cells", "noise", "measure_every")
-
-
 #: most vehicles of one fleet (5 in the shipped files; every candidate flies the whole fleet)
 MAX_VEHICLES = 1_000
 #: most seeded missions of one Monte Carlo run (20 in the shipped file; each keeps its record)
 MAX_MISSIONS = 100_000
+
 
 @dataclass(frozen=True)
 class Estimator:

@@ -673,16 +673,9 @@ def posterior_perturbation(filt: GridFilter, scale: float = 1.0, floor: float = 
     -------
     ndarray, shape (G,)
     """
-    grid = filt.grid
-    marginals = filt.marginals()
-    eps = np.empty(len(grid.names))
-    for i, (name, axis) in enumerate(zip(grid.names, grid.axes)):
-        p = np.asarray(marginals[name], dtype=float)
-        p = p / p.sum()
-        mean = float(p @ axis)
-        sigma = math.sqrt(max(float(p @ (axis - mean) ** 2), 0.0))
-        eps[i] = max(scale * sigma, floor * float(np.diff(axis).mean()))
-    return eps
+    sigma = filt.std()
+    return np.array([max(scale * sigma[name], floor * float(np.diff(axis).mean()))
+                     for name, axis in zip(filt.grid.names, filt.grid.axes)])
 
 
 def _steady_context(mission: Mission, engine: str = "fused") -> tuple | None:

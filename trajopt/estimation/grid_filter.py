@@ -391,8 +391,12 @@ class GridFilter:
         return cov
 
     def std(self) -> dict[str, float]:
-        """Posterior standard deviation per parameter ``{name: value}``."""
-        return {n: float(np.sqrt(max(v, 0.0))) for n, v in zip(self.grid.names, np.diag(self.covariance()))}
+        """Posterior standard deviation per parameter ``{name: value}`` (from the 1-D marginals alone)."""
+        out = {}
+        for n, m, a in zip(self.grid.names, self.marginals().values(), self.grid.axes):
+            mu = float(m @ a)
+            out[n] = float(np.sqrt(max(float(m @ ((a - mu) * (a - mu))), 0.0)))
+        return out
 
     def credible_interval(self, axis: str | int, level: float = 0.9) -> tuple[float, float]:
         """Equal-tailed credible interval of one parameter from its 1-D marginal.

@@ -89,8 +89,8 @@ def _build(cls: type) -> tuple[Any, Any]:
             fv[k] = v_
             wx = hx[k] + u_
             wy = hy[k] + v_
-            # planar_circle.course_and_centre written out: called from this per-class closure it is
-            # not inlined and costs 30 % of the map (user_flow_map 12.4 s against 9.3 s, same run)
+            # planar_circle.course_and_centre written out: called from this per-class closure it
+            # costs 30 % of the map (user_flow_map 12.4 s against 9.3 s in the same run)
             s = math.sqrt(wx * wx + wy * wy)
             if s > 0.0:
                 ex[k] = wx / s
