@@ -1,6 +1,6 @@
 """Fidelity checks that the closed loops steer on what the model says they steer on.
 
-* Lateral line (§7.4, (7.28)–(7.31)): the rheotaxis and high-Re station-holding loops must
+* Lateral line (§7.4, (7.28)–(7.31)): the rheotaxis and the high- and low-Re station-holding loops must
   close through the filter's estimate, not the truth. A filter whose reported mode is offset by
   a known ``δ`` moves the loop's equilibrium by ``−δ`` (the law drives the *estimate* to the set
   point); a loop fed the truth would not move at all. The recorded commands must also follow
@@ -171,6 +171,43 @@ def test_high_re_station_holding_steers_on_the_estimate_not_the_truth():
                                  "y_obs", delta, 5.0, lambda y_hat: gain * (y_hat - target), -1.0)
     assert np.mean(shifts) == pytest.approx(-delta, abs=0.35 * delta)
     assert max(shifts) < -0.4 * delta
+
+
+def test_low_re_station_holding_steers_on_the_particle_filter_estimate():
+    """The shipped low-Re loop (Karman street, particle filter on the reduced model (7.33), model
+    error on; K_s = 0.7, station y_obs = 1 cm by override) with the filter's reported mean ŷ_obs
+    offset by δ = +2 cm (its particles untouched): every command is ``u_1 = K_s (ŷ_obs − station)``
+    (7.30) from the recorded estimate, and the equilibrium moves by −δ; a law reading the truth
+    would not move it. Tolerance: the steady-state spread of y_obs over the last 10 s is ≈ 0.2 cm
+    per seed (settled means 0.94–1.55 cm unbiased, −1.07 to −0.87 cm offset, over six seeds);
+    the mean shift over three seeds within 0.3 δ, every seed beyond 0.5 δ."""
+    import dataclasses
+
+    import trajopt.problems.lateral_line_loop.low_re as low_re
+    from trajopt.estimation.particle import ParticleFilter
+
+    gain, target, delta = 0.7, 1.0, 2.0
+
+    class OffsetParticleFilter(ParticleFilter):
+        offset = 0.0
+
+        def update(self, *args, **kwargs):
+            e = super().update(*args, **kwargs)
+            return dataclasses.replace(e, mean={**e.mean, "y_obs": e.mean["y_obs"] + self.offset})
+
+    p = load_problem("station_holding_low_re", overrides=[f"loop.gain={gain}", f"loop.target={target}"])
+    settled = {}
+    for offset in (0.0, delta):
+        OffsetParticleFilter.offset = offset
+        for seed in SEEDS:
+            with pytest.MonkeyPatch.context() as mp:
+                mp.setattr(low_re, "ParticleFilter", OffsetParticleFilter)
+                tr = low_re.fly_one_low_re(p, 3.0, seed).loop
+            np.testing.assert_allclose(tr.command, gain * (tr.estimate["y_obs"] - target), rtol=0, atol=1e-12)
+            settled[offset, seed] = float(np.mean(tr.q[tr.t >= 10.0]))
+    shifts = [settled[delta, s] - settled[0.0, s] for s in SEEDS]
+    assert np.mean(shifts) == pytest.approx(-delta, abs=0.3 * delta)
+    assert max(shifts) < -0.5 * delta
 
 
 # ---------------------------------------------------------------------- level set (2.8)/(6.15)

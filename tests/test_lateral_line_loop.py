@@ -98,20 +98,47 @@ def test_rheotaxis_converges_from_20_seeded_starts_with_model_error(rheotaxis_sh
     for t in traces:  # the bound computed here from the filter's own error, not a library flag
         w = t.t >= p.validation.transient
         zeta = np.max(np.abs(t.estimate[p.q_axis][w] - t.q[w]))
+        # ζ itself is held to the file's zeta_max = 12° (three times the 4° per step by which the
+        # process noise of Fig 7.9 blurs α), so a worse filter cannot loosen the bound below
+        assert zeta <= p.validation.zeta_max
         assert abs(t.final_q - p.loop.target) <= zeta / p.loop.gain
         assert np.mean(np.abs(t.q[w])) <= 2.0
     for key in ("final_state", "final_estimate", "truth", "settling_time", "steady_state_error"):
         assert key in r.extra
 
 
+def test_a_filter_with_process_noise_100x_too_large_fails_the_rheotaxis_verdict():
+    """Σ_p 100× the file's (a unit slip of the kind (rad/s)² for (deg/s)² would make): the loop
+    still settles (steady |α| 0.8°), so a bound built from the run's own ζ would pass it; the
+    file's ζ <= 12° does not (measured ζ 13.9°–16.9° against 5.2°–7.5° with the file's Σ_p)."""
+    p = load_problem("problems/rheotaxis.toml", overrides=SHORT + ["filter.process_var=[2.5, 5.0]", "seeds.n=3"])
+    v = validate(solve(p, "simulate"))
+    assert "filter_error" in {c.name for c in v.verdict.failed}
+    assert min(v.summary["zeta"]) > p.validation.zeta_max
+
+
 def test_station_holding_converges_from_20_seeded_starts_with_model_error(station_short):
+    """y_obs → 0 from 21 starts with model error (Fig 7.10's first claim). Its second claim, "d
+    estimated accurately", does not hold at the figure's settings and the record says so: the
+    median posterior std of d stays above half the prior's (the prior box, not the data, sets
+    d̂), and the medians d̂ barely move when the true d moves from 5 to 3 cm (measured 4.0–4.75
+    and 3.75–4.75 cm; a filter that identified d would move them by about 2 cm)."""
     r = station_short
     p = r.problem
     assert _model_error(p) >= 3 and p.truth.x_obs != p.flow.x_obs
     v = validate(r)
     assert v.passed, v.verdict.reasons()
-    d_hat = np.array(v.summary["median_auxiliary_estimate"])
-    assert np.all(np.abs(d_hat - p.truth.d) <= abs(v.summary["model_error_diameter"] - p.truth.d) + 0.5)
+    assert "auxiliary_estimate" not in {c.name for c in v.verdict.checks}  # d does not steer (7.30)
+    y_claim, d_claim = v.reproduction
+    assert y_claim.holds and not d_claim.holds
+    prior = np.std(p.filter.d.values())
+    assert d_claim.measured["prior_std"] == pytest.approx(prior)
+    assert d_claim.measured["posterior_std"] > 0.5 * prior
+    moved = validate(solve(load_problem("problems/station_holding_high_re.toml", overrides=SHORT + ["truth.d=3.0"]),
+                           "simulate"))
+    shift = np.median(v.summary["median_auxiliary_estimate"]) - np.median(moved.summary["median_auxiliary_estimate"])
+    assert abs(shift) < 1.0  # the truth moved by 2 cm
+    assert not moved.reproduction[1].holds
     for t in r.details["traces"]:
         w = t.t >= p.validation.transient
         zeta = np.max(np.abs(t.estimate["y_obs"][w] - t.q[w]))
@@ -200,7 +227,12 @@ def test_fast_rheotaxis_loop_agrees_with_the_grid_filter_loop():
         tg = fly_one(p, s, 8.0, k)
         for name, t in (("matrix", tm), ("grid", tg)):
             errs[name].append(np.mean(np.abs(t.q[t.t >= 10.0])))
-    assert np.mean(errs["matrix"]) == pytest.approx(np.mean(errs["grid"]), rel=0.35)
+    # the two filters differ by their blur discretisations only (test above) and each seed draws
+    # the same measurement noise in both loops, so the runs are paired: each seed's settled mean
+    # |α| agrees within 0.05°, a tenth of its size (measured 0.004° at most; the old rel = 0.35
+    # on the means allowed 0.16°)
+    m, g = np.asarray(errs["matrix"]), np.asarray(errs["grid"])
+    assert np.max(np.abs(m - g)) <= 0.05
     assert max(errs["matrix"]) < 2.0
 
 

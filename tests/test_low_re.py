@@ -1,6 +1,6 @@
 """Station-holding at low Reynolds number (Fig 7.12): the street's compiled Routh step against the
 reference, the reduced model (7.32)–(7.33) against the library's flow, the handover, the particle
-filter on its own model, the loop obeying (7.30)/(7.17), bad fields named, and (slow) convergence
+filter on its own model, the loop obeying (7.30)/(7.17), bad fields named, and convergence
 of the shipped file from 21 starts with model error (the renewal and the compiled likelihood are
 tested in test_low_re_renewal.py)."""
 
@@ -189,13 +189,14 @@ def test_bad_fields_are_named(override, field):
     assert exc.value.field == field
 
 
-@pytest.mark.slow
 def test_station_holding_holds_from_21_starts_with_model_error():
     """Fig 7.12 from the nominal start and 20 seeded ones, with model error: every run's mean
     |y_obs| after 10 s at most 2 cm (measured worst 1.71 cm), the worst run's 90th percentile of
     the filter's error at most 5 cm (measured 4.69 cm), every median d̂ within 1.5 cm of [d, w]
     with w the street's deflected width at the array (measured d̂ − d from −0.19 to +3.96 cm,
-    w = 9.44 cm), and the diameter over-estimated on average (measured +2.45 cm), as the text reports."""
+    w = 9.44 cm), and the diameter over-estimated on average (measured +2.45 cm), as the text reports.
+    The whole file (21 runs of 20 s) takes about 5 s, so it runs by default: a vortex process noise
+    100× too small (the m/s → cm conversion dropped) fails its filter error (measured 6.7 cm > 5 cm)."""
     r = solve(load_problem("station_holding_low_re"), "simulate")
     p = r.problem
     assert p.truth.xi0 != p.foil.xi0 and p.truth.U != p.flow.U and p.truth.x_obs != p.flow.x_obs

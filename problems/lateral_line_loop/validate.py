@@ -11,13 +11,20 @@ Checks (each over the nominal run and every seeded one):
 * ``steady_state_error`` — the worst run's mean ``|q − target|`` after the transient, at most the
   file's ``steady_tol``: the bound alone would accept a filter that is always wrong by ζ.
 * ``filter_error`` — the worst ζ at most ``zeta_max`` (a filter that has lost the state fails).
-* ``auxiliary_estimate`` — rheotaxis: the median Û of every run within ``estimate_tol`` m/s of
-  the true speed (the model error moves it by less than a grid cell). Station-holding: the
-  median d̂ within ``|d* − d| + estimate_tol`` cm of the true d, where ``d*`` is the diameter at
-  which the *model* best fits the noise-free *true* measurements at the station (``y_obs = 0``)
-  — the bias the model error alone forces on any estimator; the tolerance adds the file's
-  allowance (a few grid cells, see the problem file).
+* ``auxiliary_estimate`` — rheotaxis only: the median Û of every run within ``estimate_tol`` m/s
+  of the true speed (the model error moves it by less than a grid cell). The estimate follows
+  the truth: with the true U at 0.15 or 0.45 m/s the medians are 0.11–0.145 and 0.43–0.45.
 * ``seeded_runs`` — at least 20 seeded initial conditions besides the nominal one.
+
+Station-holding's diameter is not a design check: the law (7.30) steers on ŷ_obs alone, and the
+filter does not identify d at the Fig 7.10 settings. Its reproduction record ("d estimated
+accurately") holds only when both the median d̂ of every run is within ``|d* − d| + estimate_tol``
+cm of the true d — ``d*`` being the diameter at which the *model* best fits the noise-free *true*
+measurements at the station (``y_obs = 0``), the bias the model error alone forces on any
+estimator — and the median posterior std of d is at most half the prior's (the measurements,
+not the prior box, set the estimate). Measured on the shipped file: the posterior std stays at
+1.42 cm against the prior's 1.80 cm, and the medians sit at 4.0–4.75 cm whether the true d is
+2, 3, 5 or 6.5 cm: the record does not hold.
 """
 
 from __future__ import annotations
@@ -27,9 +34,12 @@ import numpy as np
 from trajopt.problems.lateral_line_loop.scenarios import setup
 from trajopt.problems.lateral_line_loop.validate_map import validate_map
 from trajopt.lateral_line.station_holding import bound_ratio
-from trajopt.verdict import Validation, Verdict, at_least, at_most, claim_from
+from trajopt.verdict import Claim, Validation, Verdict, at_least, at_most, claim_from
 
-__all__ = ["validate", "model_error_diameter"]
+__all__ = ["validate", "model_error_diameter", "DIAMETER_STD_FRACTION"]
+
+#: the Fig 7.10 record needs the posterior std of d at most this fraction of the prior's (module notes)
+DIAMETER_STD_FRACTION = 0.5
 
 
 def model_error_diameter(problem) -> float:
@@ -92,9 +102,11 @@ def validate(result) -> Validation:
         at_most("final_within_bound", max(finals), 1.0 + 1e-9, "worst |e_final| / (ζ·max(1, 1/K))"),
         at_most("steady_state_error", max(steady), val.steady_tol, f"worst run's mean |q − target| after the transient, {unit}"),
         at_most("filter_error", max(zetas), val.zeta_max, f"worst ζ = max |q̂ − q| after the transient, {unit}"),
-        at_most("auxiliary_estimate", aux_err, aux_tol, aux_detail),
         at_least("seeded_runs", len(traces) - 1, 20, "seeded initial conditions besides the nominal run"),
     ]
+    estimate = at_most("auxiliary_estimate", aux_err, aux_tol, aux_detail)
+    if p.scenario == "rheotaxis":
+        checks.insert(4, estimate)
     summary = {"runs": len(traces), "zeta": zetas, "bound_ratio": ratios, "steady_state_error": steady,
                "median_auxiliary_estimate": aux, "median_auxiliary_std": aux_std, "worst_steady_state_error": max(steady), "worst_zeta": max(zetas),
                "settling_time": [r["settling_time"] for r in result.details["runs"]]}
@@ -103,7 +115,14 @@ def validate(result) -> Validation:
     if p.scenario == "rheotaxis":
         claims = (claim_from("7.9", "α → 0 within the bound ζ/K_α (worst |e_k| over the bound)", checks[0]),)
     else:
+        prior_std = float(np.std(p.filter.d.values()))
+        post_std = float(np.median(aux_std))
+        identified = post_std <= DIAMETER_STD_FRACTION * prior_std
+        summary["prior_std_diameter"] = prior_std
         claims = (claim_from("7.10", "y_obs → 0 (worst run's mean |y_obs| after the transient, cm)", checks[2]),
-                  claim_from("7.10", "d estimated accurately (worst |median d̂ − d|, cm)", checks[4]))
+                  Claim("7.10", "d estimated accurately (worst |median d̂ − d| and the median posterior std of d "
+                                "against the prior's, cm)", estimate.passed and identified,
+                        {"worst_error": aux_err, "posterior_std": post_std, "prior_std": prior_std},
+                        f"error <= {aux_tol:.3g} and posterior std <= {DIAMETER_STD_FRACTION:g} × prior std"))
     return Validation(Verdict(tuple(checks)), summary=summary, traces={"nominal": traces[0], "all": traces},
                       reproduction=claims)
