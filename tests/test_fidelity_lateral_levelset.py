@@ -293,3 +293,69 @@ def test_held_command_bound_carries_the_gradient_norm(scaled_field):
     for p in far:
         assert np.linalg.norm(law(p)) == pytest.approx(u_max, rel=1e-12)
     assert np.allclose(law(TARGET + np.array([0.3 * f.target_radius, 0.0])), 0.0)
+
+
+# ---------------------------------------------------------------------- wake loops (6.13)–(6.15)
+class OffsetLoop:
+    """A wake sensing loop whose estimate, as the guidance law reads it, is the filter's plus
+    ``delta`` (2,); the plant, the filter and its record are the wrapped loop's."""
+
+    def __init__(self, loop, delta):
+        self._loop, self._delta = loop, np.asarray(delta, dtype=float)
+        self.step = loop.step
+
+    @property
+    def time(self):
+        return self._loop.time
+
+    def estimate(self):
+        return np.asarray(self._loop.estimate(), dtype=float) + self._delta
+
+    def fly(self, times, controls):
+        return self._loop.fly(times, controls)
+
+    def history(self):
+        return self._loop.history()
+
+
+@pytest.mark.parametrize("law", ["levelset", "receding_horizon"])
+def test_wake_loops_steer_on_the_estimate_not_the_truth(law):
+    """Fig 6.5's refuelling loop (ΔC_p filter at 5 Hz) flown by the level-set law (6.15) and by
+    the receding-horizon law (6.14) on an estimate offset by δ = (0.15, −0.1) wingspans: both
+    laws drive the *estimate* to the slot, so the true final position moves by −δ; a law that
+    read the truth would end where the unbiased loop ends. Each law's commands must also be its
+    law applied to the estimate it was handed: the level-set commands are recomputed here from
+    the recorded (offset) estimate at every sensor instant.
+
+    Tolerance: the unbiased loops end 0.025 (level set) and 0.023 (receding horizon) wingspans
+    from the slot (the filter's final error, about a cell), the offset ones 0.008 and 0.011 from
+    slot − δ; both asserted within 0.05 wingspans, under a third of |δ| = 0.18 (a truth-reading
+    law would end 0.18 from slot − δ)."""
+    from trajopt.guidance import HorizonPlanner
+    from trajopt.guidance.closed_loop import CommandLaw, RecedingHorizonLaw, run_closed_loop
+
+    p = load_problem("refuelling_levelset")
+    rp = p.receding_problem()
+    _, r_des = rp.endpoints()
+    delta = np.array([0.15, -0.1])
+    ends = {}
+    for offset in (np.zeros(2), delta):
+        loop = OffsetLoop(p.closed_loop(), offset)
+        if law == "levelset":
+            feedback = p.feedback()
+            handed = []
+
+            def command(t, est, feedback=feedback, handed=handed):
+                handed.append(np.array(est))
+                return feedback.control(float(est[0]), float(est[1]))
+
+            record = run_closed_loop(CommandLaw(command, name="levelset"), loop, p.t_final).record
+            h = loop.history()
+            np.testing.assert_allclose(np.array(handed), h.estimate[:len(handed), :2] + offset, rtol=0, atol=1e-12)
+            np.testing.assert_allclose(record.commands, [feedback.control(e[0], e[1]) for e in handed], rtol=0, atol=1e-12)
+        else:
+            planner = HorizonPlanner(rp.cost_map(), rp.horizon_options())
+            run_closed_loop(RecedingHorizonLaw(planner, r_des, rp.t_execute, rp.kappas()[0]), loop, rp.t_final)
+        ends[float(offset[0])] = np.asarray(loop.history().final_position, dtype=float)
+    assert np.linalg.norm(ends[0.0] - r_des) < 0.05
+    assert np.linalg.norm(ends[float(delta[0])] - (r_des - delta)) < 0.05

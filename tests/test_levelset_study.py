@@ -183,8 +183,16 @@ def test_comparison_reports_the_table_and_the_claim(comparison, tmp_path):
     assert table["levelset"]["median_cycle_seconds"] < table["receding_horizon"]["median_cycle_seconds"]
     s = comparison.validation.summary
     assert "twice as fast" in s["claim"] and isinstance(s["claim_holds"], bool)
-    (claim,) = comparison.validation.reproduction  # the claim is the record's, never a check of the design verdict
+    claim, deviation = comparison.validation.reproduction  # the claims are the record's, never checks of the design verdict
     assert claim.figure == "§6.5.2" and claim.holds == s["claim_holds"]
+    # Fig 6.4's "deviates less", from each run's true path (recomputed here from the traces)
+    runs = comparison.details
+    start, target = np.asarray(comparison.problem.guidance.start), np.asarray(comparison.problem.guidance.target)
+    for law in ("levelset", "receding_horizon"):
+        lengths = [np.sum(np.hypot(*np.diff(np.asarray(r["truth"]), axis=0).T)) for r in runs if r["law"] == law]
+        assert deviation.measured[law] == pytest.approx(np.median(lengths) / np.linalg.norm(start - target), rel=1e-12)
+    assert deviation.holds == (deviation.measured["levelset"] < deviation.measured["receding_horizon"]
+                               and deviation.measured["fraction_shorter"] > 0.5)
     assert not any("claim" in c.name for c in comparison.validation.verdict.checks)
     from trajopt.problems.levelset_guidance.figures import figures
 

@@ -132,6 +132,28 @@ def test_guidance_comparison_claim_is_in_the_record_not_the_design_verdict():
     assert not comparison_claim({**q, "median_rhc_over_levelset": math.inf, "fraction_levelset_faster": 0.8}).holds
 
 
+def test_fig_6_4_deviation_claim_reads_the_paired_path_lengths():
+    """Fig 6.4's "the level-set path deviates less": it holds when the level-set median length
+    over the straight distance is below the receding-horizon one and the level-set path is the
+    shorter on most seeds; a longer median, a shorter median on only half the seeds, or no
+    paired seed does not. Measured (``guidance_comparison``, 20 seeds): at the refuelling slot 1.64 < 2.39
+    wingspans on every seed (holds); at Fig 6.4's slot 4.79 > 3.25, shorter on 35 % (does not)."""
+    from trajopt.problems.levelset_guidance.validate import deviation_claim
+
+    straight = 2.0
+    ls = {0: 2.2, 1: 2.4, 2: 2.6, 3: 5.0}
+    rh = {0: 3.0, 1: 3.0, 2: 3.0, 3: 3.0}
+    c = deviation_claim({"levelset": ls, "receding_horizon": rh}, straight)
+    assert c.holds and c.figure == "6.4"
+    assert c.measured["levelset"] == pytest.approx(2.5 / straight) and c.measured["fraction_shorter"] == 0.75
+    assert not deviation_claim({"levelset": rh, "receding_horizon": ls}, straight).holds  # the comparison reversed
+    minority = {0: 2.9, 1: 3.5, 2: 3.6, 3: 3.7}  # median 3.55 > 3, shorter on one seed
+    assert not deviation_claim({"levelset": minority, "receding_horizon": rh}, straight).holds
+    assert not deviation_claim({"levelset": {9: 1.0}, "receding_horizon": rh}, straight).holds  # no paired seed
+    half = {0: 2.0, 1: 2.1, 2: 3.1, 3: 3.2}  # median 2.6 < 3 but shorter on only half the seeds
+    assert not deviation_claim({"levelset": half, "receding_horizon": rh}, straight).holds
+
+
 # --- the reproductions pass counts claims apart ---------------------------------------------
 
 def _run_folder(folder: Path, *, passed: bool, claims: list[dict]) -> None:

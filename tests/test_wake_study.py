@@ -87,6 +87,30 @@ def test_fig6_2_xi_grows_by_about_seven_orders_at_two_wingspans(maps):
         assert abs(growth - EXPECTED["growth_orders"]) <= EXPECTED["growth_tolerance"], growth
 
 
+def test_fig6_2_high_xi_pockets_run_diagonally(maps):
+    """The record's diagonal-pocket claim holds on both files (excess 0.96, 0.65 orders at Γ_L = 1;
+    0.89, 0.39 at Γ_L = 0.05; recomputed here on the rings), and its measure gives 0 on a ξ that
+    depends on |r| only, a negative excess on pockets along the axes, a positive one on pockets
+    along the diagonals."""
+    from trajopt.problems.wake_observability.validate import POCKET_ORDERS, POCKET_RINGS, diagonal_excess
+
+    th = np.linspace(0.0, 2 * np.pi, 361)[:-1]
+    for name, r in maps.items():
+        p = r.problem
+        (pockets,) = [c for c in validate_observability(r).reproduction if "pockets" in c.claim]
+        assert pockets.holds, name
+        for radius in POCKET_RINGS:
+            xi = p.observability.at_points(p.model.line(), radius * np.cos(th), radius * np.sin(th))["unobservability_index"]
+            lx = np.log10(xi)
+            deg = np.rad2deg(th) % 90.0
+            mine = np.median(lx[np.abs(deg - 45.0) < 15.0]) - np.median(lx[(deg < 15.0) | (deg > 75.0)])
+            assert pockets.measured[f"r={radius:g}"] == pytest.approx(mine, abs=1e-12)
+            assert mine > POCKET_ORDERS
+    assert diagonal_excess(th, np.full(th.size, 3.0)) == 0.0
+    assert diagonal_excess(th, 3.0 + np.cos(4 * th)) < -1.0  # maxima on the axes (cos 4θ = 1 at 0°, 90°, ...)
+    assert diagonal_excess(th, 3.0 - np.cos(4 * th)) > 1.0  # maxima on the diagonals
+
+
 def test_fig6_2_least_observable_state_depends_on_gamma_scale(maps):
     """targets.md, note under Fig 6.2."""
     los1 = maps[1.0].map.least_observable_state.values

@@ -60,7 +60,7 @@ from scipy.interpolate import RegularGridInterpolator
 from trajopt.verdict import Claim, Validation, Verdict, at_least, at_most, claim_from, holds, relative_difference
 from trajopt.vehicles.follower import relative_position_rate
 
-__all__ = ["validate", "LevelSetTrace", "CLAIM", "comparison_claim"]
+__all__ = ["validate", "LevelSetTrace", "CLAIM", "comparison_claim", "deviation_claim"]
 
 _BOUND_SLACK = 1e-9
 #: §6.5.2, as the comparison reports it
@@ -207,11 +207,50 @@ def _validate_comparison(result) -> Validation:
         summary[f"worst_slot_miss[{law}]"] = float(misses.max())
     q = result.extra["comparison_table"]["paired_ratio"]
     claim = comparison_claim(q)
+    straight = float(np.linalg.norm(np.asarray(p.guidance.start, dtype=float) - r_des))
+    lengths = {law: {r["seed"]: float(np.sum(np.linalg.norm(np.diff(np.asarray(r["truth"]), axis=0), axis=1)))
+                     for r in runs if r["law"] == law} for law in ("levelset", "receding_horizon")}
+    deviation = deviation_claim(lengths, straight, figure="6.4" if float(np.linalg.norm(r_des)) > 1e-12 else "§6.5.2")
     # claim and claim_holds mirror the reproduction record for the comparison table's figure
     summary.update(claim=CLAIM, claim_holds=claim.holds, median_convergence_ratio=q["median_rhc_over_levelset"],
                    fraction_levelset_faster=q["fraction_levelset_faster"], fraction_ratio_at_least_2=q["fraction_at_least_2"],
                    seeds_both_converged=q["seeds_both_converged"])
-    return Validation(Verdict(tuple(checks)), summary, _trace(result), (claim,))
+    summary.update(median_path_over_straight={law: float(np.median(list(v.values()))) / straight
+                                              for law, v in lengths.items()})
+    return Validation(Verdict(tuple(checks)), summary, _trace(result), (claim, deviation))
+
+
+def deviation_claim(lengths: dict, straight: float, figure: str = "6.4") -> Claim:
+    """Fig 6.4's "the level-set path deviates less" from the comparison's true paths.
+
+    Parameters
+    ----------
+    lengths : dict
+        ``{"levelset": {seed: length}, "receding_horizon": {seed: length}}``, the length of each
+        run's true path over its sensor instants (wingspans).
+    straight : float
+        The distance from the nominal start to the slot (wingspans).
+    figure : str
+        ``"6.4"`` at Fig 6.4's formation-flight slot; the refuelling comparison measures the same
+        claim at its own slot (``"§6.5.2"``).
+
+    Notes
+    -----
+    The reference reads it off one run of each law ("fewer deviations due to estimation error").
+    Measured here as the true path's length over the straight distance, per seed: the claim holds
+    when the level-set law's median is below the receding-horizon law's and its path is the
+    shorter on more than half of the seeds flown by both.
+    """
+    seeds = sorted(set(lengths["levelset"]) & set(lengths["receding_horizon"]))
+    ls = np.array([lengths["levelset"][s] for s in seeds]) / straight
+    rh = np.array([lengths["receding_horizon"][s] for s in seeds]) / straight
+    shorter = float(np.mean(ls < rh)) if seeds else float("nan")
+    ok = bool(seeds) and float(np.median(ls)) < float(np.median(rh)) and shorter > 0.5
+    return Claim(figure, "the level-set path deviates less than the receding-horizon path (median true path length "
+                         "over the straight distance, per law; fraction of seeds where the level-set path is shorter)",
+                 ok, {"levelset": float(np.median(ls)) if seeds else float("nan"),
+                      "receding_horizon": float(np.median(rh)) if seeds else float("nan"), "fraction_shorter": shorter},
+                 "levelset < receding_horizon and fraction shorter > 0.5")
 
 
 def comparison_claim(q: dict) -> Claim:

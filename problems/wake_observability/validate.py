@@ -21,6 +21,15 @@ eigenproblems (:func:`trajopt.wake.observability.observability_map`). The verdic
   one of ``validation.least_observable`` is at least ``least_observable_fraction`` (targets.md:
   Γ_L over most of the map for Γ_L ≈ 1, the positions for Γ_L ≈ 0.05);
 * ``finite`` — no NaN in the map.
+
+Reproduction records: the growth, the symmetry and the least observable state as checked above,
+and "high-ξ pockets run diagonally out from the follower's wing tips" — on the rings |r| = 1
+and 1.5 wingspans (360 points each, scored afresh), the median log10 ξ over the four diagonal
+sectors (45° ± 15° in each quadrant) exceeds the median over the four axis sectors (±15° about
+the y_L and z_L axes) by more than ``POCKET_ORDERS`` = 0.25 orders on both rings (a quarter
+order: the resolution of reading a colour map). A ξ that depends on |r| alone gives 0, pockets
+along the axes a negative excess. Measured: 0.96 and 0.65 orders at Γ_L = 1, 0.88 and 0.39 at
+Γ_L = 0.05.
 """
 
 from __future__ import annotations
@@ -33,12 +42,17 @@ from trajopt.flows.lifting_line import STATE_NAMES
 from trajopt.verdict import Claim, Validation, Verdict, at_least, at_most, claim_from, holds
 from trajopt.wake.observability import observability_map_loop
 
-__all__ = ["validate", "WakeMapTrace", "RING_POINTS", "sample_indices", "relative_differences"]
+__all__ = ["validate", "WakeMapTrace", "RING_POINTS", "sample_indices", "relative_differences", "diagonal_excess",
+           "POCKET_RINGS", "POCKET_ORDERS"]
 
 #: Points on the ring |r| = 2 wingspans for the growth check.
 RING_POINTS = 720
 _DISC_RADIUS = 0.1
 _RING_RADIUS = 2.0
+#: rings (wingspans) on which the diagonal pockets are measured, and the excess they need (orders)
+POCKET_RINGS = (1.0, 1.5)
+POCKET_ORDERS = 0.25
+_SECTOR_DEG = 15.0
 
 
 @dataclass(frozen=True)
@@ -74,6 +88,23 @@ def _disc_points() -> tuple[np.ndarray, np.ndarray]:
     return np.append(rr * np.cos(th), 0.0), np.append(rr * np.sin(th), 0.0)
 
 
+def diagonal_excess(angles: np.ndarray, log10_xi: np.ndarray) -> float:
+    """Median log10 ξ over the diagonal sectors minus the median over the axis sectors (module notes).
+
+    Parameters
+    ----------
+    angles : ndarray
+        Polar angles of the ring's points, radians from the +y_L axis.
+    log10_xi : ndarray
+        log10 ξ at those points.
+    """
+    deg = np.rad2deg(np.asarray(angles, dtype=float)) % 90.0
+    lx = np.asarray(log10_xi, dtype=float)
+    diagonal = np.abs(deg - 45.0) < _SECTOR_DEG
+    axis = (deg < _SECTOR_DEG) | (deg > 90.0 - _SECTOR_DEG)
+    return float(np.median(lx[diagonal]) - np.median(lx[axis]))
+
+
 def validate(result) -> Validation:
     """Recompute the map at samples by independent paths and return the verdict (module notes)."""
     p = result.problem
@@ -105,6 +136,13 @@ def validate(result) -> Validation:
         ring_log, disc_log = np.log10(ring), np.log10(disc)
     growth = float(np.median(ring_log) - np.median(disc_log))
 
+    pocket_th = np.linspace(0.0, 2 * np.pi, 361)[:-1]
+    excess = []
+    for radius in POCKET_RINGS:
+        ring_xi = obs.at_points(line, radius * np.cos(pocket_th), radius * np.sin(pocket_th))["unobservability_index"]
+        with np.errstate(divide="ignore"):
+            excess.append(diagonal_excess(pocket_th, np.log10(ring_xi)))
+
     wanted = [STATE_NAMES.index(s) for s in v.least_observable]
     fraction = float(np.mean(np.isin(los, wanted)))
     lo, hi = v.growth_orders
@@ -133,11 +171,16 @@ def validate(result) -> Validation:
         "log10_xi_ring_median": float(np.median(ring_log)),
         "growth_orders": growth,
         "least_observable_fractions": counts,
+        "diagonal_excess_orders": dict(zip((f"{r:g}" for r in POCKET_RINGS), excess)),
         "log10_xi_range": [float(np.log10(np.nanmin(xi))), float(np.log10(np.nanmax(xi[np.isfinite(xi)])))],
     }
     trace = WakeMapTrace(y[iy], z[iz], loop.unobservability_index.values, th, ring_log, disc_log)
     claims = (Claim("6.2", "ξ grows with distance, roughly 7 orders of magnitude 2 wingspans out (orders, medians)",
                     bool(checks[3].passed and checks[4].passed), growth, f"in [{lo:g}, {hi:g}]"),
               claim_from("6.2", "symmetric (largest relative |ξ(y, z) − ξ(y, −z)|)", checks[2]),
-              claim_from("6.2", f"{names} is the least observable state over most of the map (fraction)", checks[5]))
+              claim_from("6.2", f"{names} is the least observable state over most of the map (fraction)", checks[5]),
+              Claim("6.2", "high-ξ pockets run diagonally out from the wing tips (median log10 ξ of the diagonal sectors "
+                           "minus the axis sectors' on rings |r| = " + ", ".join(f"{r:g}" for r in POCKET_RINGS) + ", orders)",
+                    bool(all(np.isfinite(e) and e > POCKET_ORDERS for e in excess)),
+                    dict(zip((f"r={r:g}" for r in POCKET_RINGS), excess)), f"> {POCKET_ORDERS:g} on every ring"))
     return Validation(Verdict(checks), summary, trace, claims)
