@@ -118,21 +118,46 @@ def test_fig_5_13_radii_larger_than_in_moderate_flow(strong, strong_file_moderat
 
 
 @pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="measured with the round-off check of the shipped file (20 missions): every "
+                                       "mission settles at χ = (4, 28), mean |c0|/r_max 0.13; without the check it "
+                                       "settled at (28, 30) or (22, 22) as round-off decided")
 def test_fig_5_13_mean_centre_tends_to_r_max(strong):
-    """Holds on the shipped code (20 missions: every one settles at χ = (28, 30), mean |c0|/r_max = 0.93),
-    but by round-off: which of (28, 30) and (22, 22) (0.73, the outcome before the velocity became one
-    compiled function) wins is decided by ulps (:func:`test_strong_vortex_steady_scores_are_decided_by_round_off`)."""
     last = _chi(strong)[:, -1, 0]
     assert abs(last.mean() - FIG_5_13["center_over_r_max"]) <= FIG_5_13["center_tolerance"], last.mean()
 
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="measured on the shipped model (20 missions, 180 iterations): no iteration "
-                                       "chooses χ = (0, r_max); the reference's histogram has many there")
+                                       "chooses χ = (0, r_max), whose ξ is ∞ (a circle concentric with the vortex "
+                                       "sees one flow speed); the reference's histogram has many there")
 def test_fig_5_13_many_iterations_choose_the_circle_of_radius_r_max_about_the_origin(strong):
     chi = np.concatenate([r.chi for r in strong])
     at = np.all(chi == np.array(FIG_5_13["at_origin_chi"]), axis=1)
     assert at.mean() >= FIG_5_13["at_origin_fraction_at_least"], at.mean()
+
+
+@pytest.mark.slow
+def test_fig_5_13_iterations_settle_next_to_the_circle_of_radius_r_max_about_the_origin(strong):
+    """What does hold of that claim: after the first optimisation every mission settles on the
+    candidate next to (0, r_max) — |c0| two nodes (0.13 r_max) off the centre, radius one node
+    (0.93 r_max) short (measured: 160 of 180 iterations at (4, 28), every mission's last)."""
+    chi = _chi(strong)
+    assert np.all(chi[:, -1, 0] <= 0.15) and np.all(np.abs(chi[:, -1, 1] - 1.0) <= 0.1), chi[:, -1]
+    near = (chi[:, 1:, 0] <= 0.15) & (np.abs(chi[:, 1:, 1] - 1.0) <= 0.1)
+    assert near.mean() >= 0.8, near.mean()
+
+
+def test_a_circle_concentric_with_the_vortex_is_unobservable():
+    """Why no iteration can choose (0, r_max): the steady score of the concentric circle is ξ = ∞
+    under the truth (every vehicle sees the same flow speed whatever the parameters), its
+    neighbour (4, 28) has a finite ξ."""
+    m = load_problem("problems/adaptive_strong.toml").mission()
+    from trajopt.adaptive.mission import score_candidates
+
+    est = np.array(m.truth.params, dtype=float)
+    r = np.zeros((1, m.fleet.n), dtype=complex)
+    xi = score_candidates(m, est, r, np.zeros((1, m.fleet.n)), np.array([0.0, 4.0]), np.array([30.0, 28.0]))
+    assert np.isinf(xi[0]) and np.isfinite(xi[1])
 
 
 @pytest.mark.slow
@@ -181,3 +206,48 @@ def test_strong_vortex_steady_scores_are_decided_by_round_off():
         assert xi.max() > 1.1 * xi.min(), (distance, radius, xi)
     xi = _xi_under_round_off("adaptive_moderate", 28.0, 10.0)
     assert xi.max() < (1 + 1e-6) * xi.min(), xi
+
+
+def _strong_mission_under_round_off(check: bool, ulps: int):
+    """χ* of the strong-vortex mission (seed 1) with every steady start heading of the scoring moved
+    by ``ulps`` ulp (alternately up and down by vehicle), ``observability.roundoff_check = check``."""
+    import trajopt.adaptive.mission as am
+
+    mission = load_problem("problems/adaptive_strong.toml", [f"observability.roundoff_check={str(check).lower()}"]).mission()
+    placed = am.start_on_circle
+
+    def moved(*args, **kwargs):
+        r0, h0, rest = placed(*args, **kwargs)
+        sign = np.where(np.arange(h0.shape[-1]) % 2 == 0, 1.0, -1.0)
+        return r0, h0 + sign * ulps * np.spacing(np.abs(h0)), rest
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(am, "start_on_circle", moved)
+        return am.run_mission(mission, 1, shared_scores=False).chi
+
+
+def test_the_round_off_check_makes_the_strong_vortex_decision_reproducible():
+    """Fig 5.13's mission (issue: its outcome decided by round-off). Without the check, moving
+    the scoring's start headings by 2 ulp changes the formations the mission chooses; with
+    ``observability.roundoff_check`` (the shipped ``adaptive_strong.toml``) the candidates whose
+    score moves by more than 1e-6 under a 4-ulp move are unusable, and the chosen formations are
+    the same at 0, +2 and −3 ulp."""
+    assert load_problem("adaptive_strong").mission().scoring.roundoff_check
+    plain = [_strong_mission_under_round_off(False, k) for k in (0, 2)]
+    assert not np.array_equal(plain[0], plain[1])
+    checked = [_strong_mission_under_round_off(True, k) for k in (0, 2, -3)]
+    for chi in checked[1:]:
+        np.testing.assert_array_equal(chi, checked[0])
+
+
+def test_roundoff_stable_compares_relative_change():
+    """The check's two pieces: the heading move is ±4 ulp by vehicle; agreement is relative, both
+    infinite agree, a NaN never does."""
+    from trajopt.adaptive.mission import ROUNDOFF_RTOL, roundoff_moved, roundoff_stable
+
+    h = np.array([[0.3, -2.0, 1.0e-3]])
+    np.testing.assert_array_equal(roundoff_moved(h) - h, np.array([[4, -4, 4]]) * np.spacing(np.abs(h)))
+    a = np.array([1.0, 1.0, 1e-3, np.inf, np.nan, 2.0])
+    b = a * np.array([1 + 0.5 * ROUNDOFF_RTOL, 1 + 2 * ROUNDOFF_RTOL, 1 - 0.5 * ROUNDOFF_RTOL, 1.0, 1.0, 1.0])
+    b[5] = np.inf
+    assert roundoff_stable(a, b).tolist() == [True, False, True, True, False, False]

@@ -134,8 +134,8 @@ def test_station_holding_converges_from_20_seeded_starts_with_model_error(statio
     prior = np.std(p.filter.d.values())
     assert d_claim.measured["prior_std"] == pytest.approx(prior)
     assert d_claim.measured["posterior_std"] > 0.5 * prior
-    moved = validate(solve(load_problem("problems/station_holding_high_re.toml", overrides=SHORT + ["truth.d=3.0"]),
-                           "simulate"))
+    moved = validate(solve(load_problem("problems/station_holding_high_re.toml",
+                                        overrides=SHORT + ["truth.d=3.0", "seeds.n=5"]), "simulate"))
     shift = np.median(v.summary["median_auxiliary_estimate"]) - np.median(moved.summary["median_auxiliary_estimate"])
     assert abs(shift) < 1.0  # the truth moved by 2 cm
     assert not moved.reproduction[1].holds

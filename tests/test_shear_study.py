@@ -53,31 +53,31 @@ def _theorem5_fraction(p) -> float:
 
 
 def _circle_map_brute_force(p, xs, ys, samples: int = 90) -> np.ndarray:
-    """Fig 4.3(c) by brute force, written from (3.34), (4.4) and (4.16): the flow at r and altitude
-    z is ``w(z) · g(r)`` with g the unit-peak Rankine vortex (3.34) (tangential, counter-clockwise,
-    |g| = |r|/r_max inside, (|r|/r_max)^−μ outside). A circle of radius |ω0|⁻¹ about c, flown
-    counter-clockwise at speed s0, is feasible iff at each of ``samples`` points the triangle
-    ``|s0 e − f(z)| = v0`` closes at some altitude of the band with a moderate flow ``0 < |f| < v0``
-    (those altitudes form one interval, w being increasing, so by continuity: v0 between the least
-    and the largest ``|s0 e − f(z)|`` over 4000 log-spaced altitudes of it)."""
+    """Fig 4.3(c) written from (3.34), (4.4) and (4.16): the flow at r and altitude z is
+    ``w(z) · g(r)`` with g the unit-peak Rankine vortex (3.34) (tangential, counter-clockwise,
+    |g| = |r|/r_max inside, (|r|/r_max)^−μ outside) and w the log profile (4.4), increasing in z.
+    A circle of radius |ω0|⁻¹ about c, flown counter-clockwise at speed s0, is feasible iff at
+    each of ``samples`` points the triangle ``|s0 e − w g| = v0`` closes for some w of the band's
+    moderate flows, ``w(z_lo) <= w <= w(z_hi)``, ``0 < w |g| < v0``. On that interval
+    ``w ↦ |s0 e − w g|`` is convex, so by continuity it takes v0 iff its least value (at the
+    projection of s0 e on the line w g, clipped to the interval) is at most v0 and its largest
+    (at an end of the interval) at least v0."""
     fl, m = p.flow, p.map
     lo, hi = p.map_band()
-    z = np.geomspace(lo, hi, 4000)
-    w = fl.w_ref * np.log(z / fl.h0) / np.log(fl.h_ref / fl.h0)
+    w_lo, w_hi = (fl.w_ref * np.log(z / fl.h0) / np.log(fl.h_ref / fl.h0) for z in (lo, hi))
     ang = np.linspace(0.0, 2 * np.pi, samples, endpoint=False)
-    ok = np.zeros((ys.size, xs.size), dtype=bool)
-    for j, y in enumerate(ys):
-        for i, x in enumerate(xs):
-            pts = x + 1j * y + p.control.radius * np.exp(1j * ang)
-            rho = np.abs(pts) / fl.r_max
-            g = 1j * pts / np.abs(pts) * np.where(rho <= 1.0, rho, rho ** -fl.mu)
-            f = w[None, :] * g[:, None]  # (points, altitudes)
-            moderate = (w[None, :] > 0) & (np.abs(f) < m.v0)
-            d = np.abs(m.circle_speed * 1j * np.exp(1j * ang)[:, None] - f)
-            dmin = np.where(moderate, d, np.inf).min(axis=1)
-            dmax = np.where(moderate, d, -np.inf).max(axis=1)
-            ok[j, i] = bool(np.all((dmin <= m.v0) & (dmax >= m.v0)))
-    return ok
+    cx, cy = np.meshgrid(xs, ys)  # (ny, nx), the library's layout
+    pts = (cx + 1j * cy)[..., None] + p.control.radius * np.exp(1j * ang)  # (ny, nx, samples)
+    rho = np.abs(pts) / fl.r_max
+    g = 1j * pts / np.abs(pts) * np.where(rho <= 1.0, rho, rho ** -fl.mu)
+    a = m.circle_speed * 1j * np.exp(1j * ang)  # s0 e, the inertial velocity along the tangent
+    lower = max(w_lo, 0.0)
+    upper = np.minimum(w_hi, m.v0 / np.abs(g))  # below v0/|g|: a moderate flow (the end itself excluded)
+    nearest = np.clip((a * np.conj(g)).real / np.abs(g) ** 2, lower, upper)
+    least = np.abs(a - nearest * g)
+    largest = np.maximum(np.abs(a - lower * g), np.abs(a - upper * g))
+    ok_points = (upper > lower) & (least <= m.v0) & (largest >= m.v0)
+    return ok_points.all(axis=-1)
 
 
 def test_fig43c_circle_map_against_brute_force():

@@ -201,7 +201,7 @@ _SCORING = {"mode": "scoring", "hysteresis": "hysteresis", "placement": "placeme
             "estimate": "estimate"}
 #: ... and of the ``observability`` table
 _OBSERVABILITY = {"window": "window", "perturbation_of": "perturbation_of", "posterior_scale": "posterior_scale",
-                  "posterior_floor": "posterior_floor"}
+                  "posterior_floor": "posterior_floor", "roundoff_check": "roundoff_check"}
 
 
 @dataclass(frozen=True)
@@ -220,12 +220,13 @@ class Observability:
     perturbation_of: Literal["estimate", "truth"] = "estimate"  # [-] perturbations are a fraction of the current estimate, or of the truth (an oracle)
     posterior_scale: float = 1.0  # [-] perturbation = "posterior": ε_i in posterior standard deviations σ_i of parameter i
     posterior_floor: float = 1.0  # [cells] perturbation = "posterior": the smallest ε_i, in filter-grid node spacings h_i (a posterior on one node has σ_i = 0)
+    roundoff_check: bool = False  # [-] score each candidate twice, its start headings moved by 4 ulp; a score that moves by more than 1e-6 (relative) is decided by round-off and unusable (doubles the scoring cost)
 
     def __post_init__(self) -> None:
         with file_fields(_OBSERVABILITY):
             adaptive.Scoring(self.horizon, self.perturbation, self.metric, window=self.window,
                              perturbation_of=self.perturbation_of, posterior_scale=self.posterior_scale,
-                             posterior_floor=self.posterior_floor)
+                             posterior_floor=self.posterior_floor, roundoff_check=self.roundoff_check)
 
 
 @dataclass(frozen=True)
@@ -351,7 +352,7 @@ class AdaptiveSampling:
         scoring = adaptive.Scoring(o.horizon, o.perturbation, o.metric, al.scoring, al.hysteresis, placement=al.placement,
                                    vehicles=al.pooling, window=o.window, perturbation_of=o.perturbation_of,
                                    posterior_scale=o.posterior_scale, posterior_floor=o.posterior_floor,
-                                   estimate=al.estimate)
+                                   estimate=al.estimate, roundoff_check=o.roundoff_check)
         with file_fields(_MISSION):
             built = adaptive.Mission(truth, estimator, candidates, scoring, self.steering.build(),
                                      self.vehicles.build(), self.algorithm.duration, self.simulation.dt)

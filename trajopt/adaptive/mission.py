@@ -62,6 +62,7 @@ from trajopt.checks import count, positive_float
 
 __all__ = ["Fleet", "Steering", "GridEstimator", "Candidates", "Scoring", "Mission", "MissionResult",
            "MissionSummary", "run_mission", "SteadyScoreCache", "SHARED_SCORES", "circle_feasible", "score_candidates", "search_formation",
+           "roundoff_moved", "roundoff_stable", "ROUNDOFF_ULPS", "ROUNDOFF_RTOL",
            "FlowPrediction", "fly_formation", "posterior_perturbation",
            "PARAMS", "SCORING_MODES", "SEARCHES", "PLACEMENTS", "POOLINGS", "PERTURBATION_BASES", "SCORING_ESTIMATES"]
 
@@ -74,6 +75,13 @@ SEARCHES = ("grid", "refine")
 PLACEMENTS = ("splay", "phase")
 #: whose measurements a candidate's Gramian holds
 POOLINGS = ("pooled", "single")
+#: ``scoring.roundoff_check``: the start headings are moved by this many ulp ...
+ROUNDOFF_ULPS = 4
+#: ... and a score that moves by more than this (relative) is decided by round-off. Measured on the
+#: strong vortex of Fig 5.12 under the true estimate (steady scores of the 397 feasible candidates):
+#: the 269 that pass agree to 4e-8 at worst (median 2e-14), the 128 that fail move by 1.6e-4 to
+#: 19x; on the moderate vortex of Fig 5.8 every candidate agrees to 5e-11.
+ROUNDOFF_RTOL = 1e-6
 #: what the Gramian perturbation is a fraction of
 PERTURBATION_BASES = ("estimate", "truth")
 #: which estimate of the filter the candidates are scored under
@@ -310,6 +318,12 @@ class Scoring:
     posterior_floor : float
         ``perturbation = "posterior"``: the smallest ε, in grid node spacings (> 0): a posterior
         concentrated on one node (σ = 0) is perturbed by this.
+    roundoff_check : bool
+        Score every candidate twice, the second time with its start headings moved by
+        :data:`ROUNDOFF_ULPS` ulp (alternately up and down); a candidate whose two metrics differ
+        by more than :data:`ROUNDOFF_RTOL` (relative) is unusable (inf): its score is decided by
+        round-off, not by the flow (in a vortex stronger than the vehicles, the perturbed closed
+        loops of (2.15) on some circles diverge from one another chaotically). Doubles the cost.
     """
 
     horizon: float = 150.0
@@ -324,9 +338,12 @@ class Scoring:
     estimate: Literal["map", "mean"] = "map"
     posterior_scale: float = 1.0
     posterior_floor: float = 1.0
+    roundoff_check: bool = False
 
     def __post_init__(self) -> None:
         positive_float(self.horizon, "horizon")
+        if not isinstance(self.roundoff_check, bool):
+            raise ProblemTypeError("roundoff_check", f"expected true or false, got {self.roundoff_check!r}")
         if isinstance(self.perturbation, str):
             if self.perturbation != "posterior":
                 raise ProblemValueError("perturbation", f"must be a fraction in (0, 1) or \"posterior\", got "
@@ -626,11 +643,36 @@ def score_candidates(mission: Mission, estimate: NDArray, r: NDArray, heading: N
             starts.append(_on_circle_at_phases(flow, estimate, 1j * center_distance, radius, r[0]))
         else:
             starts.append(start_on_circle(flow, 1j * center_distance, radius, n, theta=estimate)[:2])
+    moved = np.zeros((b, g, g)) if sc.roundoff_check else None
     for r0, h0 in starts:
         w, status = formation_gramians(flow, estimate, eps, r0, h0, radius, **kw)
         total += w
         bad |= status != 0
-    return np.where(bad, np.inf, metric(total, sc.metric))
+        if moved is not None:
+            h0 = np.asarray(h0, dtype=float)
+            w, status = formation_gramians(flow, estimate, eps, r0, roundoff_moved(h0), radius, **kw)
+            moved += w
+            bad |= status != 0
+    score = metric(total, sc.metric)
+    if moved is not None:
+        bad |= ~roundoff_stable(score, metric(moved, sc.metric))
+    return np.where(bad, np.inf, score)
+
+
+def roundoff_moved(heading: NDArray) -> NDArray:
+    """``heading`` moved by :data:`ROUNDOFF_ULPS` ulp, up for even vehicles and down for odd ones."""
+    heading = np.asarray(heading, dtype=float)
+    sign = np.where(np.arange(heading.shape[-1]) % 2 == 0, 1.0, -1.0)
+    return heading + sign * ROUNDOFF_ULPS * np.spacing(np.abs(heading))
+
+
+def roundoff_stable(score: NDArray, moved: NDArray) -> NDArray:
+    """Where two scores of the same candidates agree within :data:`ROUNDOFF_RTOL` (both infinite
+    counts as agreeing; a NaN never does)."""
+    score, moved = np.asarray(score, dtype=float), np.asarray(moved, dtype=float)
+    with np.errstate(invalid="ignore"):
+        rel = np.abs(score - moved) / np.minimum(np.abs(score), np.abs(moved))
+    return (score == moved) | (rel <= ROUNDOFF_RTOL)
 
 
 def _on_circle_at_phases(flow: Flow, theta: NDArray, center: NDArray, radius: NDArray, r: NDArray
@@ -689,7 +731,7 @@ def _steady_context(mission: Mission, engine: str = "fused") -> tuple | None:
     if sc.mode != "steady" or sc.placement != "splay":
         return None
     truth = tuple(float(v) for v in mission.truth.params) if sc.perturbation_of == "truth" else None
-    return (_model_key(mission.truth), sc.perturbation, sc.posterior_scale, sc.posterior_floor, sc.metric, sc.vehicles, float(sc.gramian_horizon), sc.perturbation_of, truth,
+    return (_model_key(mission.truth), sc.perturbation, sc.posterior_scale, sc.posterior_floor, sc.metric, sc.vehicles, float(sc.gramian_horizon), sc.perturbation_of, truth, sc.roundoff_check,
             int(mission.fleet.n), float(mission.fleet.u_max), float(mission.steering.gain),
             float(mission.steering.nu_max), float(mission.dt), engine)
 
