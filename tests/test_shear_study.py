@@ -17,8 +17,8 @@ from trajopt.errors import ProblemValueError
 
 EXPECTED = {
     # Fig 4.3(a): (γ0, s0) = (7π/4, 30 m/s) is feasible, (π, 30) is not; the feasible fraction of
-    # the (γ0, s0) map is computed independently in the test (_theorem5_fraction); tolerance: cells
-    # whose boundary the brute-force altitude search resolves differently, at most 0.1 % of the map
+    # the (γ0, s0) map is computed independently in the test, in closed form (_theorem5_fraction:
+    # 1179 of 3723 cells); tolerance 0.1 % of the map (3 cells), for cells on the boundary
     "fig43_fraction_tol": 1e-3,
     # Fig 4.4: speeds reach s0 = 1.4 v0 = 35.98 m/s (tolerance 0.05 m/s), courses π/4 (0.01 rad),
     # altitudes those of Theorem 5 for each v0 (2 %), spread by more than 10 m
@@ -35,21 +35,24 @@ EXPECTED = {
 
 
 def _theorem5_fraction(p) -> float:
-    """Theorem 5 by brute force, written from (4.4) and (4.16): a straight line (γ0, s0) in the uniform
-    sheared flow ``f = w(z) e^{i·heading}`` is feasible iff at some altitude of the map's band with
-    ``0 < w(z) < v0`` (a moderate flow) the vehicle's airspeed closes the triangle,
-    ``|s0 e^{iγ0} − f(z)| = v0`` (by continuity in z: v0 lies between the least and the largest of
-    ``|s0 e^{iγ0} − f(z)|`` over those altitudes, searched on 2·10⁵ log-spaced altitudes)."""
+    """Theorem 5 written from (4.4) and (4.16): a straight line (γ0, s0) in the uniform sheared flow
+    ``f = w(z) u`` (``u = ψ e^{i·heading}``, w the log profile, increasing in z) is feasible iff at
+    some altitude of the map's band with a moderate flow ``0 < w |u| < v0`` the vehicle's airspeed
+    closes the triangle, ``|s0 e^{iγ0} − w u| = v0``. On that interval of w the distance is convex
+    in w, so by continuity it takes v0 iff its least value (at the projection of s0 e^{iγ0} on the
+    line w u, clipped to the interval) is at most v0 and its largest (at an end) at least v0."""
     fl, m = p.flow, p.map
     lo, hi = p.map_band()
-    z = np.geomspace(lo, hi, 200_001)
-    w = fl.w_ref * np.log(z / fl.h0) / np.log(fl.h_ref / fl.h0)
-    f = w * fl.psi * np.exp(1j * fl.heading)
-    f = f[(w > 0) & (np.abs(f) < m.v0)]
+    w_lo, w_hi = (fl.w_ref * np.log(z / fl.h0) / np.log(fl.h_ref / fl.h0) for z in (lo, hi))
+    u = fl.psi * np.exp(1j * fl.heading)
+    lower, upper = max(w_lo, 0.0), min(w_hi, m.v0 / abs(u))
     g = np.linspace(m.gamma0.start, m.gamma0.stop, m.gamma0.num)
     s0 = np.linspace(m.s0.start, m.s0.stop, m.s0.num)
-    d = np.abs((s0[None, :, None] * np.exp(1j * g)[:, None, None]) - f[None, None, :])
-    return float(((d.min(axis=-1) <= m.v0) & (d.max(axis=-1) >= m.v0)).mean())
+    a = s0[None, :] * np.exp(1j * g)[:, None]
+    nearest = np.clip((a * np.conj(u)).real / abs(u) ** 2, lower, upper)
+    least = np.abs(a - nearest * u)
+    largest = np.maximum(np.abs(a - lower * u), np.abs(a - upper * u))
+    return float(((upper > lower) & (least <= m.v0) & (largest >= m.v0)).mean())
 
 
 def _circle_map_brute_force(p, xs, ys, samples: int = 90) -> np.ndarray:
