@@ -89,7 +89,7 @@ def test_combine_copies_runs_into_one_self_contained_folder(run_dir, tmp_path):
     out = tmp_path / "combined"
     assert main(["report", str(run_dir), str(other), "--out", str(out)]) == EXIT_OK
     index = (out / "index.html").read_text()
-    assert sorted(p.name for p in out.iterdir()) == ["fig54", "fig54-2", "index.html"]
+    assert sorted(p.name for p in out.iterdir()) == ["fig54", "fig54-2", "index.html", "overlay.png"]
     for href in re.findall(r"href='([^']+)'", index):
         assert not re.match(r"^[a-z]+:|^/", href) and (out / href).is_file()
     assert index.count("passed") >= 2
@@ -121,6 +121,70 @@ def test_the_combined_index_tells_the_runs_apart(run_dir, tmp_path):
     assert "set decision.radius" not in heads and "x radius" not in heads
     rows = [re.findall(r"<td>(.*?)</td>", r) for r in re.findall(r"<tr>(.*?)</tr>", index)[1:]]
     assert [r[-3:] for r in rows] == [["—", "—", "28"], ["40", "—", "37"], ["—", "0.5", "26"]]
+    assert "<img src='overlay.png'" in index and (out / "overlay.png").is_file()
+    from trajopt.app.report.index import _labels
+
+    assert _labels([read_run(r) for r in runs], ["base", "r40", "weak"]) == \
+        ["base", "r40 (flow.r_max=40)", "weak (flow.v_max=0.5)"]  # the legend: what each run overrides alone
+
+
+def test_the_overlay_draws_each_runs_objective_map_and_its_choice(run_dir, tmp_path):
+    """Runs whose maps share one varying decision: one curve per run, the map's own values (log10
+    when they span decades), and a dot on the design each run chose; labelled axes and a legend."""
+    import numpy as np
+    import xarray as xr
+
+    from trajopt.app.report.overlay import draw_overlay
+
+    folders = []
+    for k, scale in enumerate((1.0, 30.0)):
+        folder = tmp_path / f"run{k}"
+        shutil.copytree(run_dir, folder)
+        with xr.open_dataset(folder / "map.nc", engine="h5netcdf") as ds:
+            ds = ds.load()
+        ds["unobservability_index"] = ds["unobservability_index"] * scale
+        (folder / "map.nc").unlink()
+        ds.to_netcdf(folder / "map.nc", engine="h5netcdf")
+        folders.append(folder)
+    runs = [read_run(f) for f in folders]
+    fig, caption = draw_overlay(runs, folders, ["base", "x30"])
+    ax = fig.axes[0]
+    curves = [ln for ln in ax.get_lines() if ln.get_linestyle() == "-"]
+    assert [ln.get_label() for ln in curves] == ["base", "x30"]
+    xi = xr.open_dataset(folders[0] / "map.nc", engine="h5netcdf")["unobservability_index"].squeeze().values
+    log10 = ax.get_ylabel().startswith("log10")
+    assert log10 == (xi.max() / xi.min() > 10)  # this two-candidate map does not span a decade: linear
+    np.testing.assert_allclose(curves[0].get_ydata(), np.log10(xi) if log10 else xi)
+    np.testing.assert_allclose(curves[1].get_ydata(), curves[0].get_ydata() + np.log10(30.0) if log10
+                               else 30.0 * curves[0].get_ydata())
+    dots = [ln for ln in ax.get_lines() if ln.get_marker() == "o"]
+    chosen = runs[0].result["x"]["center_distance"]
+    assert len(dots) == 2 and all(d.get_xdata()[0] == chosen for d in dots)
+    assert ax.get_xlabel() and ax.get_ylabel() and ax.get_legend().get_texts()
+    assert "one curve per run" in caption
+
+
+def test_the_overlay_falls_back_to_each_runs_objective_against_the_field_that_differs(run_dir, tmp_path):
+    """Runs without a map (or with maps of different shapes): the objective of each run against the
+    one numeric --set field they vary, sorted by it; a run with no finite objective is left out and named."""
+    from trajopt.app.report.overlay import draw_overlay
+
+    folders = []
+    for name, v_max, objective in (("b", 0.7, 3.0), ("a", 0.5, 2.0), ("c", 0.9, None)):
+        folder = tmp_path / name
+        shutil.copytree(run_dir, folder)
+        (folder / "map.nc").unlink()
+        run = json.loads((folder / "run.json").read_text())
+        run["overrides"] = [f"flow.v_max={v_max}"]
+        (folder / "run.json").write_text(json.dumps(run))
+        result = json.loads((folder / "result.json").read_text())
+        result["objective"] = objective
+        (folder / "result.json").write_text(json.dumps(result))
+        folders.append(folder)
+    fig, caption = draw_overlay([read_run(f) for f in folders], folders, ["b", "a", "c"])
+    (line,) = fig.axes[0].get_lines()
+    assert list(line.get_xdata()) == [0.5, 0.7] and list(line.get_ydata()) == [2.0, 3.0]
+    assert fig.axes[0].get_xlabel() == "--set flow.v_max" and "Left out (no finite objective): c" in caption
 
 
 @pytest.mark.parametrize("args, needle", [
@@ -314,3 +378,55 @@ def test_figures_of_reads_the_opening_comment(tmp_path):
                         ("study = 'x'", [])]:
         f.write_text(first + "\n")
         assert figures_of(f) == figs, first
+
+
+def _build_backend():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("trajopt_build", ROOT / "trajopt" / "_build" / "trajopt_build.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _git_head() -> str:
+    import subprocess
+
+    head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short=12", "HEAD"], capture_output=True, text=True,
+                          check=True).stdout.strip()
+    dirty = subprocess.run(["git", "-C", str(ROOT), "status", "--porcelain", "--untracked-files=no"],
+                           capture_output=True, text=True, check=True).stdout.strip()
+    return head + ("+changes" if dirty else "")
+
+
+def test_the_source_commit_is_the_checkouts_and_the_build_backend_records_it(tmp_path):
+    """In a checkout the run records its commit (it used to record none: the root was looked for one
+    folder too low); the build backend writes the same commit for a wheel, and nothing outside a
+    checkout (a stale file removed)."""
+    from trajopt.app.report.provenance import INSTALLED_COMMIT, source_commit
+
+    if not (ROOT / ".git").exists():
+        pytest.skip("not a git checkout")
+    backend = _build_backend()
+    assert source_commit() == _git_head() == backend.checkout_commit(ROOT)
+    assert backend.COMMIT_FILE == ROOT / "trajopt" / INSTALLED_COMMIT
+    stale = tmp_path / "pkg" / "trajopt" / INSTALLED_COMMIT
+    stale.parent.mkdir(parents=True)
+    stale.write_text("deadbeef\n")
+    assert backend.record_commit(stale) is None and not stale.exists()
+
+
+@pytest.mark.slow
+def test_a_wheel_carries_the_commit_it_was_built_from(tmp_path):
+    """``pip wheel .`` (isolated build, setuptools from the registry): the wheel holds
+    trajopt/_source_commit.txt with the checkout's commit, which an installed trajopt reports."""
+    import subprocess
+    import sys
+    import zipfile
+
+    if not (ROOT / ".git").exists():
+        pytest.skip("not a git checkout")
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", str(ROOT), "-w", str(tmp_path)],
+                   check=True, capture_output=True, timeout=600)
+    (wheel,) = tmp_path.glob("trajopt-*.whl")
+    assert zipfile.ZipFile(wheel).read("trajopt/_source_commit.txt").decode().strip() == _git_head()

@@ -13,6 +13,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from trajopt.errors import ProblemValueError
+from trajopt.app.report.overlay import OVERLAY, overlay_figure
 from trajopt.app.report.page import STYLE, RunFiles, number, read_run, verdict_word
 from trajopt.app.report.writer import replace_dir, write_page
 
@@ -90,8 +91,17 @@ def _names(folders: Sequence[Path]) -> list[str]:
     return out
 
 
+def _labels(runs: Sequence[RunFiles], names: Sequence[str]) -> list[str]:
+    """Each run's name with the ``--set`` overrides that not every run shares (the overlay's legend)."""
+    given = [list(r.provenance.overrides) if r.provenance is not None else [] for r in runs]
+    shared = set.intersection(*(set(g) for g in given)) if given else set()
+    return [f"{n} ({', '.join(o for o in g if o not in shared)})" if set(g) - shared else n
+            for n, g in zip(names, given)]
+
+
 def combine(folders: Sequence[str | Path], out: str | Path, *, title: str = "trajopt runs") -> Path:
-    """Copy run folders into ``out`` (rebuilding each page) and write ``out/index.html`` linking them.
+    """Copy run folders into ``out`` (rebuilding each page) and write ``out/index.html`` linking them,
+    with the overlay figure of the runs' main quantity (:mod:`trajopt.app.report.overlay`) above the table.
 
     ``out`` is replaced as a whole, staged beside it first.
 
@@ -117,7 +127,12 @@ def combine(folders: Sequence[str | Path], out: str | Path, *, title: str = "tra
             read.append(read_run(staged / name))
             rows.append(summary_row(read[-1], f"{name}/index.html"))
         rows = [{**row, **extra} for row, extra in zip(rows, comparison_columns(read))]
-        (staged / "index.html").write_text(index_page(title, rows), encoding="utf-8")
+        drawn = overlay_figure(read, [staged / n for n in _names(runs)], _labels(read, _names(runs)), staged)
+        intro = ""
+        if drawn is not None:
+            intro = (f"<figure><img src='{OVERLAY}' alt='overlay of the runs'>"
+                     f"<figcaption>{html.escape(drawn[1])}</figcaption></figure>")
+        (staged / "index.html").write_text(index_page(title, rows, intro), encoding="utf-8")
         replace_dir(staged, final)
     except BaseException:
         shutil.rmtree(staged, ignore_errors=True)

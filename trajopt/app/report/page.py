@@ -18,7 +18,7 @@ from typing import Any
 from trajopt.app.report.provenance import Provenance
 
 __all__ = ["render_run", "read_run", "RunFiles", "STYLE", "verdict_word", "checks_table", "number", "value_html",
-           "details_record", "objective_html", "reproduction_html", "DETAILS"]
+           "details_record", "objective_html", "reproduction_html", "DETAILS", "study_objective"]
 
 #: the file beside ``result.json`` holding, in full, the records the page shows as tables
 DETAILS = "details.json"
@@ -210,7 +210,7 @@ def details_record(result: Mapping[str, Any]) -> dict[str, Any]:
             "stats": result.get("stats") or {}}
 
 
-def _study_objective(study: Any) -> str:
+def study_objective(study: Any) -> str:
     """The study's declaration of what its objective is (name, unit, sense), or ``""``."""
     try:
         from trajopt.problems import STUDIES
@@ -222,7 +222,7 @@ def _study_objective(study: Any) -> str:
 
 def objective_html(doc: Mapping[str, Any]) -> str:
     """The objective, named with its unit and sense; a missing or nan value explained in words."""
-    what = _study_objective(doc.get("study")) or "the study's objective (undeclared)"
+    what = study_objective(doc.get("study")) or "the study's objective (undeclared)"
     value = doc.get("objective")
     if value is None:
         shown = ("<b>none</b> — this run does not reduce to one objective value (a Monte Carlo, or a run that "
@@ -300,7 +300,7 @@ def _provenance(p: Provenance | None) -> str:
     run = {"problem file": p.problem_file or "built in Python", "problem file SHA-256": p.problem_sha256 or "",
            "overrides": " ".join(f"--set {o}" for o in p.overrides) or "none", "method": p.method or "",
            "seed": ", ".join(f"{k} = {v}" for k, v in p.seeds.items()) or "none in the problem",
-           "source commit": p.commit or "not a git checkout", "started": p.started, "finished": p.finished}
+           "source commit": p.commit or "not recorded (neither a git checkout nor a wheel built from one)", "started": p.started, "finished": p.finished}
     return _table(run) + "<h3>Software versions</h3>" + _table(p.versions)
 
 

@@ -16,7 +16,10 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-__all__ = ["Provenance", "software_versions", "find_seeds", "file_digest", "source_commit", "PACKAGES"]
+__all__ = ["Provenance", "software_versions", "find_seeds", "file_digest", "source_commit", "PACKAGES", "INSTALLED_COMMIT"]
+
+#: the commit a wheel was built from, inside the installed package (written by trajopt/_build/trajopt_build.py)
+INSTALLED_COMMIT = "_source_commit.txt"
 
 #: distribution name -> what the page calls it; trajopt's own dependencies first
 PACKAGES: tuple[str, ...] = ("trajopt", "numpy", "scipy", "casadi", "numba", "xarray", "h5netcdf", "cvxpy",
@@ -38,19 +41,26 @@ def software_versions(packages: Sequence[str] = PACKAGES) -> dict[str, str]:
 
 
 def source_commit() -> str | None:
-    """The git commit of the trajopt checkout that ran, with ``+changes`` when its tree is dirty;
-    None outside a git checkout."""
-    root = Path(__file__).resolve().parents[2]
-    if not (root / ".git").exists():
-        return None
-    try:
-        head = subprocess.run(["git", "-C", str(root), "rev-parse", "--short=12", "HEAD"], capture_output=True,
-                              text=True, timeout=5, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
-                               capture_output=True, text=True, timeout=5).stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        return None
-    return head + ("+changes" if dirty else "")
+    """The git commit of the trajopt that ran (12 hex digits, ``+changes`` when its tracked files
+    differ from it): read from the checkout for an editable install, else the commit recorded when
+    the wheel was built (``trajopt/_source_commit.txt``); None when neither exists (installed from a
+    source tree without git)."""
+    package = Path(__file__).resolve().parents[2]
+    root = package.parent
+    if (root / ".git").exists():
+        try:
+            head = subprocess.run(["git", "-C", str(root), "rev-parse", "--short=12", "HEAD"], capture_output=True,
+                                  text=True, timeout=5, check=True).stdout.strip()
+            dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                                   capture_output=True, text=True, timeout=5).stdout.strip()
+        except (OSError, subprocess.SubprocessError):
+            head = ""
+        if head:
+            return head + ("+changes" if dirty else "")
+    recorded = package / INSTALLED_COMMIT
+    if recorded.is_file():
+        return recorded.read_text(encoding="utf-8").strip() or None
+    return None
 
 
 def find_seeds(table: Mapping[str, Any], prefix: str = "") -> dict[str, int]:
