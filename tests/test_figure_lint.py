@@ -22,6 +22,7 @@ from trajopt.problems import problem_files  # noqa: E402
 
 #: small variants of shipped files, one per figure path of each study (each a few seconds)
 FAST = {
+    "rankine_circle_center": ["decision.center_distance={start=20.0, stop=40.0, num=5}"],  # a 1-D map
     "rankine_circle_map": ["decision.center_distance={start=0.0, stop=60.0, num=4}",
                            "decision.radius={start=5.0, stop=25.0, num=3}"],
     "wake_observability": ["decision.y_L={start=-2.0, stop=2.0, num=7}", "decision.z_L={start=-2.0, stop=2.0, num=7}"],
