@@ -203,3 +203,24 @@ def test_table_reads_the_reference_run():
     assert "load" in doc["_run"]["note"]
     rhc = next(line for line in table.splitlines() if line.startswith("| `rhc_solve`"))
     assert rhc.split(" | ")[1].strip()   # its warm median fills the seconds column
+
+
+def test_a_shipped_entry_runs_in_its_own_interpreter(monkeypatch):
+    """An entry of trajopt's own bench modules runs in a fresh interpreter (its time independent of
+    what ran before it in this process): the child's report comes back whole, and this process's
+    entry function is never called."""
+    from trajopt.app.bench.child import run_in_child
+
+    calls = []
+    monkeypatch.setitem(core.REGISTRY, "grid_filter_3d", _module_entry(calls))
+    report = run_in_child("grid_filter_3d")
+    assert not calls and report["seconds"] > 0 and "machine" in report and "peak_rss_mb" in report
+
+
+def _module_entry(calls):
+    def entry():
+        calls.append(1)
+        return {"seconds": 0.0}
+
+    entry.__module__ = "trajopt.app.bench.estimation"  # as the shipped entry's own module
+    return entry

@@ -26,10 +26,13 @@ def available() -> list[str]:
 def run(names: list[str] | None = None) -> dict[str, dict]:
     """Run the named entries (all when ``names`` is empty) and return their reports.
 
-    Each report gets ``peak_rss_mb`` and ``machine`` (:func:`trajopt.app.bench.core.run_entry`).
+    Each report gets ``peak_rss_mb`` and ``machine`` (:func:`trajopt.app.bench.core.run_entry`);
+    each entry runs in a fresh interpreter (:func:`trajopt.app.bench.child.run_in_child`).
     """
+    from trajopt.app.bench.child import run_in_child
+
     chosen = names or sorted(REGISTRY)
     unknown = [n for n in chosen if n not in REGISTRY]
     if unknown:
         raise KeyError(f"unknown benchmark(s) {', '.join(unknown)}; available: {', '.join(sorted(REGISTRY))}")
-    return {n: run_entry(n) for n in chosen}
+    return {n: run_in_child(n) for n in chosen}

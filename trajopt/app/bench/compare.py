@@ -269,12 +269,13 @@ def read_run(path: str | Path, flag: str = "--compare") -> dict[str, dict]:
 
 
 def run_like(saved: Mapping[str, Any], names: list[str] | None = None) -> dict[str, dict]:
-    """Run, in this process, the registered entries of ``saved`` (or only ``names`` of them).
+    """Run the registered entries of ``saved`` (or only ``names`` of them), each in a fresh interpreter.
 
     An entry that is not registered is left out (it is reported ``missing``); an entry that
     raises is recorded as ``{"error": "Type: message"}`` and the others still run.
     """
-    from trajopt.app.bench.core import REGISTRY, run_entry
+    from trajopt.app.bench.child import run_in_child
+    from trajopt.app.bench.core import REGISTRY
 
     chosen = [n for n in _entries(saved) if not names or n in names]
     unknown = [n for n in (names or []) if n not in saved]
@@ -285,7 +286,7 @@ def run_like(saved: Mapping[str, Any], names: list[str] | None = None) -> dict[s
         if name not in REGISTRY:
             continue
         try:
-            out[name] = run_entry(name)
+            out[name] = run_in_child(name)
         except Exception as exc:  # noqa: BLE001 - one entry's failure is reported, the comparison goes on
             if caused_by_interrupt(exc):
                 raise
