@@ -224,8 +224,12 @@ def test_comparison_twenty_seeds():
     assert isinstance(r.validation.summary["claim_holds"], bool)
     # measured: median ratio 1.67, level set faster on 10 of 17 seeds that converged under both:
     # the design passes and the claim does not hold (the page showed "passed" beside it)
-    (claim,) = r.validation.reproduction
+    claim, deviation = r.validation.reproduction
     assert not claim.holds and claim.measured["median_rhc_over_levelset"] == pytest.approx(5 / 3)
+    # Fig 6.4's "deviates less" at this (refuelling) slot: median path over straight 1.01 against
+    # 1.48, the level-set path the shorter on every seed
+    assert deviation.holds and deviation.measured["fraction_shorter"] == 1.0
+    assert deviation.measured["levelset"] < 0.75 * deviation.measured["receding_horizon"]
 
 
 # ----------------------------------------------------------------------------- bad input
