@@ -28,7 +28,7 @@ and 1.5 wingspans (360 points each, scored afresh), the median log10 ξ over the
 sectors (45° ± 15° in each quadrant) exceeds the median over the four axis sectors (±15° about
 the y_L and z_L axes) by more than ``POCKET_ORDERS`` = 0.25 orders on both rings (a quarter
 order: the resolution of reading a colour map). A ξ that depends on |r| alone gives 0, pockets
-along the axes a negative excess. Measured: 0.96 and 0.65 orders at Γ_L = 1, 0.88 and 0.39 at
+along the axes a negative excess. Measured: 0.96 and 0.65 orders at Γ_L = 1, 0.89 and 0.39 at
 Γ_L = 0.05.
 """
 
