@@ -109,3 +109,29 @@ def test_a_flow_without_a_scalar_velocity_has_no_compiled_path():
     from trajopt.flows import GriddedFlow
 
     assert compiled_flow(object.__new__(GriddedFlow)) == (None, "GriddedFlow defines no scalar_velocity(x, y, t, p)")
+
+
+def test_holland_map_xi_agrees_with_the_numpy_engine_to_1e_9():
+    """ξ of the Holland map by the any-flow kernel against the numpy engine, 24 seeded candidates of
+    ``holland_circle_map`` (cond(W) from 1e4 to 6e7). Both carry the heading as a unit vector,
+    renormalised after each RK4 step, so they differ by round-off: W within 1e-12 of its largest
+    entry (measured 5e-15), ξ within 1e-9 (measured 6e-12). With the numpy engine integrating the
+    angle instead (the old model) W differed by up to 2e-6 on the tightest circles and ξ by 2e-6
+    here, 1.3e-4 on the map's worst candidates."""
+    from trajopt.observability.gramian import unobservability_index
+    from trajopt.problems import load_problem
+
+    rng = np.random.default_rng(0)
+    d, a = rng.choice(np.linspace(0.0, 80.0, 81), 24), rng.choice(np.linspace(1.0, 40.0, 40), 24)
+    wf, sf = load_problem("holland_circle_map").gramians(d, a)
+    wn, sn = load_problem("holland_circle_map", ['simulation.engine="numpy"']).gramians(d, a)
+    np.testing.assert_array_equal(sf, sn)
+    ok = sn == 0
+    wf, wn = wf[ok], wn[ok]
+    scale = np.abs(wn).max(axis=(1, 2))
+    assert np.all(np.abs(wf - wn).max(axis=(1, 2)) <= 1e-12 * scale)
+    xf, xn = unobservability_index(wf), unobservability_index(wn)
+    finite = np.isfinite(xn)
+    assert np.array_equal(finite, np.isfinite(xf)) and finite.sum() >= 16
+    assert np.max(np.linalg.cond(wn[finite])) > 1e7  # ill-conditioned candidates are in the sample
+    np.testing.assert_allclose(xf[finite], xn[finite], rtol=1e-9, atol=0)

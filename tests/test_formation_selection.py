@@ -101,7 +101,7 @@ def test_empirical_gramian_tends_to_ad_sensitivity_gramian_on_the_closed_loop(di
     errs = []
     for frac in (1e-2, 1e-3, 1e-4):
         w, st = formation_gramians(flow, flow.params, frac * flow.params, r0, th0, a, distance=distance,
-                                   horizon=horizon, dt=dt, engine="numpy")
+                                   horizon=horizon, dt=dt, engine="numpy", heading="angle")  # the AD model's state
         assert st[0] == 0
         errs.append(np.abs(w[0] - w0).max() / np.abs(w0).max())
     if smooth:
@@ -208,7 +208,7 @@ def test_spirograph_family_at_zero_rotation_is_the_circle_family():
     circle = load_problem("problems/rankine_circle_center.toml", [none])
     spiro = load_problem("problems/rankine_circle_center.toml", ["formation.family=\"spirograph\"", none])
     d, a = np.array([25.0, 30.0, 50.0]), np.array([10.0, 8.0, 12.0])
-    wc, sc = circle.gramians(d, a, engine="numpy")
+    wc, sc = circle.gramians(d, a, engine="numpy", heading="angle")  # the rotating-frame model's state
     ws, ss = spiro.gramians(d, a, rotation_rate=np.zeros(3))
     np.testing.assert_array_equal(sc, ss)
     np.testing.assert_allclose(ws, wc, rtol=1e-12, atol=1e-14 * np.abs(wc).max())
@@ -235,7 +235,7 @@ def test_validation_engines_agree_on_the_closed_loop(fig54):
     problem, result = fig54
     d, a = result.x["center_distance"], result.x["radius"]
     t1, r1, th1, w1, s1 = _closed_loop_casadi(problem, d, a)
-    t2, r2, th2, w2, s2 = _closed_loop_numpy(problem, d, a)
+    t2, r2, th2, w2, s2 = _closed_loop_numpy(problem, d, a, heading="angle")  # the CasADi loop's state
     assert s1 == s2 == 0
     np.testing.assert_allclose(t1, t2)
     assert np.abs(r1 - r2).max() < 1e-9 * a

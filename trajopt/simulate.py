@@ -117,6 +117,7 @@ def integrate(
     stall_time: float = np.inf,
     store: bool = False,
     store_every: int = 1,
+    project: Callable[[State], State] | None = None,
 ) -> Simulation:
     """Integrate a batched closed loop with a fixed step.
 
@@ -140,6 +141,8 @@ def integrate(
         "making no progress" flag; a trajectory stalled for ``stall_time`` is flagged STALLED.
     store, store_every : bool, int
         Keep every ``store_every``-th state.
+    project : callable ``(state) -> state``, optional
+        Applied after every step (e.g. a unit-vector heading renormalised).
 
     Returns
     -------
@@ -166,9 +169,11 @@ def integrate(
 
     def step(tk: float, xk: State) -> State:
         if method == "rk4":
-            return rk4_step(rhs, tk, xk, dt)
-        d = rhs(tk, xk)
-        return tuple(a + dt * b for a, b in zip(xk, d))
+            xn = rk4_step(rhs, tk, xk, dt)
+        else:
+            d = rhs(tk, xk)
+            xn = tuple(a + dt * b for a, b in zip(xk, d))
+        return xn if project is None else project(xn)
 
     def check(k: int, xk: State) -> None:
         bad = ~_batch_finite(xk) & (status == 0)

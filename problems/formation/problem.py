@@ -288,11 +288,12 @@ class FormationSelection:
         return names if self.observability.metric in names else names + (self.observability.metric,)
 
     def gramians(self, center_distance: np.ndarray, radius: np.ndarray, *, rotation_rate: np.ndarray | None = None,
-                  engine: str | None = None) -> tuple[np.ndarray, np.ndarray]:
+                  engine: str | None = None, heading: str = "unit") -> tuple[np.ndarray, np.ndarray]:
         """Gramians of the observed parameters and status per candidate (arrays of shape (M,)).
 
         Spirograph candidates are simulated by the numpy rotating-frame model, one batch per
-        distinct rotation rate.
+        distinct rotation rate. ``heading`` is the numpy engine's heading state
+        (:func:`~trajopt.observability.formations.formation_gramians`).
         """
         flow = self.flow.build()
         cd = np.asarray(center_distance, dtype=float).ravel()
@@ -323,7 +324,7 @@ class FormationSelection:
             inside = None
             if self.observability.perturbation_limit == "feasible":
                 eps, inside = feasible_perturbations(flow, theta, eps, c0, rad, sign)
-            w, status = formation_gramians(flow, theta, eps, r0, h0, rad, engine=engine,
+            w, status = formation_gramians(flow, theta, eps, r0, h0, rad, engine=engine, heading=heading,
                                            **prescribed, **kw)
             if inside is not None:
                 status = np.where(inside, status, int(TrajectoryStatus.INFEASIBLE))

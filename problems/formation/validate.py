@@ -129,10 +129,11 @@ def _perturbations(p, flow, theta: np.ndarray, c0: complex, a: float) -> np.ndar
     return eps
 
 
-def _closed_loop_numpy(p, d: float, a: float):
-    """Nominal trajectory and Gramian by the batched numpy model (any flow, vehicles, law)."""
+def _closed_loop_numpy(p, d: float, a: float, heading: str = "unit"):
+    """Nominal trajectory and Gramian by the batched numpy model (any flow, vehicles, law); the
+    Gramian's heading carried as ``heading`` (the compiled kernels' unit vector by default)."""
     sim, _, _ = fly_formation(p, d, a, store_every=1)
-    w, status = p.gramians(np.array([d]), np.array([a]), engine="numpy")
+    w, status = p.gramians(np.array([d]), np.array([a]), engine="numpy", heading=heading)
     r, th = sim.states
     return sim.t, r, th, w, max(int(sim.status.max()), int(np.max(status)))
 

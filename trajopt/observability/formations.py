@@ -129,6 +129,7 @@ def formation_gramians(
     dt: float = 0.1,
     stall_time: float = np.inf,
     engine: str = "fused",
+    heading: str = "unit",
 ) -> tuple[NDArray, NDArray]:
     """Gramians (2.15) of the flow parameters for a batch of candidate circle formations.
 
@@ -156,6 +157,11 @@ def formation_gramians(
         it is tested against; ``"numpy"``: the batched model (any flow). For another flow the
         fused engines run the any-flow kernel (:mod:`trajopt.kernels.any_flow`) when its class
         gives a compiled ``scalar_velocity``, else the numpy engine.
+    heading : {"unit", "angle"}
+        How the numpy engine carries the heading: as a unit vector renormalised after each RK4
+        step, as the compiled kernels do (the engines then agree to round-off: W to 1e-15, ξ to
+        1e-11 on the Holland map), or as the angle (the CasADi closed loop's discretisation;
+        the two differ at fourth order in the step, up to 2e-6 of W on the tightest circles).
 
     Returns
     -------
@@ -198,11 +204,15 @@ def formation_gramians(
         distance=None if distance is None else rep(np.broadcast_to(np.asarray(distance, dtype=float), (b,)))[:, None],
         direction=direction, gain=gain, informed=informed, nu_max=nu_max,
     )
-    model_ = PlanarParticles(flow, steer, u_max=u_max, theta_true=pts.reshape(m, g))
+    # the heading as a unit vector, as the compiled kernels carry it: the same discretisation, so the
+    # engines agree to round-off (tests/test_any_flow_kernel.py), not to the step's fourth order
+    model_ = PlanarParticles(flow, steer, u_max=u_max, theta_true=pts.reshape(m, g), heading_state=heading)
     t = np.linspace(0.0, nsteps * dt, nsteps + 1)
     acc = GramianAccumulator(model_.output, ep, t)
-    sim = integrate(model_.rhs, (rep(r0), rep(np.asarray(heading0, dtype=float).reshape(b, -1))), horizon, dt,
-                    on_step=acc.on_step, monitor=model_.monitor, stall_time=stall_time)
+    h0 = rep(np.asarray(heading0, dtype=float).reshape(b, -1))
+    h0 = np.exp(1j * h0) if heading == "unit" else h0
+    sim = integrate(model_.rhs, (rep(r0), h0), horizon, dt, on_step=acc.on_step, monitor=model_.monitor,
+                    stall_time=stall_time, project=model_.project)
     status = sim.status.reshape(b, 2 * g).max(axis=1)
     return acc.gramian, status
 

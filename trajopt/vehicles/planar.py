@@ -114,10 +114,16 @@ class PlanarParticles:
         flow is the true one, else that flow's own).
     stall_speed : float
         Inertial speed below which a particle makes no progress (monitor).
+    heading_state : {"angle", "unit"}
+        How the heading is carried: the angle θ (``θ̇ = u``), or the unit vector ``h = e^{iθ}``
+        (``ḣ = i u h``, renormalised after each step by :meth:`project`), as the compiled kernels
+        carry it. The two are the same equations and differ by the discretisation only (fourth
+        order in the step: up to 2e-6 of the Gramian on the tightest circles of a map).
 
     Notes
     -----
-    State: ``(r, θ)``, complex positions and real headings, each of shape ``(B, n)``.
+    State: ``(r, θ)`` (or ``(r, h)``), complex positions and real headings (complex unit
+    vectors), each of shape ``(B, n)``.
     """
 
     flow: Flow
@@ -127,18 +133,21 @@ class PlanarParticles:
     control_flow: Flow | None = None
     theta_control: NDArray | None = None
     stall_speed: float = 1e-3
+    heading_state: str = "angle"
     _ctrl: tuple = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.u_max) and self.u_max > 0):
             raise ProblemValueError("u_max", f"must be > 0, got {self.u_max}")
+        if self.heading_state not in ("angle", "unit"):
+            raise ProblemValueError("heading_state", f"must be 'angle' or 'unit', got {self.heading_state!r}")
         object.__setattr__(self, "_ctrl", controller_flow(self.flow, self.theta_true, self.control_flow,
                                                           self.theta_control))
 
     def rhs(self, t: float, state: tuple[NDArray, NDArray]) -> tuple[NDArray, NDArray]:
         """Right-hand side of (3.12) with the steering law mapped through (3.6)."""
         r, theta = state
-        heading = np.exp(1j * theta)
+        heading = theta if self.heading_state == "unit" else np.exp(1j * theta)
         f = flow_at(self.flow, r, self.theta_true, t)
         ctrl_flow, ctrl_theta = self._ctrl
         fc = f if (ctrl_flow is self.flow and ctrl_theta is self.theta_true) else flow_at(ctrl_flow, r, ctrl_theta, t)
@@ -150,7 +159,16 @@ class PlanarParticles:
         fc_dot = (ctrl_flow.rate(r, v_c, ctrl_theta, t) if ctrl_flow.time_varying
                   else ctrl_flow.directional_derivative(r, v_c, ctrl_theta))
         u = turn_rate_from_course_rate(nu, e_c, s_c, fc, fc_dot)
+        if self.heading_state == "unit":
+            return heading + f, 1j * sat(u, self.u_max) * heading
         return heading + f, sat(u, self.u_max)
+
+    def project(self, state: tuple[NDArray, NDArray]) -> tuple[NDArray, NDArray]:
+        """The state with a unit-vector heading renormalised (``heading_state = "unit"``; else as it is)."""
+        if self.heading_state != "unit":
+            return state
+        r, h = state
+        return r, h / np.abs(h)
 
     def output(self, t: float, state: tuple[NDArray, NDArray]) -> NDArray:
         """Flow measured at every particle (5.3), complex, shape ``(B, n)``."""
@@ -162,6 +180,7 @@ class PlanarParticles:
         inside = self.flow.contains(r).reshape(r.shape[0], -1).all(axis=1)
         codes = np.where(inside, 0, int(TrajectoryStatus.LEFT_DOMAIN))
         f = flow_at(self.flow, r, self.theta_true, t)
-        speed = np.abs(np.exp(1j * theta) + f).reshape(r.shape[0], -1)
+        heading = theta if getattr(self, "heading_state", "angle") == "unit" else np.exp(1j * theta)
+        speed = np.abs(heading + f).reshape(r.shape[0], -1)
         stalled = (speed < self.stall_speed).any(axis=1)
         return codes, stalled
