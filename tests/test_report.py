@@ -122,9 +122,9 @@ def test_the_combined_index_tells_the_runs_apart(run_dir, tmp_path):
     rows = [re.findall(r"<td>(.*?)</td>", r) for r in re.findall(r"<tr>(.*?)</tr>", index)[1:]]
     assert [r[-3:] for r in rows] == [["—", "—", "28"], ["40", "—", "37"], ["—", "0.5", "26"]]
     assert "<img src='overlay.png'" in index and (out / "overlay.png").is_file()
-    from trajopt.app.report.index import _labels
+    from trajopt.app.report.index import run_labels
 
-    assert _labels([read_run(r) for r in runs], ["base", "r40", "weak"]) == \
+    assert run_labels([read_run(r) for r in runs], ["base", "r40", "weak"]) == \
         ["base", "r40 (flow.r_max=40)", "weak (flow.v_max=0.5)"]  # the legend: what each run overrides alone
 
 

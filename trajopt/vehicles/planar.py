@@ -180,7 +180,7 @@ class PlanarParticles:
         inside = self.flow.contains(r).reshape(r.shape[0], -1).all(axis=1)
         codes = np.where(inside, 0, int(TrajectoryStatus.LEFT_DOMAIN))
         f = flow_at(self.flow, r, self.theta_true, t)
-        heading = theta if getattr(self, "heading_state", "angle") == "unit" else np.exp(1j * theta)
+        heading = theta if self.heading_state == "unit" else np.exp(1j * theta)
         speed = np.abs(heading + f).reshape(r.shape[0], -1)
         stalled = (speed < self.stall_speed).any(axis=1)
         return codes, stalled

@@ -50,6 +50,7 @@ time-invariant in ``B``, which Theorem 2 assumes; the model itself holds for any
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import ClassVar
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -369,5 +370,6 @@ class RotatingParticles:
         return heading + f, sat(u, self.u_max)
 
     # the state is the inertial (r, θ) of PlanarParticles: measurements and monitoring are the same
+    heading_state: ClassVar[str] = "angle"
     output = PlanarParticles.output
     monitor = PlanarParticles.monitor

@@ -17,7 +17,7 @@ from trajopt.app.report.overlay import OVERLAY, overlay_figure
 from trajopt.app.report.page import STYLE, RunFiles, number, read_run, verdict_word
 from trajopt.app.report.writer import replace_dir, write_page
 
-__all__ = ["rebuild", "combine", "summary_row", "comparison_columns", "index_page"]
+__all__ = ["rebuild", "combine", "summary_row", "comparison_columns", "index_page", "run_labels"]
 
 
 def rebuild(folder: str | Path) -> Path:
@@ -91,7 +91,7 @@ def _names(folders: Sequence[Path]) -> list[str]:
     return out
 
 
-def _labels(runs: Sequence[RunFiles], names: Sequence[str]) -> list[str]:
+def run_labels(runs: Sequence[RunFiles], names: Sequence[str]) -> list[str]:
     """Each run's name with the ``--set`` overrides that not every run shares (the overlay's legend)."""
     given = [list(r.provenance.overrides) if r.provenance is not None else [] for r in runs]
     shared = set.intersection(*(set(g) for g in given)) if given else set()
@@ -120,14 +120,14 @@ def combine(folders: Sequence[str | Path], out: str | Path, *, title: str = "tra
     staged = Path(tempfile.mkdtemp(prefix=f".{final.name}.tmp-", dir=final.parent))
     staged.chmod(0o755)
     try:
-        rows, read = [], []
-        for f, name in zip(runs, _names(runs)):
+        rows, read, names = [], [], _names(runs)
+        for f, name in zip(runs, names):
             shutil.copytree(f, staged / name, ignore=shutil.ignore_patterns(".*"))
             write_page(staged / name)
             read.append(read_run(staged / name))
             rows.append(summary_row(read[-1], f"{name}/index.html"))
         rows = [{**row, **extra} for row, extra in zip(rows, comparison_columns(read))]
-        drawn = overlay_figure(read, [staged / n for n in _names(runs)], _labels(read, _names(runs)), staged)
+        drawn = overlay_figure(read, [staged / n for n in names], run_labels(read, names), staged)
         intro = ""
         if drawn is not None:
             intro = (f"<figure><img src='{OVERLAY}' alt='overlay of the runs'>"
